@@ -1,0 +1,119 @@
+"""Multi-layer OpenEXR files: one RGB layer per term, with provenance in the header.
+
+A layer ``gl.diffuse`` is stored as the channels ``gl.diffuse.R``, ``.G`` and
+``.B`` of a single scanline part (the layer naming convention of OpenEXR's
+multi-view/multi-layer files), so any EXR viewer lists the layers.  Files are
+written to a temporary name and renamed, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import OpenEXR
+
+CHANNELS = ("R", "G", "B")
+_RESERVED = {
+    "channels",
+    "compression",
+    "dataWindow",
+    "displayWindow",
+    "lineOrder",
+    "pixelAspectRatio",
+    "screenWindowCenter",
+    "screenWindowWidth",
+    "type",
+    "name",
+    "version",
+    "chunkCount",
+    "tiles",
+}
+
+
+class ExrError(ValueError):
+    """An EXR file is missing, corrupt, or does not hold the expected layers."""
+
+
+def write_exr(
+    path: str | Path,
+    layers: dict[str, np.ndarray],
+    attributes: dict[str, str | int | float] | None = None,
+    *,
+    half: bool = False,
+) -> Path:
+    """Write (H, W, 3) float images as RGB layers of one EXR file, atomically.
+
+    attributes become string/int/float header attributes (scene hash, spp, seed,
+    variant, software versions).  ``half`` stores 16-bit floats (smaller files;
+    about 3 significant digits).
+    """
+    path = Path(path)
+    if not layers:
+        raise ExrError(f"{path}: no layers to write")
+    shape = None
+    channels = {}
+    dtype = np.float16 if half else np.float32
+    for name, image in layers.items():
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise ExrError(f"{path}: layer {name!r}: expected an (H, W, 3) image, got shape {image.shape}")
+        if shape is None:
+            shape = image.shape
+        elif image.shape != shape:
+            raise ExrError(f"{path}: layer {name!r}: shape {image.shape} differs from {shape}")
+        for k, c in enumerate(CHANNELS):
+            channels[f"{name}.{c}"] = np.ascontiguousarray(image[..., k], dtype=dtype)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for key, value in (attributes or {}).items():
+        if key in _RESERVED:
+            raise ExrError(f"{path}: header attribute {key!r} is reserved by OpenEXR")
+        header[key] = value if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.exr", dir=path.parent)
+    os.close(fd)
+    try:
+        with OpenEXR.File(header, channels) as f:
+            f.write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def read_exr(path: str | Path, expect_layers: list[str] | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """Read back ``write_exr``'s layers as float32 (H, W, 3) arrays, and the header attributes.
+
+    Raises ``ExrError`` for a missing or corrupt file, or when ``expect_layers``
+    names a layer the file lacks.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ExrError(f"{path}: no such EXR file")
+    try:
+        with OpenEXR.File(str(path), separate_channels=True) as f:
+            header = dict(f.header())
+            raw = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+    except Exception as err:  # the bindings raise plain RuntimeError / ValueError
+        raise ExrError(f"{path}: not a readable EXR file ({err})") from None
+    grouped: dict[str, dict[str, np.ndarray]] = {}
+    for name, pixels in raw.items():
+        layer, _, channel = name.rpartition(".")
+        if channel not in CHANNELS or not layer:
+            raise ExrError(f"{path}: channel {name!r} is not part of an RGB layer")
+        grouped.setdefault(layer, {})[channel] = pixels
+    layers = {}
+    for layer, chans in grouped.items():
+        missing = [c for c in CHANNELS if c not in chans]
+        if missing:
+            raise ExrError(f"{path}: layer {layer!r} lacks channel(s) {', '.join(missing)}")
+        layers[layer] = np.stack([chans[c].astype(np.float32) for c in CHANNELS], axis=-1)
+    if expect_layers is not None:
+        missing = [name for name in expect_layers if name not in layers]
+        if missing:
+            raise ExrError(f"{path}: missing layer(s) {', '.join(missing)} (has {', '.join(sorted(layers))})")
+    attributes = {k: v for k, v in header.items() if k not in _RESERVED}
+    return layers, attributes

@@ -1,0 +1,298 @@
+"""The OpenGL fixed-function lighting equation as one fused Dr.Jit kernel.
+
+``light_vertices`` evaluates, per vertex in eye space, the OpenGL 2.1
+lighting equation (section 2.14.1, "Lighting"):
+
+    c = e_cm + a_cm a_cs
+        + sum_i att_i spot_i ( a_cm a_cli + (n . VP_i) d_cm d_cli + f_i (n . h_i)^s_rm s_cm s_cli )
+
+where u . v means max(u . v, 0) and
+
+* VP_i is the unit vector from the vertex V to the light: normalize(P_i/w_i - V)
+  for w_i != 0, normalize(P_i.xyz) for a directional light (w_i = 0);
+* att_i = 1 / (k0 + k1 d + k2 d^2) with d = |P_i/w_i - V| for positional lights,
+  1 for directional ones (their attenuation is ignored);
+* spot_i = (-VP_i . s_i)^e_i if the cutoff c_i != 180 and -VP_i . s_i >= cos c_i,
+  0 if below, 1 for c_i = 180 (s_i normalised; applies to directional lights too);
+* h_i = normalize(VP_i + VP_e), VP_e = (0, 0, 1) for an infinite viewer and
+  normalize(-V) for a local one; f_i = 1 if n . VP_i > 0, else 0;
+* 0^0 = 1 (shininess 0 gives a constant specular factor, spot exponent 0 a flat spot).
+
+``LightModel.specular = 'phong'`` replaces (n . h_i)^s by the lecture's
+(reflect(-VP_i, n) . VP_e)^s, keeping the same gate f_i.  Two-sided lighting
+uses -n and the back material for back-facing vertices; with separate specular
+the specular sum is a secondary colour, clamped on its own and added after.
+
+The light loop is unrolled in Python into a single kernel; light and material
+values enter as opaque Dr.Jit variables, so the compiled kernel is reused for
+any values with the same number of lights and the same light-model switches.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from bench.scene import Light, LightModel, Material
+
+TERMS = ("emission", "ambient", "diffuse", "specular", "total")
+
+
+def _pow_gl(x, e):
+    """x^e for x >= 0 with GL's convention 0^0 = 1 (exp2/log2 alone gives NaN)."""
+    powered = dr.select(x > 0, dr.exp2(e * dr.log2(dr.maximum(x, 1e-38))), 0.0)
+    return dr.select(e == 0, 1.0, powered)
+
+
+def _opaque_color(c) -> mi.Color3f:
+    return dr.opaque(mi.Color3f, [float(c[0]), float(c[1]), float(c[2])])
+
+
+def _opaque(v: float) -> mi.Float:
+    return dr.opaque(mi.Float, float(v))
+
+
+def _vector3(a: np.ndarray, what: str) -> mi.Vector3f:
+    a = np.asarray(a)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{what}: expected an (N, 3) array, got shape {a.shape}")
+    a = np.ascontiguousarray(a.T, dtype=np.float32)
+    return mi.Vector3f(mi.Float(a[0]), mi.Float(a[1]), mi.Float(a[2]))
+
+
+class _LightParams:
+    """One light's values as opaque Dr.Jit scalars, cosines taken once here."""
+
+    def __init__(self, light: Light):
+        x, y, z, w = light.position
+        positional = w != 0.0
+        self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w] if positional else [x, y, z])
+        self.positional = _opaque(1.0 if positional else 0.0)
+        # Directional lights are never attenuated: feed them (1, 0, 0).
+        k = (
+            (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
+            if positional
+            else (1.0, 0.0, 0.0)
+        )
+        self.k0, self.k1, self.k2 = (_opaque(v) for v in k)
+        s = np.asarray(light.spot_direction, dtype=np.float64)
+        s = s / np.linalg.norm(s)
+        self.spot_direction = dr.opaque(mi.Vector3f, [float(v) for v in s])
+        if light.is_spot:
+            # cos computed in float32, as GL implementations store the cutoff's cosine
+            cos_cutoff = float(np.cos(np.float32(math.radians(light.spot_cutoff))))
+            exponent = light.spot_exponent
+        else:
+            cos_cutoff, exponent = -2.0, 0.0  # every direction passes; factor 1
+        self.cos_cutoff = _opaque(cos_cutoff)
+        self.spot_exponent = _opaque(exponent)
+        self.ambient = _opaque_color(light.ambient)
+        self.diffuse = _opaque_color(light.diffuse)
+        self.specular = _opaque_color(light.specular)
+
+
+class _MaterialParams:
+    def __init__(self, m: Material):
+        self.ambient = _opaque_color(m.ambient)
+        self.diffuse = _opaque_color(m.diffuse)
+        self.specular = _opaque_color(m.specular)
+        self.emission = _opaque_color(m.emission)
+        self.shininess = _opaque(m.shininess)
+
+    def select(self, mask, other: _MaterialParams) -> _MaterialParams:
+        """Per-vertex choice: ``other`` where ``mask`` holds, else self."""
+        out = object.__new__(_MaterialParams)
+        for key in ("ambient", "diffuse", "specular", "emission", "shininess"):
+            setattr(out, key, dr.select(mask, getattr(other, key), getattr(self, key)))
+        return out
+
+
+def light_vertices(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    lights: Sequence[Light],
+    material: Material,
+    model: LightModel,
+    *,
+    back_facing: np.ndarray | None = None,
+    back_material: Material | None = None,
+    visibility: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Light N vertices with the fixed-function equation (see the module docstring).
+
+    positions, normals: (N, 3) arrays in eye space (normals are normalised here,
+    as with GL_NORMALIZE).  lights: ``Light``s with eye-space position and spot
+    direction.  back_facing: optional (N,) bools; with ``model.two_side`` those
+    vertices use -n and ``back_material`` (default: ``material``).
+    visibility: optional (N, len(lights)) factors in [0, 1] multiplying each
+    light's diffuse and specular terms (shadow rays; GL itself has none).
+
+    Returns float32 (N, 3) arrays under ``TERMS``: 'emission', 'ambient'
+    (global plus per-light), 'diffuse', 'specular' (all unclamped) and 'total',
+    the colour the pipeline outputs (clamped if ``model.clamp``).
+    """
+    p_eye = _vector3(positions, "positions")
+    n = dr.normalize(_vector3(normals, "normals"))
+    count = dr.width(p_eye)
+    if dr.width(n) != count:
+        raise ValueError(f"normals: {dr.width(n)} rows but positions has {count}")
+    if len(lights) > model.max_lights:
+        raise ValueError(f"lights: {len(lights)} lights but the light model allows {model.max_lights}")
+    if visibility is not None:
+        visibility = np.asarray(visibility, dtype=np.float32)
+        if visibility.shape != (count, len(lights)):
+            raise ValueError(f"visibility: expected shape {(count, len(lights))}, got {visibility.shape}")
+
+    mat = _MaterialParams(material)
+    if model.two_side and back_facing is not None:
+        back_facing = np.asarray(back_facing, dtype=bool).reshape(-1)
+        if back_facing.shape[0] != count:
+            raise ValueError(f"back_facing: expected {count} entries, got {back_facing.shape[0]}")
+        is_back = mi.Bool(back_facing)
+        n = dr.select(is_back, -n, n)
+        mat = mat.select(is_back, _MaterialParams(back_material or material))
+
+    if model.local_viewer:
+        to_eye = dr.normalize(-p_eye)
+    else:
+        to_eye = mi.Vector3f(0.0, 0.0, 1.0)
+
+    ambient = mat.ambient * _opaque_color(model.ambient)
+    diffuse = mi.Color3f(0.0)
+    specular = mi.Color3f(0.0)
+    for i, light in enumerate(lights):
+        L = _LightParams(light)
+        to_light = L.position - L.positional * p_eye
+        dist = dr.norm(to_light)
+        wi = to_light / dist
+        att = dr.rcp(L.k0 + L.k1 * dist + L.k2 * dist * dist)
+        cos_spot = dr.maximum(dr.dot(-wi, L.spot_direction), 0.0)
+        spot = dr.select(cos_spot >= L.cos_cutoff, _pow_gl(cos_spot, L.spot_exponent), 0.0)
+        scale = att * spot
+        n_dot_l = dr.dot(n, wi)
+        if model.specular == "blinn":
+            cos_spec = dr.dot(n, dr.normalize(wi + to_eye))
+        else:
+            cos_spec = dr.dot(2.0 * n_dot_l * n - wi, to_eye)
+        spec = dr.select(n_dot_l > 0, _pow_gl(dr.maximum(cos_spec, 0.0), mat.shininess), 0.0)
+        direct = scale
+        if visibility is not None:
+            direct = scale * mi.Float(visibility[:, i])
+        ambient += scale * mat.ambient * L.ambient
+        diffuse += direct * dr.maximum(n_dot_l, 0.0) * mat.diffuse * L.diffuse
+        specular += direct * spec * mat.specular * L.specular
+
+    emission = mat.emission + mi.Color3f(dr.zeros(mi.Float, count))
+    primary = emission + ambient + diffuse
+    if model.clamp:
+        if model.separate_specular:
+            total = dr.clip(dr.clip(primary, 0.0, 1.0) + dr.clip(specular, 0.0, 1.0), 0.0, 1.0)
+        else:
+            total = dr.clip(primary + specular, 0.0, 1.0)
+    else:
+        total = primary + specular
+
+    outputs = (emission, ambient, diffuse, specular, total)
+    dr.eval(*outputs)  # one fused launch for all five outputs
+    return {name: _to_numpy(value, count) for name, value in zip(TERMS, outputs)}
+
+
+def _to_numpy(c: mi.Color3f, count: int) -> np.ndarray:
+    out = np.empty((count, 3), dtype=np.float32)
+    for k in range(3):
+        out[:, k] = np.broadcast_to(c[k].numpy(), (count,))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Image shading: the kernel applied to a scene's G-buffer
+
+
+def eye_space_lights(scene_lights: Sequence[Light], eye_from_world: np.ndarray) -> list[Light]:
+    """Move world-space lights to eye space, as glLight does with the modelview."""
+    import dataclasses
+
+    out = []
+    for light in scene_lights:
+        position = eye_from_world @ np.asarray(light.position, dtype=np.float64)
+        spot = eye_from_world[:3, :3] @ np.asarray(light.spot_direction, dtype=np.float64)
+        out.append(dataclasses.replace(light, position=tuple(position), spot_direction=tuple(spot)))
+    return out
+
+
+def shade_image(
+    scene,
+    gbuffer=None,
+    *,
+    meshes=None,
+    shading: str | None = None,
+    shadows: bool = False,
+) -> dict[str, np.ndarray]:
+    """Per-term (H, W, 3) float32 images of ``scene`` as the GL pipeline lights it.
+
+    shading: 'fragment' (the kernel runs at each pixel's hit point with the
+    interpolated normal) or 'vertex' (the kernel runs at the mesh vertices and
+    the colours are interpolated across each triangle: Gouraud, perspective
+    correct).  Default: the scene's light model.  shadows: trace a shadow ray
+    per light and shaded point (GL has none; the comparison uses this to
+    isolate shadowing).  Pixels that see no surface are 0.
+    """
+    from bench.camera import eye_from_world, transform_points, transform_vectors
+    from bench.gbuffer import geometry_scene, light_visibility, render_gbuffer, scene_meshes
+
+    model = scene.light_model
+    shading = shading or model.shading
+    if shading not in ("fragment", "vertex"):
+        raise ValueError(f"shading: must be 'fragment' or 'vertex', got {shading!r}")
+    meshes = scene_meshes(scene) if meshes is None else meshes
+    gb = render_gbuffer(scene, meshes) if gbuffer is None else gbuffer
+    view = eye_from_world(scene.camera)
+    lights = eye_space_lights(scene.lights, view)
+    mi_scene = geometry_scene(meshes)[0] if shadows and scene.lights else None
+
+    height, width = gb.shape_index.shape
+    images = {term: np.zeros((height * width, 3), dtype=np.float32) for term in TERMS}
+    shape_index = gb.shape_index.reshape(-1)
+    front = gb.front_facing.reshape(-1)
+    for s, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
+        pix = np.nonzero(shape_index == s)[0]
+        if pix.size == 0:
+            continue
+        kwargs = {"material": shape.material, "model": model, "back_material": shape.back_material}
+        if shading == "fragment":
+            p_world = gb.position.reshape(-1, 3)[pix]
+            n_world = gb.normal.reshape(-1, 3)[pix]
+            vis = light_visibility(mi_scene, p_world, n_world, scene.lights) if mi_scene else None
+            lit = light_vertices(
+                transform_points(view, p_world),
+                transform_vectors(view, n_world),
+                lights,
+                back_facing=~front[pix],
+                visibility=vis,
+                **kwargs,
+            )
+            for term in TERMS:
+                images[term][pix] = lit[term]
+        else:
+            vis = light_visibility(mi_scene, mesh.positions, mesh.normals, scene.lights) if mi_scene else None
+            p_eye = transform_points(view, mesh.positions)
+            n_eye = transform_vectors(view, mesh.normals)
+            sides = [(True, None)]
+            if model.two_side:
+                # GL lights each vertex for both sides and picks per primitive by its facing
+                ones = np.ones(len(p_eye), dtype=bool)
+                sides = [(True, ~ones), (False, ones)]
+            tri = mesh.faces[gb.prim_index.reshape(-1)[pix]]
+            w = gb.barycentric.reshape(-1, 3)[pix][:, :, None]
+            for is_front, back in sides:
+                sel = front[pix] == is_front if model.two_side else np.ones(pix.size, dtype=bool)
+                if not sel.any():
+                    continue
+                lit = light_vertices(p_eye, n_eye, lights, back_facing=back, visibility=vis, **kwargs)
+                for term in TERMS:
+                    images[term][pix[sel]] = (w[sel] * lit[term][tri[sel]]).sum(axis=1)
+    return {term: img.reshape(height, width, 3) for term, img in images.items()}

@@ -1,0 +1,324 @@
+"""Mesa's fixed-function pipeline as an independent oracle for the GL 2.1 lighting equation.
+
+``mesa_light_vertices`` lights vertices with real OpenGL (Mesa through PyOpenGL and
+OSMesa, ``PYOPENGL_PLATFORM=osmesa``) and reads the per-vertex lit colours back
+exactly, with feedback mode (GL 2.1 spec section 5.3): nothing is rasterised, so
+the values are Mesa's float32 vertex-stage results, not 8-bit pixels.  Lighting
+follows GL 2.1 section 2.14.1 (per vertex, eye space, Blinn-Phong half vector).
+
+Importing this module only sets ``PYOPENGL_PLATFORM=osmesa`` when unset; OpenGL is
+imported and the context created on first use, and every failure there (no
+libOSMesa, OpenGL already bound to another platform) is a ``RuntimeError``.
+
+Known Mesa 22.3.6 (llvmpipe) deviation from the spec, measured: with shininess 0
+the specular factor (n . h)^0 should be 1 whenever n . VP > 0.  Mesa gets this
+right for an unattenuated directional light, but for a positional light with
+attenuation, or any spot light, it computes (n . VP)^(n . VP) instead of 1.  Measured
+with n = (0, 0, 1), n . VP = 0.3 and specular 1: Mesa returns 0.3^0.3 = 0.6968 for the
+specular term instead of 1 (error 0.303; the worst case is n . VP = 1/e, 1 - e^(-1/e)
+= 0.308).  Compare against Mesa with shininess > 0 in those cases.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from collections.abc import Sequence
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from bench.scene import Light, LightModel, Material
+
+__all__ = ["mesa_available", "mesa_info", "mesa_light_vertices"]
+
+if "OpenGL.platform" not in sys.modules:
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+BATCH = 16384  # vertices per feedback round trip
+_WINDOW = 1024  # viewport size in pixels (feedback needs no real framebuffer of this size)
+_POINT_RECORD = 8  # GL_POINT_TOKEN, x, y, z, r, g, b, a
+_TRIANGLE_RECORD = 2 + 3 * 7  # GL_POLYGON_TOKEN, 3, then 3 x (x, y, z, r, g, b, a)
+
+_gl: SimpleNamespace | None = None
+
+
+def _load() -> SimpleNamespace:
+    """Import PyOpenGL on the OSMesa platform and create the one OSMesa context."""
+    global _gl
+    if _gl is not None:
+        return _gl
+    if "OpenGL.platform" not in sys.modules:
+        requested = os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        if requested != "osmesa":
+            raise RuntimeError(f"bench.mesa needs PYOPENGL_PLATFORM=osmesa, but it is set to {requested!r}")
+    try:
+        import OpenGL.platform
+        from OpenGL import GL, osmesa
+        from OpenGL.raw.GL.VERSION import GL_1_0, GL_1_1, GL_3_0
+    except Exception as exc:  # a missing libOSMesa surfaces as all sorts of errors
+        raise RuntimeError(f"cannot load PyOpenGL on the OSMesa platform: {exc}") from exc
+    platform = type(OpenGL.platform.PLATFORM)
+    if platform.__module__ != "OpenGL.platform.osmesa":
+        raise RuntimeError(
+            f"OpenGL was already imported with the {platform.__name__} platform; bench.mesa needs OSMesa: "
+            "set PYOPENGL_PLATFORM=osmesa before anything imports OpenGL"
+        )
+    ctx = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+    if not ctx:
+        raise RuntimeError("OSMesaCreateContextExt failed")
+    pixels = np.zeros((4, 4, 4), np.uint8)  # a tiny colour buffer: feedback never rasterises
+    if not osmesa.OSMesaMakeCurrent(ctx, pixels.ctypes.data_as(ctypes.c_void_p), GL.GL_UNSIGNED_BYTE, 4, 4):
+        raise RuntimeError("OSMesaMakeCurrent failed")
+
+    def string(name: int) -> str:
+        value = GL_1_0.glGetString(name)
+        return ctypes.string_at(value).decode() if isinstance(value, int) else (value or b"").decode()
+
+    max_lights = ctypes.c_int(0)
+    GL_1_0.glGetIntegerv(GL.GL_MAX_LIGHTS, ctypes.byref(max_lights))
+    info = {
+        "GL_VENDOR": string(GL.GL_VENDOR),
+        "GL_RENDERER": string(GL.GL_RENDERER),
+        "GL_VERSION": string(GL.GL_VERSION),
+        "GL_MAX_LIGHTS": max_lights.value,
+    }
+    major = ctypes.c_int(0)
+    GL_1_0.glGetIntegerv(GL.GL_MAJOR_VERSION, ctypes.byref(major))
+    extensions = set(string(GL.GL_EXTENSIONS).split()) if major.value < 3 else set()
+    has_clamp = bool(GL_3_0.glClampColor) and (major.value >= 3 or "GL_ARB_color_buffer_float" in extensions)
+    _gl = SimpleNamespace(
+        GL=GL,
+        R=GL_1_0,
+        R11=GL_1_1,
+        R30=GL_3_0,
+        ctx=ctx,
+        pixels=pixels,  # must outlive the context: Mesa renders into it
+        info=info,
+        has_clamp=has_clamp,
+        feedback=np.zeros(BATCH * _TRIANGLE_RECORD, np.float32),  # persistent: GL keeps its address
+    )
+    return _gl
+
+
+def mesa_available() -> bool:
+    """True when the Mesa oracle can run here (PyOpenGL on OSMesa, context created)."""
+    try:
+        _load()
+    except RuntimeError:
+        return False
+    return True
+
+
+def mesa_info() -> dict[str, Any]:
+    """GL_VENDOR, GL_RENDERER, GL_VERSION and GL_MAX_LIGHTS of the OSMesa context."""
+    return dict(_load().info)
+
+
+def _vec4(values: Sequence[float]) -> Any:
+    return (ctypes.c_float * 4)(*(float(v) for v in values))
+
+
+def _set_state(
+    g: SimpleNamespace,
+    lights: Sequence[Light],
+    material: Material,
+    back_material: Material | None,
+    model: LightModel,
+    box: np.ndarray,
+) -> None:
+    """Load matrices, lights (GL 2.1 section 2.14.2), materials and light model from scratch."""
+    GL, R = g.GL, g.R
+    R.glViewport(0, 0, _WINDOW, _WINDOW)
+    R.glMatrixMode(GL.GL_PROJECTION)
+    R.glLoadIdentity()
+    (x0, y0, z0), (x1, y1, z1) = box
+    R.glOrtho(x0, x1, y0, y1, -z1, -z0)  # near/far are distances along -z
+    R.glMatrixMode(GL.GL_MODELVIEW)
+    R.glLoadIdentity()  # positions and spot directions below are eye space as given
+
+    R.glEnable(GL.GL_LIGHTING)
+    R.glEnable(GL.GL_NORMALIZE)
+    R.glDisable(GL.GL_RESCALE_NORMAL)
+    R.glDisable(GL.GL_COLOR_MATERIAL)
+    R.glDisable(GL.GL_CULL_FACE)
+    R.glShadeModel(GL.GL_SMOOTH)  # flat shading would copy the provoking vertex's colour
+    R.glFrontFace(GL.GL_CCW)
+    R.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_FILL)
+
+    for i in range(g.info["GL_MAX_LIGHTS"]):
+        gl_light = GL.GL_LIGHT0 + i
+        if i >= len(lights):
+            R.glDisable(gl_light)
+            continue
+        light = lights[i]
+        R.glEnable(gl_light)
+        R.glLightfv(gl_light, GL.GL_AMBIENT, _vec4(light.ambient))
+        R.glLightfv(gl_light, GL.GL_DIFFUSE, _vec4(light.diffuse))
+        R.glLightfv(gl_light, GL.GL_SPECULAR, _vec4(light.specular))
+        R.glLightfv(gl_light, GL.GL_POSITION, _vec4(light.position))
+        R.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, _vec4((*light.spot_direction, 0.0)))
+        R.glLightf(gl_light, GL.GL_SPOT_EXPONENT, float(light.spot_exponent))
+        R.glLightf(gl_light, GL.GL_SPOT_CUTOFF, float(light.spot_cutoff))
+        R.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, float(light.constant_attenuation))
+        R.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, float(light.linear_attenuation))
+        R.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, float(light.quadratic_attenuation))
+
+    faces = [(GL.GL_FRONT_AND_BACK, material)] if back_material is None else [
+        (GL.GL_FRONT, material),
+        (GL.GL_BACK, back_material),
+    ]
+    for face, mat in faces:
+        R.glMaterialfv(face, GL.GL_AMBIENT, _vec4(mat.ambient))
+        R.glMaterialfv(face, GL.GL_DIFFUSE, _vec4(mat.diffuse))
+        R.glMaterialfv(face, GL.GL_SPECULAR, _vec4(mat.specular))
+        R.glMaterialfv(face, GL.GL_EMISSION, _vec4(mat.emission))
+        R.glMaterialf(face, GL.GL_SHININESS, float(mat.shininess))
+
+    R.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, _vec4(model.ambient))
+    R.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(bool(model.local_viewer)))
+    R.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(bool(model.two_side)))
+    control = GL.GL_SEPARATE_SPECULAR_COLOR if model.separate_specular else GL.GL_SINGLE_COLOR
+    R.glLightModeli(GL.GL_LIGHT_MODEL_COLOR_CONTROL, control)
+    if g.has_clamp:
+        R30 = g.R30
+        R30.glClampColor(R30.GL_CLAMP_VERTEX_COLOR, GL.GL_TRUE if model.clamp else GL.GL_FALSE)
+    elif not model.clamp:
+        raise RuntimeError("unclamped colours need glClampColor (GL 3.0 / ARB_color_buffer_float), which is missing")
+
+
+def _feedback(g: SimpleNamespace, mode: int, verts: np.ndarray, norms: np.ndarray, floats: int) -> np.ndarray:
+    """Draw the float32 arrays in feedback mode; return the filled part of the feedback buffer."""
+    GL, R, R11 = g.GL, g.R, g.R11
+    buf = g.feedback
+    R.glFeedbackBuffer(floats, GL.GL_3D_COLOR, buf)
+    R11.glVertexPointer(3, GL.GL_FLOAT, 0, ctypes.c_void_p(verts.ctypes.data))
+    R11.glNormalPointer(GL.GL_FLOAT, 0, ctypes.c_void_p(norms.ctypes.data))
+    R.glRenderMode(GL.GL_FEEDBACK)
+    try:
+        R11.glDrawArrays(mode, 0, len(verts))
+    finally:
+        written = R.glRenderMode(GL.GL_RENDER)
+    if written < 0:
+        raise RuntimeError(f"feedback buffer overflow ({floats} floats for {len(verts)} vertices)")
+    return buf[:written]
+
+
+def mesa_light_vertices(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    lights: Sequence[Light],
+    material: Material,
+    model: LightModel,
+    *,
+    back_facing: np.ndarray | None = None,
+    back_material: Material | None = None,
+) -> np.ndarray:
+    """Light vertices with Mesa's fixed-function pipeline (GL 2.1 section 2.14.1) and return the lit colours.
+
+    ``positions`` and ``normals`` are (N, 3) eye-space arrays (modelview is the
+    identity, so light positions and spot directions are eye space too); they are
+    rounded to float32, as GL does, and normals are renormalised (GL_NORMALIZE).
+    ``model.specular`` must be 'blinn' (GL has no reflect-Phong); ``model.shading``
+    is ignored.  ``back_material`` defaults to ``material``.
+
+    Returns the (N, 3) float64 RGB primary colours read back with feedback mode
+    (GL_3D_COLOR, section 5.3), clamped to [0, 1] unless ``model.clamp`` is false.
+    With ``model.separate_specular`` this is the primary colour only (emission +
+    ambient + diffuse): the specular sum goes to the secondary colour, which
+    feedback does not return.
+
+    Vertices are drawn as GL_POINTS, which are always front-facing.  With
+    ``back_facing`` (an (N,) bool array) each vertex instead becomes the first
+    vertex of a small triangle wound counter-clockwise (front) or clockwise (back)
+    in window space, so two-sided lighting (section 2.14.1, back material and -n)
+    can be exercised.
+    """
+    if model.specular != "blinn":
+        raise ValueError(f"GL's fixed-function specular is Blinn-Phong; model.specular={model.specular!r} is not")
+    pos = np.asarray(positions, dtype=np.float64)
+    nrm = np.asarray(normals, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] != 3 or nrm.shape != pos.shape:
+        raise ValueError(f"positions and normals must both be (N, 3), got {pos.shape} and {nrm.shape}")
+    if not (np.isfinite(pos).all() and np.isfinite(nrm).all()):
+        raise ValueError("positions and normals must be finite")
+    n = len(pos)
+    facing = None
+    if back_facing is not None:
+        facing = np.asarray(back_facing)
+        if facing.shape != (n,) or facing.dtype != np.bool_:
+            raise ValueError(f"back_facing must be an (N,) bool array, got {facing.dtype} {facing.shape}")
+    g = _load()
+    if len(lights) > g.info["GL_MAX_LIGHTS"]:
+        raise ValueError(f"{len(lights)} lights, but Mesa supports GL_MAX_LIGHTS = {g.info['GL_MAX_LIGHTS']}")
+    out = np.empty((n, 3), np.float64)
+    if n == 0:
+        return out
+
+    pos32 = np.ascontiguousarray(pos, dtype=np.float32)
+    nrm32 = np.ascontiguousarray(nrm, dtype=np.float32)
+    lo = pos32.min(axis=0).astype(np.float64)
+    hi = pos32.max(axis=0).astype(np.float64)
+    scale = max(float(np.abs(pos32).max()), float((hi - lo).max()), 1e-6)
+    delta = 1e-3 * scale  # leg of the helper triangles, in eye units
+    pad = 0.05 * scale + 2.0 * delta  # the ortho box holds every vertex and helper with room to spare
+    box = np.array([lo - pad, hi + pad])
+
+    GL, R = g.GL, g.R
+    _set_state(g, lights, material, back_material, model, box)
+    g.R11.glEnableClientState(GL.GL_VERTEX_ARRAY)
+    g.R11.glEnableClientState(GL.GL_NORMAL_ARRAY)
+    try:
+        for start in range(0, n, BATCH):
+            stop = min(start + BATCH, n)
+            if facing is None:
+                out[start:stop] = _points(g, pos32[start:stop], nrm32[start:stop])
+            else:
+                out[start:stop] = _triangles(g, pos32[start:stop], nrm32[start:stop], facing[start:stop], delta)
+    finally:
+        g.R11.glDisableClientState(GL.GL_VERTEX_ARRAY)
+        g.R11.glDisableClientState(GL.GL_NORMAL_ARRAY)
+    return out
+
+
+def _points(g: SimpleNamespace, verts: np.ndarray, norms: np.ndarray) -> np.ndarray:
+    """Feedback one GL_POINTS batch; parse and check the (token, x, y, z, r, g, b, a) records."""
+    m = len(verts)
+    data = _feedback(g, g.GL.GL_POINTS, verts, norms, m * _POINT_RECORD)
+    if len(data) != m * _POINT_RECORD:
+        raise RuntimeError(f"feedback returned {len(data) / _POINT_RECORD:g} point records for {m} vertices")
+    records = data.reshape(m, _POINT_RECORD)
+    if not (records[:, 0] == float(g.GL.GL_POINT_TOKEN)).all():
+        raise RuntimeError("feedback returned records other than GL_POINT_TOKEN")
+    return records[:, 4:7]
+
+
+def _triangles(g: SimpleNamespace, verts: np.ndarray, norms: np.ndarray, back: np.ndarray, delta: float) -> np.ndarray:
+    """Feedback one batch as GL_TRIANGLES (vertex, then two helpers); return the first vertex's colours.
+
+    Front: (v, v + dx, v + dy) is counter-clockwise in window space; back swaps the helpers.
+    """
+    m = len(verts)
+    dx = np.array([delta, 0.0, 0.0], np.float32)
+    dy = np.array([0.0, delta, 0.0], np.float32)
+    first = np.where(back[:, None], dy, dx)
+    second = np.where(back[:, None], dx, dy)
+    tri = np.ascontiguousarray(np.stack([verts, verts + first, verts + second], axis=1).reshape(-1, 3))
+    tri_n = np.ascontiguousarray(np.repeat(norms, 3, axis=0))
+    data = _feedback(g, g.GL.GL_TRIANGLES, tri, tri_n, m * _TRIANGLE_RECORD)
+    if len(data) != m * _TRIANGLE_RECORD:
+        raise RuntimeError(f"feedback returned {len(data) / _TRIANGLE_RECORD:g} triangle records for {m} triangles")
+    records = data.reshape(m, _TRIANGLE_RECORD)
+    if not ((records[:, 0] == float(g.GL.GL_POLYGON_TOKEN)).all() and (records[:, 1] == 3.0).all()):
+        raise RuntimeError("feedback returned records other than (GL_POLYGON_TOKEN, 3) triangles")
+    corners = records[:, 2:].reshape(m, 3, 7).astype(np.float64)
+    xy = corners[:, :, :2]
+    e1, e2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
+    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    if not ((area < 0.0) == back).all() or not (area != 0.0).all():
+        raise RuntimeError("feedback triangles do not have the requested window-space winding")
+    if not ((xy.sum(axis=2)[:, 0:1] < xy.sum(axis=2)[:, 1:]).all()):
+        raise RuntimeError("feedback reordered the triangle vertices; cannot tell the lit vertex from its helpers")
+    return corners[:, 0, 3:6]

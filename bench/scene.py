@@ -1,0 +1,465 @@
+"""The scene data model: cameras, lights, materials and shapes in OpenGL terms.
+
+Scenes are TOML files (see ``scenes/`` and the README for the format).  Every
+field name follows the OpenGL 2.1 fixed-function state it stands for, and every
+default is OpenGL's own:
+
+* ``Light`` defaults are GL_LIGHT0's: position (0, 0, 1, 0) (directional, from
+  +z), ambient black, diffuse and specular white, spot direction (0, 0, -1),
+  exponent 0, cutoff 180 (no spot), attenuation (1, 0, 0).
+* ``Material`` defaults: ambient 0.2, diffuse 0.8, specular 0, emission 0,
+  shininess 0.
+* ``LightModel`` defaults: global ambient 0.2, infinite viewer, one-sided,
+  single colour, clamped colours, Blinn-Phong specular, per-fragment shading
+  and at most 8 lights (GL_MAX_LIGHTS).
+
+Light positions and spot directions in a scene file are given in world space,
+as if set with glLight after the camera transform; ``bench.gl`` moves them to
+eye space.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+Color = tuple[float, float, float, float]
+
+MAX_LIGHTS = 8  # GL_MAX_LIGHTS of the reference implementation (Mesa)
+SHAPE_TYPES = ("sphere", "rectangle", "cube", "mesh", "teapot")
+NORMAL_MODES = ("face", "vertex", "area", "analytic", "file")
+
+
+class SceneError(ValueError):
+    """A scene file or scene value is invalid; the message names file and key."""
+
+
+def _color(value: Any, what: str = "colour") -> Color:
+    """Turn 3 or 4 numbers into an RGBA tuple (alpha defaults to 1, as in GL)."""
+    try:
+        comps = [float(c) for c in value]
+    except TypeError:
+        raise SceneError(f"{what}: expected 3 or 4 numbers, got {value!r}") from None
+    if len(comps) == 3:
+        comps.append(1.0)
+    if len(comps) != 4 or not all(math.isfinite(c) for c in comps):
+        raise SceneError(f"{what}: expected 3 or 4 finite numbers, got {value!r}")
+    return (comps[0], comps[1], comps[2], comps[3])
+
+
+def _vec(value: Any, n: int, what: str) -> tuple[float, ...]:
+    try:
+        comps = tuple(float(c) for c in value)
+    except TypeError:
+        raise SceneError(f"{what}: expected {n} numbers, got {value!r}") from None
+    if len(comps) != n or not all(math.isfinite(c) for c in comps):
+        raise SceneError(f"{what}: expected {n} finite numbers, got {value!r}")
+    return comps
+
+
+@dataclass(frozen=True)
+class Light:
+    """One GL light source (glLight parameters), position in world space.
+
+    ``position`` is homogeneous: w = 0 is a directional light shining from
+    direction xyz, w != 0 a positional light at xyz / w.  ``spot_cutoff`` is in
+    degrees, in [0, 90] or exactly 180 (no spot).
+    """
+
+    position: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 0.0)
+    ambient: Color = (0.0, 0.0, 0.0, 1.0)
+    diffuse: Color = (1.0, 1.0, 1.0, 1.0)
+    specular: Color = (1.0, 1.0, 1.0, 1.0)
+    spot_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    spot_exponent: float = 0.0
+    spot_cutoff: float = 180.0
+    constant_attenuation: float = 1.0
+    linear_attenuation: float = 0.0
+    quadratic_attenuation: float = 0.0
+
+    def __post_init__(self) -> None:
+        pos = _vec(self.position, 4, "position")
+        object.__setattr__(self, "position", pos)
+        for name in ("ambient", "diffuse", "specular"):
+            object.__setattr__(self, name, _color(getattr(self, name), name))
+        spot = _vec(self.spot_direction, 3, "spot_direction")
+        object.__setattr__(self, "spot_direction", spot)
+        if math.hypot(*spot) == 0.0:
+            raise SceneError("spot_direction: must not be the zero vector")
+        if not 0.0 <= self.spot_exponent <= 128.0:
+            raise SceneError(f"spot_exponent: must be in [0, 128], got {self.spot_exponent}")
+        if not (0.0 <= self.spot_cutoff <= 90.0 or self.spot_cutoff == 180.0):
+            raise SceneError(f"spot_cutoff: must be in [0, 90] or exactly 180, got {self.spot_cutoff}")
+        atts = (self.constant_attenuation, self.linear_attenuation, self.quadratic_attenuation)
+        if any(not math.isfinite(a) or a < 0.0 for a in atts):
+            raise SceneError(f"attenuation: must be finite and >= 0, got {atts}")
+        if all(a == 0.0 for a in atts):
+            raise SceneError("attenuation: constant, linear and quadratic are all zero (1/0 everywhere)")
+
+    @property
+    def is_directional(self) -> bool:
+        return self.position[3] == 0.0
+
+    @property
+    def is_spot(self) -> bool:
+        return self.spot_cutoff != 180.0
+
+
+@dataclass(frozen=True)
+class Material:
+    """A GL material (glMaterial parameters); shininess in [0, 128]."""
+
+    ambient: Color = (0.2, 0.2, 0.2, 1.0)
+    diffuse: Color = (0.8, 0.8, 0.8, 1.0)
+    specular: Color = (0.0, 0.0, 0.0, 1.0)
+    emission: Color = (0.0, 0.0, 0.0, 1.0)
+    shininess: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for key in ("ambient", "diffuse", "specular", "emission"):
+            object.__setattr__(self, key, _color(getattr(self, key), key))
+        if not (math.isfinite(self.shininess) and 0.0 <= self.shininess <= 128.0):
+            raise SceneError(f"shininess: must be in [0, 128], got {self.shininess}")
+
+
+@dataclass(frozen=True)
+class LightModel:
+    """glLightModel state plus the testbench's choice of specular and shading.
+
+    ``specular`` is ``'blinn'`` (the GL 2.1 half-vector equation) or
+    ``'phong'`` (the lecture's reflect(-l, n) . v); ``shading`` is
+    ``'fragment'`` (per-pixel, as the lecture's shader) or ``'vertex'``
+    (fixed-function Gouraud).  ``max_lights`` lifts GL_MAX_LIGHTS.
+    """
+
+    ambient: Color = (0.2, 0.2, 0.2, 1.0)
+    local_viewer: bool = False
+    two_side: bool = False
+    separate_specular: bool = False
+    clamp: bool = True
+    specular: str = "blinn"
+    shading: str = "fragment"
+    max_lights: int = MAX_LIGHTS
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ambient", _color(self.ambient, "ambient"))
+        if self.specular not in ("blinn", "phong"):
+            raise SceneError(f"specular: must be 'blinn' or 'phong', got {self.specular!r}")
+        if self.shading not in ("fragment", "vertex"):
+            raise SceneError(f"shading: must be 'fragment' or 'vertex', got {self.shading!r}")
+        if isinstance(self.max_lights, bool) or not isinstance(self.max_lights, int) or self.max_lights < 1:
+            raise SceneError(f"max_lights: must be an integer >= 1, got {self.max_lights!r}")
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A gluLookAt + gluPerspective camera; ``fov`` is the vertical angle in degrees."""
+
+    eye: tuple[float, float, float] = (0.0, 0.0, 5.0)
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov: float = 45.0
+    resolution: tuple[int, int] = (128, 128)  # width, height in pixels
+
+    def __post_init__(self) -> None:
+        for key in ("eye", "target", "up"):
+            object.__setattr__(self, key, _vec(getattr(self, key), 3, key))
+        if not 0.0 < self.fov < 180.0:
+            raise SceneError(f"fov: must be in (0, 180) degrees, got {self.fov}")
+        res = tuple(self.resolution)
+        if len(res) != 2 or not all(isinstance(r, int) and not isinstance(r, bool) and 1 <= r <= 16384 for r in res):
+            raise SceneError(f"resolution: expected [width, height], integers in [1, 16384], got {self.resolution!r}")
+        object.__setattr__(self, "resolution", res)
+        forward = [t - e for t, e in zip(self.target, self.eye)]
+        if math.hypot(*forward) == 0.0:
+            raise SceneError("target: must differ from eye")
+        cross = (
+            forward[1] * self.up[2] - forward[2] * self.up[1],
+            forward[2] * self.up[0] - forward[0] * self.up[2],
+            forward[0] * self.up[1] - forward[1] * self.up[0],
+        )
+        if math.hypot(*cross) < 1e-9 * math.hypot(*forward) * max(math.hypot(*self.up), 1e-300):
+            raise SceneError("up: must not be parallel to the viewing direction")
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A shape, tessellated into triangles for both the GL and the Mitsuba side.
+
+    Canonical geometry before ``translate``/``rotate``/``scale``:
+    ``sphere`` of ``radius`` at the origin, tessellated like gluSphere with
+    ``slices`` x ``stacks``; ``rectangle`` [-1, 1]^2 in the xy plane facing +z;
+    ``cube`` [-1, 1]^3; ``teapot`` the Utah teapot (y up, Bezier patches
+    tessellated ``subdivisions`` x ``subdivisions``); ``mesh`` an OBJ or PLY
+    file (``filename``, relative to the scene file).  ``rotate`` is
+    (axis x, axis y, axis z, angle in degrees).  ``normals`` picks the normals:
+    'face', 'vertex' (normalised sum of adjacent unit face normals), 'area'
+    (area-weighted), 'analytic' (sphere, teapot) or 'file' (mesh); empty means
+    the shape's default.
+    """
+
+    type: str
+    material: Material = field(default_factory=Material)
+    back_material: Material | None = None
+    name: str = ""
+    radius: float = 1.0
+    slices: int = 32
+    stacks: int = 16
+    subdivisions: int = 8
+    filename: str = ""
+    normals: str = ""
+    translate: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotate: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 0.0)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.type not in SHAPE_TYPES:
+            raise SceneError(f"type: must be one of {', '.join(SHAPE_TYPES)}, got {self.type!r}")
+        if self.normals and self.normals not in NORMAL_MODES:
+            raise SceneError(f"normals: must be one of {', '.join(NORMAL_MODES)}, got {self.normals!r}")
+        if self.normals == "analytic" and self.type not in ("sphere", "teapot"):
+            raise SceneError(f"normals: 'analytic' exists for sphere and teapot only, not {self.type}")
+        if self.normals == "file" and self.type != "mesh":
+            raise SceneError("normals: 'file' exists for mesh shapes only")
+        if self.type == "mesh" and not self.filename:
+            raise SceneError("filename: a mesh shape needs an OBJ or PLY file")
+        if not (math.isfinite(self.radius) and self.radius > 0.0):
+            raise SceneError(f"radius: must be > 0, got {self.radius}")
+        for key, lo in (("slices", 3), ("stacks", 2), ("subdivisions", 1)):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= 4096:
+                raise SceneError(f"{key}: must be an integer in [{lo}, 4096], got {v!r}")
+        object.__setattr__(self, "translate", _vec(self.translate, 3, "translate"))
+        rot = _vec(self.rotate, 4, "rotate")
+        if rot[3] != 0.0 and math.hypot(*rot[:3]) == 0.0:
+            raise SceneError("rotate: the rotation axis must not be the zero vector")
+        object.__setattr__(self, "rotate", rot)
+        scale = self.scale
+        if isinstance(scale, (int, float)):
+            scale = (scale, scale, scale)
+        scale = _vec(scale, 3, "scale")
+        if any(s == 0.0 for s in scale):
+            raise SceneError(f"scale: components must be non-zero, got {scale}")
+        object.__setattr__(self, "scale", scale)
+
+    @property
+    def normal_mode(self) -> str:
+        """The normals actually used: the explicit choice or the shape's default."""
+        if self.normals:
+            return self.normals
+        return {"sphere": "analytic", "teapot": "vertex", "mesh": "vertex"}.get(self.type, "face")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A whole scene: camera, lights (world space), light model and shapes."""
+
+    name: str
+    camera: Camera = field(default_factory=Camera)
+    lights: tuple[Light, ...] = ()
+    light_model: LightModel = field(default_factory=LightModel)
+    shapes: tuple[Shape, ...] = ()
+    description: str = ""
+    path: Path | None = None  # the file it came from; mesh filenames are relative to it
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lights", tuple(self.lights))
+        object.__setattr__(self, "shapes", tuple(self.shapes))
+        if len(self.lights) > self.light_model.max_lights:
+            raise SceneError(
+                f"lights: {len(self.lights)} lights but the light model allows {self.light_model.max_lights} "
+                "(GL_MAX_LIGHTS); raise light_model.max_lights to lift the limit"
+            )
+
+
+# ---------------------------------------------------------------------------
+# Loading TOML scene files
+
+
+@cache
+def gl_materials() -> dict[str, Material]:
+    """The classic table of 24 OpenGL materials (emerald ... yellow rubber), by name."""
+    text = (resources.files("bench") / "data" / "gl-materials.json").read_text()
+    table = {}
+    for entry in json.loads(text)["materials"]:
+        table[entry["name"]] = Material(
+            ambient=entry["ambient"],
+            diffuse=entry["diffuse"],
+            specular=entry["specular"],
+            shininess=entry["shininess"],
+            name=entry["name"],
+        )
+    return table
+
+
+_TOP_KEYS = {"name", "description", "camera", "light_model", "lights", "materials", "shapes"}
+_MATERIAL_KEYS = {f.name for f in dataclasses.fields(Material)} | {"base"}
+
+
+class _Reader:
+    """Checks one TOML table against a dataclass, naming file and key on errors."""
+
+    def __init__(self, path: Path | str):
+        self.path = path
+
+    def fail(self, key: str, message: str) -> SceneError:
+        return SceneError(f"{self.path}: {key}: {message}")
+
+    def table(self, value: Any, key: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table, got {type(value).__name__}")
+        return value
+
+    def build(self, cls: type, data: dict, key: str, allowed: set[str] | None = None, **extra: Any) -> Any:
+        """Construct ``cls`` from ``data``; unknown keys and wrong types name ``key.sub``."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        allowed = set(fields) if allowed is None else allowed
+        kwargs = {}
+        for name, value in data.items():
+            if name not in allowed:
+                raise self.fail(f"{key}.{name}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            if name in fields:
+                kwargs[name] = self._typed(value, fields[name], f"{key}.{name}")
+        kwargs.update(extra)
+        try:
+            return cls(**kwargs)
+        except SceneError as err:
+            # The dataclass names the field; prefix file and table.
+            raise SceneError(f"{self.path}: {key}.{err}") from None
+
+    def _typed(self, value: Any, f: dataclasses.Field, key: str) -> Any:
+        ann = str(f.type)
+        if ann == "bool":
+            if not isinstance(value, bool):
+                raise self.fail(key, f"expected true or false, got {value!r}")
+        elif ann == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self.fail(key, f"expected an integer, got {value!r}")
+        elif ann == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.fail(key, f"expected a number, got {value!r}")
+            value = float(value)
+        elif ann == "str":
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a string, got {value!r}")
+        elif ann.startswith("tuple") or ann == "Color":
+            def number(c: Any) -> bool:
+                return isinstance(c, (int, float)) and not isinstance(c, bool)
+
+            scalar_scale = f.name == "scale" and number(value)
+            if not scalar_scale and (not isinstance(value, list) or not all(number(c) for c in value)):
+                raise self.fail(key, f"expected a list of numbers, got {value!r}")
+        return value
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a TOML scene file.
+
+    Raises ``SceneError`` (one line, naming the file and the key) for a
+    missing or malformed file, unknown keys, wrong types and values outside
+    OpenGL's ranges.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise SceneError(f"{path}: cannot read: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{path}: malformed TOML: {err}") from None
+    return scene_from_dict(data, path)
+
+
+def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
+    """Build a ``Scene`` from already-parsed TOML data (see ``load_scene``)."""
+    r = _Reader(path)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise r.fail(key, f"unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    name = data.get("name", Path(path).stem)
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", f"expected a non-empty string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise r.fail("description", "expected a string")
+
+    camera = r.build(Camera, r.table(data.get("camera", {}), "camera"), "camera")
+    model = r.build(LightModel, r.table(data.get("light_model", {}), "light_model"), "light_model")
+
+    lights_data = data.get("lights", [])
+    if not isinstance(lights_data, list):
+        raise r.fail("lights", "expected an array of tables ([[lights]])")
+    lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
+    if len(lights) > model.max_lights:
+        raise r.fail(
+            "lights",
+            f"{len(lights)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
+            "set light_model.max_lights to lift the limit",
+        )
+
+    named = dict(gl_materials())
+    for mname, mdata in r.table(data.get("materials", {}), "materials").items():
+        named[mname] = _material(r, mdata, f"materials.{mname}", named, mname)
+
+    shapes_data = data.get("shapes", [])
+    if not isinstance(shapes_data, list) or not shapes_data:
+        raise r.fail("shapes", "expected at least one [[shapes]] table")
+    shapes = []
+    for i, sdata in enumerate(shapes_data):
+        key = f"shapes[{i}]"
+        sdata = dict(r.table(sdata, key))
+        extra = {}
+        for mkey in ("material", "back_material"):
+            if mkey in sdata:
+                extra[mkey] = _material(r, sdata.pop(mkey), f"{key}.{mkey}", named, "")
+        if "type" not in sdata:
+            raise r.fail(f"{key}.type", f"missing (one of {', '.join(SHAPE_TYPES)})")
+        shape = r.build(Shape, sdata, key, **extra)
+        if shape.type == "mesh":
+            mesh_path = Path(shape.filename)
+            if not mesh_path.is_absolute():
+                mesh_path = Path(path).parent / mesh_path
+            if not mesh_path.is_file():
+                raise r.fail(f"{key}.filename", f"mesh file not found: {mesh_path}")
+        shapes.append(shape)
+    return Scene(
+        name=name,
+        camera=camera,
+        lights=lights,
+        light_model=model,
+        shapes=tuple(shapes),
+        description=description,
+        path=Path(path),
+    )
+
+
+def _material(r: _Reader, value: Any, key: str, named: dict[str, Material], name: str) -> Material:
+    """A material given by name (the GL table or [materials]) or inline, optionally based on a named one."""
+    if isinstance(value, str):
+        if value not in named:
+            raise r.fail(key, f"unknown material {value!r} (known: {', '.join(sorted(named))})")
+        return named[value]
+    data = dict(r.table(value, key))
+    base = Material()
+    if "base" in data:
+        base_name = data.pop("base")
+        if not isinstance(base_name, str) or base_name not in named:
+            raise r.fail(f"{key}.base", f"unknown material {base_name!r}")
+        base = named[base_name]
+    for k in data:
+        if k not in _MATERIAL_KEYS or k == "name":
+            raise r.fail(f"{key}.{k}", f"unknown key (allowed: {', '.join(sorted(_MATERIAL_KEYS - {'name'}))})")
+    merged = {f.name: getattr(base, f.name) for f in dataclasses.fields(Material)}
+    checked = r.build(Material, data, key, allowed=_MATERIAL_KEYS, name=name or base.name)
+    merged.update({k: getattr(checked, k) for k in data})
+    merged["name"] = name or base.name
+    return Material(**merged)
