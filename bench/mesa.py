@@ -7,16 +7,25 @@ the values are Mesa's float32 vertex-stage results, not 8-bit pixels.  Lighting
 follows GL 2.1 section 2.14.1 (per vertex, eye space, Blinn-Phong half vector).
 
 Importing this module only sets ``PYOPENGL_PLATFORM=osmesa`` when unset; OpenGL is
-imported and the context created on first use, and every failure there (no
-libOSMesa, OpenGL already bound to another platform) is a ``RuntimeError``.
+imported and the one private OSMesa context created on first use, and every failure
+there (no libOSMesa, OpenGL already bound to another platform) is a ``RuntimeError``
+(``mesa_available()`` tells beforehand).  Each call makes that context current and
+does not restore a context the caller had current.
 
-Known Mesa 22.3.6 (llvmpipe) deviation from the spec, measured: with shininess 0
-the specular factor (n . h)^0 should be 1 whenever n . VP > 0.  Mesa gets this
-right for an unattenuated directional light, but for a positional light with
-attenuation, or any spot light, it computes (n . VP)^(n . VP) instead of 1.  Measured
-with n = (0, 0, 1), n . VP = 0.3 and specular 1: Mesa returns 0.3^0.3 = 0.6968 for the
-specular term instead of 1 (error 0.303; the worst case is n . VP = 1/e, 1 - e^(-1/e)
-= 0.308).  Compare against Mesa with shininess > 0 in those cases.
+Accuracy (measured against a float64 evaluation of section 2.14.1 on the same
+float32-rounded inputs, 1 to 8 directional/point/spot lights): max abs error 6e-6
+for shininess <= 10 and 2.6e-5 for shininess 128 (unclamped colours up to ~2);
+rtol 2e-5 with atol 1e-5 held everywhere.
+
+Known Mesa 22.3.6 (llvmpipe) bug, measured: with shininess 0 the specular factor
+(n . h)^0 must be 1 wherever n . VP > 0.  Mesa gets 1 for lights without
+attenuation or spot (directional, or positional with attenuation (1, 0, 0)), but
+for a positional light with any other attenuation, or any spot light (directional
+ones included), it uses (n . VP)^(n . VP) instead.  With n = (0, 0, 1), n . VP = 0.3
+and white specular, a spot light (cutoff 90) gives 0.6968 = 0.3^0.3 instead of 1 and
+a positional light with attenuation (2, 0, 0) 0.3484 instead of 0.5; the factor's
+error peaks at 1 - e^(-1/e) = 0.308 at n . VP = 1/e.  Compare with shininess > 0
+there (shininess 1e-3 is already right).
 """
 
 from __future__ import annotations
@@ -56,8 +65,6 @@ def _load() -> SimpleNamespace:
             raise RuntimeError(f"bench.mesa needs PYOPENGL_PLATFORM=osmesa, but it is set to {requested!r}")
     try:
         import OpenGL.platform
-        from OpenGL import GL, osmesa
-        from OpenGL.raw.GL.VERSION import GL_1_0, GL_1_1, GL_3_0
     except Exception as exc:  # a missing libOSMesa surfaces as all sorts of errors
         raise RuntimeError(f"cannot load PyOpenGL on the OSMesa platform: {exc}") from exc
     platform = type(OpenGL.platform.PLATFORM)
@@ -66,12 +73,16 @@ def _load() -> SimpleNamespace:
             f"OpenGL was already imported with the {platform.__name__} platform; bench.mesa needs OSMesa: "
             "set PYOPENGL_PLATFORM=osmesa before anything imports OpenGL"
         )
+    try:
+        from OpenGL import GL, osmesa
+        from OpenGL.raw.GL.VERSION import GL_1_0, GL_1_1, GL_3_0
+    except Exception as exc:
+        raise RuntimeError(f"cannot load PyOpenGL on the OSMesa platform: {exc}") from exc
     ctx = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
     if not ctx:
         raise RuntimeError("OSMesaCreateContextExt failed")
     pixels = np.zeros((4, 4, 4), np.uint8)  # a tiny colour buffer: feedback never rasterises
-    if not osmesa.OSMesaMakeCurrent(ctx, pixels.ctypes.data_as(ctypes.c_void_p), GL.GL_UNSIGNED_BYTE, 4, 4):
-        raise RuntimeError("OSMesaMakeCurrent failed")
+    _make_current(osmesa, GL, ctx, pixels)
 
     def string(name: int) -> str:
         value = GL_1_0.glGetString(name)
@@ -95,12 +106,25 @@ def _load() -> SimpleNamespace:
         R11=GL_1_1,
         R30=GL_3_0,
         ctx=ctx,
+        osmesa=osmesa,
         pixels=pixels,  # must outlive the context: Mesa renders into it
         info=info,
         has_clamp=has_clamp,
         feedback=np.zeros(BATCH * _TRIANGLE_RECORD, np.float32),  # persistent: GL keeps its address
     )
     return _gl
+
+
+def _make_current(osmesa: Any, GL: Any, ctx: Any, pixels: np.ndarray) -> None:
+    if not osmesa.OSMesaMakeCurrent(ctx, pixels.ctypes.data_as(ctypes.c_void_p), GL.GL_UNSIGNED_BYTE, 4, 4):
+        raise RuntimeError("OSMesaMakeCurrent failed")
+
+
+def _current() -> SimpleNamespace:
+    """The oracle's context, made current (other code in the process may have made its own OSMesa context current)."""
+    g = _load()
+    _make_current(g.osmesa, g.GL, g.ctx, g.pixels)
+    return g
 
 
 def mesa_available() -> bool:
@@ -113,7 +137,7 @@ def mesa_available() -> bool:
 
 
 def mesa_info() -> dict[str, Any]:
-    """GL_VENDOR, GL_RENDERER, GL_VERSION and GL_MAX_LIGHTS of the OSMesa context."""
+    """GL_VENDOR, GL_RENDERER, GL_VERSION (glGetString, GL 2.1 section 6.1.11) and GL_MAX_LIGHTS of the context."""
     return dict(_load().info)
 
 
@@ -166,10 +190,10 @@ def _set_state(
         R.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, float(light.linear_attenuation))
         R.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, float(light.quadratic_attenuation))
 
-    faces = [(GL.GL_FRONT_AND_BACK, material)] if back_material is None else [
-        (GL.GL_FRONT, material),
-        (GL.GL_BACK, back_material),
-    ]
+    if back_material is None:
+        faces = [(GL.GL_FRONT_AND_BACK, material)]
+    else:
+        faces = [(GL.GL_FRONT, material), (GL.GL_BACK, back_material)]
     for face, mat in faces:
         R.glMaterialfv(face, GL.GL_AMBIENT, _vec4(mat.ambient))
         R.glMaterialfv(face, GL.GL_DIFFUSE, _vec4(mat.diffuse))
@@ -192,6 +216,8 @@ def _set_state(
 def _feedback(g: SimpleNamespace, mode: int, verts: np.ndarray, norms: np.ndarray, floats: int) -> np.ndarray:
     """Draw the float32 arrays in feedback mode; return the filled part of the feedback buffer."""
     GL, R, R11 = g.GL, g.R, g.R11
+    if len(g.feedback) < floats:  # only when BATCH was raised after the context was made
+        g.feedback = np.zeros(floats, np.float32)
     buf = g.feedback
     R.glFeedbackBuffer(floats, GL.GL_3D_COLOR, buf)
     R11.glVertexPointer(3, GL.GL_FLOAT, 0, ctypes.c_void_p(verts.ctypes.data))
@@ -220,7 +246,8 @@ def mesa_light_vertices(
 
     ``positions`` and ``normals`` are (N, 3) eye-space arrays (modelview is the
     identity, so light positions and spot directions are eye space too); they are
-    rounded to float32, as GL does, and normals are renormalised (GL_NORMALIZE).
+    rounded to float32, as GL does, and normals are renormalised (GL_NORMALIZE; a
+    zero normal lights as n = 0: emission and ambient only).
     ``model.specular`` must be 'blinn' (GL has no reflect-Phong); ``model.shading``
     is ignored.  ``back_material`` defaults to ``material``.
 
@@ -238,35 +265,35 @@ def mesa_light_vertices(
     """
     if model.specular != "blinn":
         raise ValueError(f"GL's fixed-function specular is Blinn-Phong; model.specular={model.specular!r} is not")
-    pos = np.asarray(positions, dtype=np.float64)
-    nrm = np.asarray(normals, dtype=np.float64)
-    if pos.ndim != 2 or pos.shape[1] != 3 or nrm.shape != pos.shape:
-        raise ValueError(f"positions and normals must both be (N, 3), got {pos.shape} and {nrm.shape}")
-    if not (np.isfinite(pos).all() and np.isfinite(nrm).all()):
-        raise ValueError("positions and normals must be finite")
-    n = len(pos)
+    pos32 = np.ascontiguousarray(positions, dtype=np.float32)  # what GL sees: float32 vertex arrays
+    nrm32 = np.ascontiguousarray(normals, dtype=np.float32)
+    if pos32.ndim != 2 or pos32.shape[1] != 3 or nrm32.shape != pos32.shape:
+        raise ValueError(f"positions and normals must both be (N, 3), got {pos32.shape} and {nrm32.shape}")
+    n = len(pos32)
     facing = None
     if back_facing is not None:
         facing = np.asarray(back_facing)
         if facing.shape != (n,) or facing.dtype != np.bool_:
             raise ValueError(f"back_facing must be an (N,) bool array, got {facing.dtype} {facing.shape}")
-    g = _load()
+    g = _current()
     if len(lights) > g.info["GL_MAX_LIGHTS"]:
         raise ValueError(f"{len(lights)} lights, but Mesa supports GL_MAX_LIGHTS = {g.info['GL_MAX_LIGHTS']}")
     out = np.empty((n, 3), np.float64)
     if n == 0:
         return out
 
-    pos32 = np.ascontiguousarray(pos, dtype=np.float32)
-    nrm32 = np.ascontiguousarray(nrm, dtype=np.float32)
-    lo = pos32.min(axis=0).astype(np.float64)
-    hi = pos32.max(axis=0).astype(np.float64)
-    scale = max(float(np.abs(pos32).max()), float((hi - lo).max()), 1e-6)
+    # per column: numpy's min(axis=0) over an (N, 3) array is ~20x slower than three strided reductions
+    lo = np.array([pos32[:, i].min() for i in range(3)], np.float64)
+    hi = np.array([pos32[:, i].max() for i in range(3)], np.float64)
+    # min/max propagate NaN and inf; a float64 sum catches them in the normals without overflowing
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and np.isfinite(nrm32.sum(dtype=np.float64))):
+        raise ValueError("positions and normals must be finite (in float32)")
+    scale = max(float(np.abs(lo).max()), float(np.abs(hi).max()), float((hi - lo).max()), 1e-6)
     delta = 1e-3 * scale  # leg of the helper triangles, in eye units
     pad = 0.05 * scale + 2.0 * delta  # the ortho box holds every vertex and helper with room to spare
     box = np.array([lo - pad, hi + pad])
 
-    GL, R = g.GL, g.R
+    GL = g.GL
     _set_state(g, lights, material, back_material, model, box)
     g.R11.glEnableClientState(GL.GL_VERTEX_ARRAY)
     g.R11.glEnableClientState(GL.GL_NORMAL_ARRAY)
@@ -301,24 +328,27 @@ def _triangles(g: SimpleNamespace, verts: np.ndarray, norms: np.ndarray, back: n
     Front: (v, v + dx, v + dy) is counter-clockwise in window space; back swaps the helpers.
     """
     m = len(verts)
-    dx = np.array([delta, 0.0, 0.0], np.float32)
-    dy = np.array([0.0, delta, 0.0], np.float32)
-    first = np.where(back[:, None], dy, dx)
-    second = np.where(back[:, None], dx, dy)
-    tri = np.ascontiguousarray(np.stack([verts, verts + first, verts + second], axis=1).reshape(-1, 3))
-    tri_n = np.ascontiguousarray(np.repeat(norms, 3, axis=0))
-    data = _feedback(g, g.GL.GL_TRIANGLES, tri, tri_n, m * _TRIANGLE_RECORD)
+    to_back = np.float32(delta) * back.astype(np.float32)  # delta where back-facing, else 0
+    to_front = np.float32(delta) - to_back
+    tri = np.repeat(verts[:, None, :], 3, axis=1)  # (m, 3 corners, xyz)
+    tri[:, 1, 0] += to_front
+    tri[:, 1, 1] += to_back
+    tri[:, 2, 0] += to_back
+    tri[:, 2, 1] += to_front
+    tri_n = np.repeat(norms, 3, axis=0)
+    data = _feedback(g, g.GL.GL_TRIANGLES, tri.reshape(-1, 3), tri_n, m * _TRIANGLE_RECORD)
     if len(data) != m * _TRIANGLE_RECORD:
         raise RuntimeError(f"feedback returned {len(data) / _TRIANGLE_RECORD:g} triangle records for {m} triangles")
     records = data.reshape(m, _TRIANGLE_RECORD)
     if not ((records[:, 0] == float(g.GL.GL_POLYGON_TOKEN)).all() and (records[:, 1] == 3.0).all()):
         raise RuntimeError("feedback returned records other than (GL_POLYGON_TOKEN, 3) triangles")
-    corners = records[:, 2:].reshape(m, 3, 7).astype(np.float64)
-    xy = corners[:, :, :2]
-    e1, e2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
-    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    if not ((area < 0.0) == back).all() or not (area != 0.0).all():
-        raise RuntimeError("feedback triangles do not have the requested window-space winding")
-    if not ((xy.sum(axis=2)[:, 0:1] < xy.sum(axis=2)[:, 1:]).all()):
-        raise RuntimeError("feedback reordered the triangle vertices; cannot tell the lit vertex from its helpers")
+    corners = records[:, 2:].reshape(m, 3, 7)
+    x0, x1, x2 = corners[:, 0, 0], corners[:, 1, 0], corners[:, 2, 0]
+    y0, y1, y2 = corners[:, 0, 1], corners[:, 1, 1], corners[:, 2, 1]
+    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)  # > 0: counter-clockwise in window space
+    if not (np.where(back, -area, area) > 0.0).all():
+        raise RuntimeError("feedback triangles are degenerate or do not have the requested winding")
+    s0 = x0 + y0  # the lit vertex is the corner with the smallest x + y; its helpers lie +x and +y of it
+    if not ((s0 < x1 + y1) & (s0 < x2 + y2)).all():
+        raise RuntimeError("feedback reordered the triangle corners; cannot tell the lit vertex from its helpers")
     return corners[:, 0, 3:6]

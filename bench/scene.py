@@ -97,11 +97,12 @@ class Light:
             raise SceneError(f"spot_exponent: must be in [0, 128], got {self.spot_exponent}")
         if not (0.0 <= self.spot_cutoff <= 90.0 or self.spot_cutoff == 180.0):
             raise SceneError(f"spot_cutoff: must be in [0, 90] or exactly 180, got {self.spot_cutoff}")
-        atts = (self.constant_attenuation, self.linear_attenuation, self.quadratic_attenuation)
-        if any(not math.isfinite(a) or a < 0.0 for a in atts):
-            raise SceneError(f"attenuation: must be finite and >= 0, got {atts}")
-        if all(a == 0.0 for a in atts):
-            raise SceneError("attenuation: constant, linear and quadratic are all zero (1/0 everywhere)")
+        atts = {k: getattr(self, k) for k in ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")}
+        for key, a in atts.items():
+            if not (math.isfinite(a) and a >= 0.0):
+                raise SceneError(f"{key}: must be finite and >= 0, got {a}")
+        if all(a == 0.0 for a in atts.values()):
+            raise SceneError("constant_attenuation: constant, linear and quadratic attenuation are all zero (1/0)")
 
     @property
     def is_directional(self) -> bool:
@@ -399,6 +400,9 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
     if not isinstance(lights_data, list):
         raise r.fail("lights", "expected an array of tables ([[lights]])")
     lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
+    for i, light in enumerate(lights):
+        if light.position[3] not in (0.0, 1.0):
+            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {light.position[3]}")
     if len(lights) > model.max_lights:
         raise r.fail(
             "lights",

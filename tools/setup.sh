@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Set-up for the testbench on Debian 12: system packages, then .venv with the project.
+# Safe to re-run: each step is skipped when already done.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV=${VENV:-.venv}
+# System packages: a libLLVM Dr.Jit 1.5 can use (Debian 12's default LLVM 15 and 16 abort
+# with "Cannot select: fminimum"), Mesa's OSMesa for the OpenGL oracle, and Python with venv.
+need=()
+have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
+if ! have_pkg libllvm19 && ! have_pkg libllvm22; then need+=(libllvm19); fi
+have_pkg libosmesa6 || need+=(libosmesa6)
+if ! command -v python3 >/dev/null || ! python3 -c 'import sys, venv, ensurepip; assert sys.version_info >= (3, 11)' 2>/dev/null; then
+  need+=(python3 python3-venv)
+fi
+if ((${#need[@]})); then
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing system packages: ${need[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
+  else
+    echo "setup: missing system packages: ${need[*]}" >&2
+    echo "setup: install them with: sudo apt-get install ${need[*]}" >&2
+    exit 1
+  fi
+fi
+
+# The virtual environment, with pinned versions (constraints.txt pins every dependency).
+stamp="$VENV/.installed"
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "setup: creating $VENV"
+  python3 -m venv "$VENV"
+fi
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ constraints.txt -nt "$stamp" ]; then
+  echo "setup: installing the project into $VENV"
+  "$VENV/bin/python" -m pip install -q --upgrade pip
+  "$VENV/bin/python" -m pip install -q -c constraints.txt -e ".[test]"
+  touch "$stamp"
+fi
