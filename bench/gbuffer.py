@@ -160,7 +160,7 @@ def light_visibility(
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     bbox = mi_scene.bbox()
-    extent = float(dr.norm(bbox.max - bbox.min)[0]) if bbox.valid() else 1.0
+    extent = float(dr.norm(bbox.max - bbox.min)) if bbox.valid() else 1.0
     offset = epsilon * max(extent, 1e-6)
     out = np.ones((len(points), len(lights)), dtype=np.float32)
     for i, light in enumerate(lights):

@@ -468,7 +468,7 @@ def _file_has_normals(path: Path, kind: str) -> bool:
     try:
         if kind == "obj":
             with path.open("rb") as f:
-                return any(line.lstrip().startswith(b"vn ") for line in f)
+                return any(line.split()[:1] == [b"vn"] for line in f)
         with path.open("rb") as f:
             header = []
             for line in f:
