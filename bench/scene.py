@@ -402,7 +402,8 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
     lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
     for i, light in enumerate(lights):
         if light.position[3] not in (0.0, 1.0):
-            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {light.position[3]}")
+            w = light.position[3]
+            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {w}")
     if len(lights) > model.max_lights:
         raise r.fail(
             "lights",

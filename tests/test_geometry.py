@@ -305,8 +305,9 @@ def test_teapot_handle_touching_body_does_not_share_normal(teapot):
     # The handle's lower end ends on a body vertex at (-2, 0.9, 0); the two surfaces keep separate vertices.
     here = np.flatnonzero(np.linalg.norm(teapot.positions - [-2.0, 0.9, 0.0], axis=1) < 1e-9)
     assert len(here) == 2
-    body = here[np.argmax(teapot.normals[here, 0] * -1.0)]
-    assert teapot.normals[body][0] < -0.95  # the body's own normal, radial
+    body, handle = teapot.normals[here[np.argsort(teapot.normals[here, 0])]]
+    assert body[0] < -0.99  # the body's own normal: radial, at its widest
+    assert angles_deg(body[None], handle[None])[0] > 60.0  # unmixed with the handle end's
 
 
 def test_teapot_detects_a_patch_with_reversed_parametrisation(monkeypatch, teapot):

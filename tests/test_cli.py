@@ -1,0 +1,83 @@
+"""run-bench: files it writes, exit codes, one-line errors and nothing half-written."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bench
+from bench.cli import main
+from bench.exr import ExrError, read_exr, write_exr
+from bench.gl import TERMS, shade_image
+from bench.render import with_overrides
+from bench.scene import load_scene
+
+ROOT = Path(__file__).parent.parent
+
+
+@pytest.fixture
+def in_root(monkeypatch):
+    monkeypatch.chdir(ROOT)
+
+
+def test_renders_exr_layers_and_png(in_root, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["point-sphere", "--out", str(out), "--resolution", "40x30", "--quiet"]) == 0
+    folder = out / "point-sphere"
+    layers, header = read_exr(folder / "gl.exr", expect_layers=[f"gl.{t}" for t in TERMS])
+    assert (folder / "gl.png").stat().st_size > 100
+    assert layers["gl.total"].shape == (30, 40, 3)
+    want = shade_image(with_overrides(load_scene(ROOT / "scenes/point-sphere.toml"), resolution=(40, 30)))
+    for term in TERMS:
+        np.testing.assert_array_equal(layers[f"gl.{term}"], want[term])  # GL renders are bit-reproducible
+    assert header["shading"] == "fragment" and header["version_variant"] == bench.variant()
+    assert len(header["scene_hash"]) == 16
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary leftovers
+
+
+def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[shapes]]\ntype = "sphere"\nmaterial = { shininess = 500 }\n')
+    out = tmp_path / "out"
+    assert main([str(bad), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(bad) in err and "shininess" in err
+    assert not out.exists()
+
+
+def test_missing_scene_and_bad_option(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.toml"), "--quiet"]) == 2
+    assert "nope" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["--resolution", "huge"])
+    assert info.value.code == 2
+
+
+def test_console_script_help():
+    proc = subprocess.run([sys.executable, "-m", "bench.cli", "--help"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0 and "--resolution" in proc.stdout and "--shading" in proc.stdout
+
+
+def test_exr_round_trip_and_errors(tmp_path):
+    rng = np.random.default_rng(0)
+    layers = {"gl.total": rng.random((5, 7, 3), dtype=np.float32), "gl.diffuse": rng.random((5, 7, 3), np.float32)}
+    path = write_exr(tmp_path / "x.exr", layers, {"spp": 16, "seed": 3, "scene_hash": "abc"})
+    back, header = read_exr(path)
+    for name, image in layers.items():
+        np.testing.assert_array_equal(back[name], image)
+    assert (header["spp"], header["seed"], header["scene_hash"]) == (16, 3, "abc")
+    with pytest.raises(ExrError, match="missing layer"):
+        read_exr(path, expect_layers=["gl.specular"])
+    corrupt = tmp_path / "corrupt.exr"
+    corrupt.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(ExrError, match=r"corrupt\.exr"):
+        read_exr(corrupt)
+    with pytest.raises(ExrError, match="no such EXR"):
+        read_exr(tmp_path / "missing.exr")
+    with pytest.raises(ExrError, match="differs"):
+        write_exr(tmp_path / "y.exr", {"a": np.zeros((2, 2, 3)), "b": np.zeros((3, 2, 3))})
+    assert not (tmp_path / "y.exr").exists()
