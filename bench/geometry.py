@@ -274,7 +274,9 @@ def _teapot_control_points() -> np.ndarray:
     data = json.loads(text)
     vertices = np.asarray(data["vertices"], dtype=np.float64)
     vertices = np.column_stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]])  # z up -> y up
-    return vertices[np.asarray(data["patches"])].reshape(-1, 4, 4, 3)
+    control = vertices[np.asarray(data["patches"])].reshape(-1, 4, 4, 3)
+    control.setflags(write=False)  # cached and shared
+    return control
 
 
 def _bernstein(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
