@@ -60,8 +60,8 @@ def _vector3(a: np.ndarray, what: str) -> mi.Vector3f:
     a = np.asarray(a)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{what}: expected an (N, 3) array, got shape {a.shape}")
-    a = np.ascontiguousarray(a.T, dtype=np.float32)
-    return mi.Vector3f(mi.Float(a[0]), mi.Float(a[1]), mi.Float(a[2]))
+    # One flat copy in, unravelled by Dr.Jit: cheaper than three strided column copies.
+    return dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
 
 
 class _LightParams:
@@ -196,16 +196,10 @@ def light_vertices(
     else:
         total = primary + specular
 
-    outputs = (emission, ambient, diffuse, specular, total)
-    dr.eval(*outputs)  # one fused launch for all five outputs
-    return {name: _to_numpy(value, count) for name, value in zip(TERMS, outputs)}
-
-
-def _to_numpy(c: mi.Color3f, count: int) -> np.ndarray:
-    out = np.empty((count, 3), dtype=np.float32)
-    for k in range(3):
-        out[:, k] = np.broadcast_to(c[k].numpy(), (count,))
-    return out
+    # Interleave each output to (N, 3) row order inside the kernel; one fused launch for all five.
+    outputs = [dr.ravel(value) for value in (emission, ambient, diffuse, specular, total)]
+    dr.eval(*outputs)
+    return {name: value.numpy().reshape(count, 3) for name, value in zip(TERMS, outputs)}
 
 
 # ---------------------------------------------------------------------------

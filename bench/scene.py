@@ -352,6 +352,7 @@ class _Reader:
             if not isinstance(value, str):
                 raise self.fail(key, f"expected a string, got {value!r}")
         elif ann.startswith("tuple") or ann == "Color":
+
             def number(c: Any) -> bool:
                 return isinstance(c, (int, float)) and not isinstance(c, bool)
 
