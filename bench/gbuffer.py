@@ -25,22 +25,22 @@ def scene_meshes(scene: Scene) -> list[TriangleMesh]:
     return [tessellate(shape, base) for shape in scene.shapes]
 
 
-def mitsuba_mesh(mesh: TriangleMesh, name: str, props: dict | None = None) -> mi.Mesh:
-    """A Mitsuba mesh with exactly ``mesh``'s vertices, normals and faces."""
-    m = mi.Mesh(name, len(mesh.positions), len(mesh.faces), props=_props(props), has_vertex_normals=True)
+def mitsuba_mesh(
+    mesh: TriangleMesh, name: str, bsdf: mi.BSDF | None = None, emitter: mi.Emitter | None = None
+) -> mi.Mesh:
+    """A Mitsuba mesh with exactly ``mesh``'s vertices, normals and faces (and a BSDF / area emitter)."""
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = bsdf
+    if emitter is not None:
+        props["emitter"] = emitter
+    m = mi.Mesh(name, len(mesh.positions), len(mesh.faces), props=props, has_vertex_normals=True)
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
     params["vertex_normals"] = mi.Float(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
     params["faces"] = mi.UInt32(np.ascontiguousarray(mesh.faces, dtype=np.uint32).ravel())
     params.update()
     return m
-
-
-def _props(props: dict | None) -> mi.Properties:
-    p = mi.Properties()
-    for key, value in (props or {}).items():
-        p[key] = value
-    return p
 
 
 def geometry_scene(meshes: list[TriangleMesh]) -> tuple[mi.Scene, list[int]]:

@@ -1,0 +1,65 @@
+"""Statistical tests for Monte Carlo images: per-pixel z-tests with Sidak correction, image-mean z-test.
+
+Following Mitsuba 3's render tests: each pixel's z = |x - r| / stderr is
+tested at the Sidak-corrected level alpha_N = 1 - (1 - alpha)^(1/N), and the
+image passes when at least ``min_fraction`` of the pixels pass.  Because the
+per-pixel test cannot see a small global bias, the image mean is tested too:
+z = (mean x - mean r) / sqrt(sum stderr^2) * N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _norm_isf(p: float) -> float:
+    """Upper-tail quantile of the standard normal (inverse survival function)."""
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(1.0 - p)
+
+
+def sidak_alpha(alpha: float, n: int) -> float:
+    """Per-test significance for n tests at family-wise level alpha: 1 - (1 - alpha)^(1/n)."""
+    return -math.expm1(math.log1p(-alpha) / max(n, 1))
+
+
+@dataclass(frozen=True)
+class PixelTest:
+    passed: bool
+    fraction_passed: float
+    threshold: float  # |z| bound at the Sidak-corrected level
+
+
+@dataclass(frozen=True)
+class MeanTest:
+    passed: bool
+    z: float
+    difference: float  # mean(x) - mean(r)
+    stderr: float  # standard error of that difference
+
+
+def pixel_z_test(
+    x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float = 0.01, min_fraction: float = 0.9975,
+    floor: float = 1e-7,
+) -> PixelTest:  # fmt: skip
+    """Per-pixel two-sided z-test of estimate x (standard error ``stderr``) against r."""
+    x, r, stderr = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, r, stderr))
+    n = x.size
+    threshold = _norm_isf(sidak_alpha(alpha, n) / 2.0)
+    z = np.abs(x - r) / np.maximum(stderr, floor)
+    ok = np.isfinite(z) & (z <= threshold)
+    fraction = float(ok.mean()) if n else 1.0
+    return PixelTest(passed=fraction >= min_fraction, fraction_passed=fraction, threshold=threshold)
+
+
+def mean_z_test(x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float = 0.01) -> MeanTest:
+    """Two-sided z-test of the image means (pixels independent)."""
+    x, r, stderr = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, r, stderr))
+    diff = float(x.mean() - r.mean())
+    se = float(np.sqrt(np.sum(stderr**2)) / x.size)
+    z = diff / se if se > 0 else (0.0 if diff == 0 else math.copysign(math.inf, diff))
+    return MeanTest(passed=abs(z) <= _norm_isf(alpha / 2.0), z=z, difference=diff, stderr=se)
