@@ -208,4 +208,3 @@ def register() -> None:
         mi.register_bsdf("modphong", lambda props: ModifiedPhong(props))
         mi.register_bsdf("glexact", lambda props: GLExact(props))
         _registered = True
-

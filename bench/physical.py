@@ -187,8 +187,8 @@ def material_bsdf(material: Material, model: LightModel, part: str = "full", kin
         shininess = material.shininess
     else:
         kd, ks, _ = physical_albedos(material)
-        shininess = material.shininess if model.specular == "phong" else _materials.blinn_to_phong_exponent(
-            material.shininess
+        shininess = (
+            material.shininess if model.specular == "phong" else _materials.blinn_to_phong_exponent(material.shininess)
         )
     if part == "diffuse":
         ks = [0.0, 0.0, 0.0]
@@ -284,9 +284,7 @@ def render_samples(
         k_now = min(k, spp - done)
         lanes = n_pix * k_now
         idx = dr.arange(mi.UInt32, lanes) // k_now
-        ray = mi.RayDifferential3f(
-            mi.Ray3f(dr.gather(mi.Point3f, base.o, idx), dr.gather(mi.Vector3f, base.d, idx))
-        )
+        ray = mi.RayDifferential3f(mi.Ray3f(dr.gather(mi.Point3f, base.o, idx), dr.gather(mi.Vector3f, base.d, idx)))
         chunk_seed = (seed * 1_000_003 + chunk) & 0xFFFFFFFF
         for name, fn in passes.items():
             value = fn(ray, chunk_seed, lanes)
@@ -391,7 +389,7 @@ def render_terms(
     return {term: out[term] for term in TERMS}
 
 
-def equivalent_gl_scene(scene: Scene) -> Scene:
+def equivalent_gl_scene(scene: Scene, keep_attenuation: bool = False) -> Scene:
     """The GL scene that the physical mapping reproduces exactly.
 
     Attenuation (0, 0, 1) for positional lights, a local viewer (the camera is
@@ -399,7 +397,7 @@ def equivalent_gl_scene(scene: Scene) -> Scene:
     """
     lights = tuple(
         light
-        if light.is_directional
+        if light.is_directional or keep_attenuation
         else dataclasses.replace(light, constant_attenuation=0.0, linear_attenuation=0.0, quadratic_attenuation=1.0)
         for light in scene.lights
     )
@@ -477,7 +475,14 @@ def _unambiguous(scene: Scene, gb, mi_geometry) -> np.ndarray:
     return mask
 
 
-def check_equivalence(scene: Scene, *, ambient_spp: int = 256, seed: int = 0) -> EquivalenceResult:
+def check_equivalence(
+    scene: Scene,
+    *,
+    ambient_spp: int = 256,
+    seed: int = 0,
+    options: PhysicalOptions = PhysicalOptions(bsdf="glexact"),
+    keep_attenuation: bool = False,
+) -> EquivalenceResult:
     """Prove the mapping: Mitsuba with the exact-GL BSDF equals the GL kernel (see the module docstring).
 
     Diffuse and specular: GL with attenuation (0, 0, 1) and shadow rays vs
@@ -486,21 +491,21 @@ def check_equivalence(scene: Scene, *, ambient_spp: int = 256, seed: int = 0) ->
     (only for a single convex, flat-faced shape, where the environment is
     unoccluded): a constant environment of the global ambient radiance on
     albedo = material ambient vs GL's global ambient term, per-pixel (Sidak)
-    and image-mean z-tests.
+    and image-mean z-tests.  ``options`` and ``keep_attenuation`` exist to
+    show that the check fails when the mapping is wrong.
     """
     from bench import stats
     from bench.gbuffer import geometry_scene, render_gbuffer
     from bench.gl import shade_image
 
-    gl_scene = equivalent_gl_scene(scene)
+    gl_scene = equivalent_gl_scene(scene, keep_attenuation=keep_attenuation)
     meshes = scene_meshes(gl_scene)
     gb = render_gbuffer(gl_scene, meshes)
     gl = shade_image(gl_scene, gb, meshes=meshes, shadows=True)
     mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
-    opts = PhysicalOptions(bsdf="glexact")
     checks = []
     for term in ("diffuse", "specular"):
-        phys = render_direct_lights(gl_scene, meshes, term, term, opts)
+        phys = render_direct_lights(gl_scene, meshes, term, term, options)
         a, b = gl[term].astype(np.float64), phys.mean
         scale = np.maximum(np.abs(a), np.abs(b))
         err = np.abs(a - b)

@@ -1,0 +1,235 @@
+"""The physical side: the GL-to-Mitsuba mapping proven exact, the custom emitter and BSDFs, term renders."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+
+from bench import stats
+from bench.lights import spot_power
+from bench.physical import (
+    TERMS,
+    PhysicalOptions,
+    check_equivalence,
+    light_emitter,
+    mapping_notes,
+    physical_albedos,
+    render_terms,
+)
+from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
+
+PLASTIC = Material(ambient=(0.3, 0.3, 0.3), diffuse=(0.6, 0.3, 0.2), specular=(0.3, 0.3, 0.3), shininess=24)
+FLOOR = Shape(type="rectangle", rotate=(1, 0, 0, -90), scale=(3, 3, 3), material=PLASTIC)
+BALL = Shape(type="sphere", radius=0.7, translate=(0, 0.7, 0), material=PLASTIC)
+CAMERA = Camera(eye=(0, 3, 5), target=(0, 0.5, 0), fov=40, resolution=(48, 40))
+
+POINT = Light(position=(1.5, 2.5, 1.0, 1.0), diffuse=(1.0, 0.9, 0.8), specular=(1.0, 0.9, 0.8))
+DIRECTIONAL = Light(position=(-0.5, 1.0, 0.7, 0.0), diffuse=(0.6, 0.6, 0.7), specular=(0.6, 0.6, 0.7))
+SPOT = Light(position=(-1.0, 3.0, 1.0, 1.0), spot_direction=(0.3, -1.0, -0.2), spot_cutoff=30, spot_exponent=10,
+             diffuse=(0.9, 0.9, 0.5), specular=(0.9, 0.9, 0.5))  # fmt: skip
+
+
+def scene(lights, shapes=(FLOOR, BALL), **model):
+    return Scene(name="t", camera=CAMERA, lights=tuple(lights), light_model=LightModel(**model), shapes=tuple(shapes))
+
+
+@pytest.mark.parametrize(
+    "lights",
+    [[POINT], [DIRECTIONAL], [SPOT], [POINT, DIRECTIONAL, SPOT]],
+    ids=["point", "directional", "spot", "three-at-once"],
+)
+@pytest.mark.parametrize("specular", ["blinn", "phong"])
+def test_mitsuba_equals_the_gl_kernel(lights, specular):
+    result = check_equivalence(scene(lights, specular=specular))
+    assert result.passed, result.summary()
+    for check in result.checks:
+        assert check.compared > 800  # most of the 48x40 image is compared, not excluded
+        assert check.excluded < 0.1 * check.compared
+        assert check.max_rel_error < 1e-4
+
+
+def test_equivalence_check_catches_a_wrong_spot_profile():
+    # Mitsuba's own spot (a linear ramp) is not GL's cos^exponent spot: the check must say so.
+    result = check_equivalence(scene([SPOT]), options=PhysicalOptions(bsdf="glexact", spot="mitsuba"))
+    assert not result.passed
+    assert result.checks[0].max_rel_error > 0.01
+
+
+def test_equivalence_check_catches_gl_attenuation():
+    # Any attenuation other than (0, 0, 1) is not physical: comparing it as configured must fail.
+    gl_atten = dataclasses.replace(POINT, constant_attenuation=1.0, quadratic_attenuation=0.0)
+    result = check_equivalence(scene([gl_atten]), keep_attenuation=True)
+    assert not result.passed
+
+
+def test_ambient_equals_a_constant_environment_on_a_convex_object():
+    cube = Shape(type="cube", normals="face", material=PLASTIC, rotate=(1, 1, 0, 30))
+    result = check_equivalence(scene([POINT], shapes=(cube,), ambient=(0.4, 0.5, 0.6)), ambient_spp=128)
+    ambient = [c for c in result.checks if c.term == "ambient"]
+    assert ambient and ambient[0].passed, result.summary()
+
+
+def test_spot_profile_against_the_formula():
+    spot = mi.load_dict(light_emitter(SPOT, (1.0, 1.0, 1.0)))
+    axis = np.asarray(SPOT.spot_direction) / np.linalg.norm(SPOT.spot_direction)
+    origin = np.asarray(SPOT.position[:3])
+    perp = np.cross(axis, [1.0, 0.0, 0.0])
+    perp /= np.linalg.norm(perp)
+    angles = np.radians([0.0, 5.0, 15.0, 25.0, 29.9, 30.1, 45.0])
+    dist = 2.0
+    points = origin + dist * (np.cos(angles)[:, None] * axis + np.sin(angles)[:, None] * perp)
+    it = dr.zeros(mi.Interaction3f, len(angles))
+    it.p = mi.Point3f(*(mi.Float(c) for c in points.T))
+    ds, weight = spot.sample_direction(it, mi.Point2f(0.5, 0.5))
+    expected = math.pi * np.where(np.degrees(angles) <= 30, np.cos(angles) ** 10, 0.0) / dist**2
+    np.testing.assert_allclose(np.asarray(weight[0]), expected, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(ds.dist), dist, rtol=1e-6)
+
+
+@pytest.mark.parametrize(("cutoff", "exponent"), [(30.0, 10.0), (60.0, 0.0), (90.0, 2.0)])
+def test_spot_energy_matches_closed_form_power(cutoff, exponent):
+    # QMC (Fibonacci sphere) integral of I(w) over all directions vs 2 pi I0 (1 - cos^(e+1) c) / (e + 1).
+    light = Light(position=(0, 0, 0, 1), spot_direction=(0, 0, -1), spot_cutoff=cutoff, spot_exponent=exponent)
+    spot = mi.load_dict(light_emitter(light, (1.0, 1.0, 1.0)))
+    n = 200_000
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = math.pi * (1 + 5**0.5) * i
+    r = np.sqrt(1 - z * z)
+    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    it = dr.zeros(mi.Interaction3f, n)
+    it.p = mi.Point3f(*(mi.Float(c) for c in dirs.T))  # unit distance: weight = I(-d)
+    _, weight = spot.sample_direction(it, mi.Point2f(0.5, 0.5))
+    power = np.asarray(weight[0]).sum() * 4 * math.pi / n
+    assert power == pytest.approx(spot_power(math.pi, cutoff, exponent), rel=2e-3)
+
+
+def _bsdf(shininess, kd=0.0, ks=1.0):
+    return mi.load_dict({"type": "modphong", "diffuse": [kd] * 3, "specular": [ks] * 3, "shininess": shininess})
+
+
+def _wi(theta_deg):
+    t = math.radians(theta_deg)
+    return [math.sin(t), 0.0, math.cos(t)]
+
+
+def _albedo(bsdf, wi, n=400_000, seed=1):
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(*wi)
+    rng = np.random.default_rng(seed)
+    u = rng.random((3, n)).astype(np.float32)
+    _, weight = bsdf.sample(mi.BSDFContext(), si, mi.Float(u[0]), mi.Point2f(mi.Float(u[1]), mi.Float(u[2])))
+    w = np.asarray(weight[0], dtype=np.float64)
+    return w.mean(), w.std() / math.sqrt(n)
+
+
+@pytest.mark.parametrize("shininess", [0.0, 1.0, 10.0, 50.0, 128.0, 1000.0])
+@pytest.mark.parametrize("theta", [0.0, 30.0, 60.0, 85.0])
+def test_modified_phong_white_furnace(shininess, theta):
+    # kd + ks = 1: reflectance never exceeds 1; at normal incidence the lobe's albedo is exactly ks.
+    albedo, se = _albedo(_bsdf(shininess, kd=0.4, ks=0.6), _wi(theta))
+    assert albedo <= 1.0 + 4 * se
+    if theta == 0.0:
+        assert albedo == pytest.approx(1.0, abs=4 * se + 1e-4)
+    lobe_only, se = _albedo(_bsdf(shininess), _wi(theta))
+    assert lobe_only <= 1.0 + 4 * se
+
+
+def test_modified_phong_is_reciprocal_and_matches_its_formula():
+    rng = np.random.default_rng(0)
+    n = 2000
+    a = rng.normal(size=(n, 3))
+    b = rng.normal(size=(n, 3))
+    a[:, 2], b[:, 2] = np.abs(a[:, 2]), np.abs(b[:, 2])
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    s, kd, ks = 20.0, 0.3, 0.5
+    bsdf = _bsdf(s, kd, ks)
+
+    def f(wi, wo):
+        si = dr.zeros(mi.SurfaceInteraction3f, n)
+        si.wi = mi.Vector3f(*(mi.Float(c) for c in wi.T))
+        value = bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*(mi.Float(c) for c in wo.T)))
+        return np.asarray(value[0], dtype=np.float64) / wo[:, 2]
+
+    np.testing.assert_allclose(f(a, b), f(b, a), rtol=2e-4, atol=1e-6)
+    r = a * [-1, -1, 1]
+    expected = kd / math.pi + ks * (s + 2) / (2 * math.pi) * np.maximum(np.sum(r * b, axis=1), 0) ** s
+    np.testing.assert_allclose(f(a, b), expected, rtol=2e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize(("shininess", "theta"), [(1.0, 0.0), (10.0, 40.0), (128.0, 20.0), (32.0, 70.0)])
+def test_modified_phong_sampling_matches_its_pdf(shininess, theta):
+    sample, pdf = BSDFAdapter("modphong", {"type": "modphong", "diffuse": [0.3] * 3, "specular": [0.6] * 3,
+                                           "shininess": shininess}, wi=_wi(theta))  # fmt: skip
+    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf, sample_dim=3, seed=3)
+    assert chi2.run(), chi2.messages
+
+
+def test_glexact_bsdf_is_the_gl_equation():
+    bsdf = mi.load_dict({"type": "glexact", "diffuse": [0.5] * 3, "specular": [0.4] * 3, "shininess": 16.0})
+    si = dr.zeros(mi.SurfaceInteraction3f, 1)
+    si.wi = mi.Vector3f(*_wi(30.0))
+    wo = np.array(_wi(-50.0))
+    value = np.asarray(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*wo.tolist()))[0])[0]
+    h = (np.array(_wi(30.0)) + wo) / np.linalg.norm(np.array(_wi(30.0)) + wo)
+    assert value == pytest.approx(0.5 * wo[2] / math.pi + 0.4 * h[2] ** 16 / math.pi, rel=1e-5)
+
+
+@pytest.fixture(scope="module")
+def terms():
+    lights = [dataclasses.replace(POINT, quadratic_attenuation=0.2), DIRECTIONAL]
+    emissive = dataclasses.replace(BALL, material=dataclasses.replace(PLASTIC, emission=(0.5, 0.3, 0.1)))
+    return scene(lights, shapes=(FLOOR, emissive)), render_terms(scene(lights, shapes=(FLOOR, emissive)), 64, 7)
+
+
+def test_render_terms_shapes_and_errors(terms):
+    _, out = terms
+    assert tuple(out) == TERMS
+    for term, est in out.items():
+        assert est.mean.shape == est.stderr.shape == (40, 48, 3)
+        assert np.all(np.isfinite(est.mean)) and np.all(est.stderr >= 0), term
+    # Delta lights and directly seen emission are exact; environment and indirect light are Monte Carlo.
+    for term in ("emission", "diffuse", "specular"):
+        assert np.all(out[term].stderr == 0), term
+    for term in ("ambient", "indirect", "total"):
+        assert out[term].stderr.max() > 0, term
+    assert out["emission"].mean.max() == pytest.approx(0.5, rel=1e-6)
+    assert out["indirect"].mean.mean() > 3 * np.sqrt(np.sum(out["indirect"].stderr ** 2)) / out["indirect"].mean.size
+
+
+def test_linear_terms_sum_to_the_total_within_their_errors(terms):
+    # emission + ambient + diffuse + specular + indirect = total, pixel by pixel (Sidak) and for the image mean.
+    _, out = terms
+    parts = out["emission"].mean + out["ambient"].mean + out["diffuse"].mean + out["specular"].mean
+    parts = parts + out["indirect"].mean
+    se = np.sqrt(out["ambient"].stderr ** 2 + out["indirect"].stderr ** 2 + out["total"].stderr ** 2)
+    assert stats.pixel_z_test(parts, out["total"].mean, se).passed
+    assert stats.mean_z_test(parts, out["total"].mean, se).passed
+
+
+def test_renders_are_reproducible_for_a_seed():
+    s = scene([POINT], shapes=(FLOOR, BALL))
+    a = render_terms(s, 8, 3)
+    b = render_terms(s, 8, 3)
+    c = render_terms(s, 8, 4)
+    for term in TERMS:
+        np.testing.assert_array_equal(a[term].mean, b[term].mean)
+    assert not np.array_equal(a["ambient"].mean, c["ambient"].mean)
+
+
+def test_mapping_notes_flag_what_physics_cannot_do():
+    odd = Light(position=(0, 2, 0, 1), diffuse=(1, 1, 1), specular=(0.2, 0.2, 0.2), ambient=(0.1, 0.1, 0.1))
+    shiny = Shape(type="sphere", material=Material(diffuse=(0.8, 0.8, 0.8), specular=(0.5, 0.5, 0.5)))
+    notes = mapping_notes(scene([odd], shapes=(shiny,)))
+    assert any("specular colour" in n for n in notes)
+    assert any("per-light ambient" in n for n in notes)
+    assert any("conserve energy" in n for n in notes)
+    kd, ks, scaled = physical_albedos(shiny.material)
+    assert scaled and kd[0] + ks[0] == pytest.approx(1.0)
