@@ -1,0 +1,238 @@
+"""Per-term image errors between the GL side (test) and the physical side (reference), with their uncertainty.
+
+Conventions (all written into ``results.json`` by ``CONVENTIONS``):
+
+* t is the GL image, r the path-traced one; metrics average over the pixels
+  where the camera sees a surface (the G-buffer's hit mask) and over the
+  three channels.  Signed errors are GL - physical: positive where GL is brighter.
+* ``rmse`` = sqrt(mean (t - r)^2); ``relmse`` = mean (t - r)^2 / (r^2 + 0.01);
+  ``smape`` = mean |t - r| / (|t| + |r| + 0.01); ``bias_percent`` =
+  100 (mean t - mean r) / mean r.
+* ``psnr_db`` = 10 log10(1 / MSE) after exposure 0 and clamping to [0, 1], the
+  GL framebuffer's own tone map.
+* ``ciede2000_*``: both images are divided by the reference's 99th-percentile
+  luminance (so its highlights sit near Y = 1), clipped to >= 0, converted
+  from linear sRGB to CIE Lab (D65) with colour-science, and compared with
+  CIEDE2000; mean and 95th percentile over the pixels.
+* ``flip_mean``: HDR-FLIP (flip-evaluator) on the same normalised images,
+  exposures pinned to [-2, 2] in 5 steps (FLIP's automatic range fails on dark
+  images), ACES tone mapper, 67 pixels per degree.
+
+Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
+error s.  Each metric's standard error is the spread of the metric over
+``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
+bootstrap); deterministic references (s = 0) give 0.  Squared-error metrics
+are biased upward by the noise itself: ``rmse`` carries its noise floor
+sqrt(mean s^2) alongside.
+
+Significance: a per-pixel two-sided z-test of t against r with Sidak
+correction (at least 99.75 % of the pixels must pass at family-wise
+alpha = 0.01, as in Mitsuba's render tests) plus an image-mean z-test, which
+sees a small global bias the per-pixel test misses.  Either failing makes the
+difference "significant"; otherwise it is "within noise".  A float32
+rounding allowance (1e-5 relative, 1e-7 absolute) is added to s, so exact
+(deterministic) terms are judged against float precision, not zero.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench import stats
+from bench.physical import Estimate
+
+REPLICAS = 16
+FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}
+CONVENTIONS = {
+    "test": "GL (bench.gl); reference: path traced (bench.physical)",
+    "pixels": "pixels where the camera sees a surface; metrics average over pixels and RGB channels",
+    "signed_error": "GL - physical (positive: GL brighter)",
+    "relmse": "mean (t - r)^2 / (r^2 + 0.01)",
+    "smape": "mean |t - r| / (|t| + |r| + 0.01)",
+    "bias_percent": "100 (mean t - mean r) / mean r",
+    "psnr": "10 log10(1 / MSE) after exposure 0 and clamping to [0, 1]",
+    "colour_normalisation": "both images / the reference's 99th-percentile luminance (Rec. 709 Y), clipped >= 0",
+    "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65), colour.delta_E method 'CIE 2000'; mean and 95th percentile",
+    "flip": "HDR-FLIP (flip-evaluator) on the normalised images; " + repr(FLIP_PARAMETERS),
+    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1)",
+    "significance": "per-pixel z-test, Sidak-corrected at alpha 0.01 (>= 99.75 % must pass) and image-mean z-test",
+    "rounding_allowance": "1e-5 relative + 1e-7 absolute added to the standard error",
+}
+TERM_PAIRS = {
+    "emission": ("emission",),
+    "ambient": ("ambient", "indirect"),  # GL's flat ambient stands in for environment + interreflected light
+    "diffuse": ("diffuse",),
+    "specular": ("specular",),
+    "total": ("total",),
+}
+_LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+# ---------------------------------------------------------------------------
+# Metrics: one function per method, (t, r) are (P, 3) arrays of the compared pixels
+
+
+def rmse(t: np.ndarray, r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((t - r) ** 2)))
+
+
+def relmse(t: np.ndarray, r: np.ndarray) -> float:
+    return float(np.mean((t - r) ** 2 / (r * r + 0.01)))
+
+
+def smape(t: np.ndarray, r: np.ndarray) -> float:
+    return float(np.mean(np.abs(t - r) / (np.abs(t) + np.abs(r) + 0.01)))
+
+
+def bias_percent(t: np.ndarray, r: np.ndarray) -> float:
+    mean_r = float(np.mean(r))
+    return 100.0 * (float(np.mean(t)) - mean_r) / mean_r if mean_r != 0 else math.nan
+
+
+def psnr_db(t: np.ndarray, r: np.ndarray) -> float:
+    mse = float(np.mean((np.clip(t, 0, 1) - np.clip(r, 0, 1)) ** 2))
+    return 10.0 * math.log10(1.0 / mse) if mse > 0 else math.inf
+
+
+def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    y = np.clip(r, 0, None) @ _LUMA
+    scale = float(np.percentile(y, 99)) if y.size else 0.0
+    scale = scale if scale > 0 else 1.0
+    return np.clip(t, 0, None) / scale, np.clip(r, 0, None) / scale
+
+
+def ciede2000(t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 between normalised linear sRGB colours."""
+    with warnings.catch_warnings():  # colour-science warns about optional plotting packages
+        warnings.simplefilter("ignore")
+        import colour
+
+    tn, rn = _normalised(t, r)
+    white = colour.RGB_COLOURSPACES["sRGB"].whitepoint
+    lab_t = colour.XYZ_to_Lab(colour.RGB_to_XYZ(tn, "sRGB"), white)
+    lab_r = colour.XYZ_to_Lab(colour.RGB_to_XYZ(rn, "sRGB"), white)
+    return np.asarray(colour.delta_E(lab_t, lab_r, method="CIE 2000"), dtype=np.float64)
+
+
+def ciede2000_mean(t: np.ndarray, r: np.ndarray) -> float:
+    return float(np.mean(ciede2000(t, r))) if len(t) else math.nan
+
+
+def ciede2000_p95(t: np.ndarray, r: np.ndarray) -> float:
+    return float(np.percentile(ciede2000(t, r), 95)) if len(t) else math.nan
+
+
+def flip_map(test: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """HDR-FLIP error map (H, W) of two (H, W, 3) images, normalised like ``ciede2000``."""
+    import flip_evaluator as flip
+
+    shape = reference.shape
+    t, r = _normalised(test.reshape(-1, 3), reference.reshape(-1, 3))
+    t = np.ascontiguousarray(t.reshape(shape), dtype=np.float32)
+    r = np.ascontiguousarray(r.reshape(shape), dtype=np.float32)
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
+        raise ValueError("flip_map: images must be finite")  # flip-evaluator would exit the process
+    error, _, _ = flip.evaluate(r, t, "HDR", applyMagma=False, computeMeanError=False, parameters=dict(FLIP_PARAMETERS))
+    return np.asarray(error, dtype=np.float32).reshape(shape[:2])
+
+
+PIXEL_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
+    "rmse": rmse,
+    "relmse": relmse,
+    "smape": smape,
+    "bias_percent": bias_percent,
+    "psnr_db": psnr_db,
+    "ciede2000_mean": ciede2000_mean,
+    "ciede2000_p95": ciede2000_p95,
+}
+
+
+def image_error(test: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None, method: str = "rmse") -> float:
+    """One metric of ``PIXEL_METRICS`` (or 'flip_mean') between two (H, W, 3) images."""
+    if test.shape != reference.shape or test.ndim != 3 or test.shape[-1] != 3:
+        raise ValueError(f"image_error: expected two (H, W, 3) images of one size, got {test.shape}, {reference.shape}")
+    mask = np.ones(test.shape[:2], dtype=bool) if mask is None else mask
+    if method == "flip_mean":
+        return float(flip_map(test, reference)[mask].mean())
+    if method not in PIXEL_METRICS:
+        raise ValueError(f"method: must be one of {', '.join([*PIXEL_METRICS, 'flip_mean'])}, got {method!r}")
+    return PIXEL_METRICS[method](test[mask].astype(np.float64), reference[mask].astype(np.float64))
+
+
+# ---------------------------------------------------------------------------
+# A term's comparison
+
+
+@dataclass(frozen=True)
+class TermComparison:
+    metrics: dict  # name -> {"value": float, "stderr": float}, plus "per_channel" and "rmse_noise_floor"
+    significance: dict  # {"verdict": ..., "pixel_test": {...}, "mean_test": {...}}
+    signed: np.ndarray  # (H, W, 3) GL - physical
+    flip: np.ndarray  # (H, W)
+
+
+def _json_number(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0) -> TermComparison:
+    """Compare one GL term image with its physical estimate (see the module docstring)."""
+    gl = np.asarray(gl, dtype=np.float64)
+    ref, se = phys.mean, phys.stderr
+    t, r, s = gl[mask], ref[mask], se[mask]
+    rng = np.random.default_rng(seed)
+    noisy = bool(np.any(s > 0))
+    replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if noisy else []
+
+    metrics = {}
+    for name, fn in PIXEL_METRICS.items():
+        value = fn(t, r) if len(t) else math.nan
+        spread = float(np.std([fn(t, rr) for rr in replicas], ddof=1)) if replicas else 0.0
+        metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
+    fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32))
+    flip_value = float(fmap[mask].mean()) if mask.any() else math.nan
+    flip_spread = 0.0
+    if replicas:
+        vals = []
+        for rr in replicas[:8]:  # FLIP is the costly metric: 8 replicas
+            full = ref.copy()
+            full[mask] = rr
+            vals.append(float(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32))[mask].mean()))
+        flip_spread = float(np.std(vals, ddof=1))
+    metrics["flip_mean"] = {"value": _json_number(flip_value), "stderr": _json_number(flip_spread)}
+    metrics["rmse_noise_floor"] = _json_number(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
+    metrics["per_channel"] = {
+        "rmse": [_json_number(rmse(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+        "bias_percent": [_json_number(bias_percent(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+    }
+
+    allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
+    pixel = stats.pixel_z_test(t, r, allowance)
+    mean = stats.mean_z_test(t, r, allowance)
+    significance = {
+        "verdict": "within noise" if pixel.passed and mean.passed else "significant",
+        "pixel_test": {"fraction_passed": pixel.fraction_passed, "threshold": pixel.threshold, "passed": pixel.passed},
+        "mean_test": {"z": _json_number(mean.z), "difference": mean.difference, "stderr": mean.stderr,
+                      "passed": mean.passed},
+    }  # fmt: skip
+    signed = np.where(mask[..., None], gl - ref, 0.0).astype(np.float32)
+    return TermComparison(metrics, significance, signed, np.where(mask, fmap, 0.0).astype(np.float32))
+
+
+def physical_counterpart(phys: dict[str, Estimate], term: str) -> Estimate:
+    """The physical estimate a GL term is compared with (``TERM_PAIRS``)."""
+    parts = [phys[name] for name in TERM_PAIRS[term]]
+    out = parts[0]
+    for p in parts[1:]:
+        out = out + p
+    return out
+
+
+def compare_terms(gl: dict[str, np.ndarray], phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0) -> dict:
+    """``compare_term`` for every GL term and its physical counterpart."""
+    return {term: compare_term(gl[term], physical_counterpart(phys, term), mask, seed) for term in TERM_PAIRS}

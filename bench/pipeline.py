@@ -1,0 +1,128 @@
+"""One scene through the whole testbench: G-buffer -> GL terms | physical terms -> comparison.
+
+``run_scene`` is what ``run-bench`` does per scene; it returns the numbers
+(a JSON-ready dict for ``results.json``), the images for the report, and
+the EXR layers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.compare import compare_terms
+from bench.falloff import analyse_light
+from bench.gbuffer import render_gbuffer, scene_meshes
+from bench.gl import TERMS as GL_TERMS
+from bench.gl import shade_image
+from bench.ladder import error_ladder
+from bench.physical import TERMS as PHYSICAL_TERMS
+from bench.physical import Estimate, PhysicalOptions, check_equivalence, mapping_notes, render_terms
+from bench.render import scene_hash
+from bench.scene import Scene
+
+
+@dataclass(frozen=True)
+class SceneRun:
+    """Everything one scene produced."""
+
+    stem: str
+    scene: Scene
+    result: dict  # this scene's entry of results.json
+    images: dict[str, np.ndarray]  # report images: gl.<term>, phys.<term>[.stderr], signed.<term>, flip.total
+    gl: dict[str, np.ndarray]
+    physical: dict[str, Estimate]
+
+
+def scene_parameters(scene: Scene) -> dict:
+    """The scene as plain JSON (what the report shows as its parameters)."""
+
+    def plain(obj):
+        if dataclasses.is_dataclass(obj):
+            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "path"}
+        if isinstance(obj, (tuple, list)):
+            return [plain(v) for v in obj]
+        return obj
+
+    return {key: plain(getattr(scene, key)) for key in ("camera", "light_model", "lights", "shapes")}
+
+
+def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict[str, np.ndarray]:
+    """The layers of a scene's EXR: GL terms, physical terms and their standard errors."""
+    layers = {f"gl.{t}": gl[t] for t in GL_TERMS}
+    for t in PHYSICAL_TERMS:
+        layers[f"phys.{t}"] = physical[t].mean.astype(np.float32)
+        layers[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
+    return layers
+
+
+def run_scene(
+    scene: Scene,
+    stem: str,
+    *,
+    spp: int = 64,
+    seed: int = 0,
+    options: PhysicalOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> SceneRun:
+    """Render both sides of ``scene``, check the mapping, compare term by term, analyse falloff and the ladder.
+
+    When the equivalence self-check fails the comparison is meaningless: the
+    metrics, falloff and ladder are withheld (``result['withheld']`` says why).
+    """
+    options = options or PhysicalOptions()
+    step = progress or (lambda _what: None)
+    meshes = scene_meshes(scene)
+    step("G-buffer")
+    gb = render_gbuffer(scene, meshes)
+    step("GL terms")
+    gl = shade_image(scene, gb, meshes=meshes)
+    step("physical terms")
+    physical = render_terms(scene, spp, seed, options=options, meshes=meshes, progress=lambda t: step(f"physical {t}"))
+    step("equivalence check")
+    equivalence = check_equivalence(scene, seed=seed)
+
+    result = {
+        "stem": stem,
+        "name": scene.name,
+        "description": scene.description,
+        "file": str(scene.path) if scene.path else None,
+        "scene_hash": scene_hash(scene),
+        "resolution": list(scene.camera.resolution),
+        "spp": spp,
+        "seed": seed,
+        "physical_options": dataclasses.asdict(options),
+        "parameters": scene_parameters(scene),
+        "mapping_notes": mapping_notes(scene),
+        "equivalence": {"passed": equivalence.passed, "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
+        "metrics": None,
+        "falloff": [],
+        "ladder": None,
+        "withheld": None,
+    }
+    images = {f"gl.{t}": gl[t] for t in GL_TERMS}
+    for t in PHYSICAL_TERMS:
+        images[f"phys.{t}"] = physical[t].mean.astype(np.float32)
+        images[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
+    if not equivalence.passed:
+        result["withheld"] = "the equivalence self-check failed: " + equivalence.summary()
+        return SceneRun(stem, scene, result, images, gl, physical)
+
+    step("comparison")
+    comparison = compare_terms(gl, physical, gb.hit, seed)
+    result["metrics"] = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
+    for t, c in comparison.items():
+        images[f"signed.{t}"] = c.signed
+    images["flip.total"] = comparison["total"].flip
+    step("falloff")
+    hit = gb.hit
+    for i, light in enumerate(scene.lights):
+        analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
+        if analysis is not None:
+            result["falloff"].append(analysis)
+    step("error ladder")
+    result["ladder"] = error_ladder(scene, gb, meshes, physical, options)
+    return SceneRun(stem, scene, result, images, gl, physical)
