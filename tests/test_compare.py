@@ -1,0 +1,140 @@
+"""The comparison on synthetic images with known answers; z-tests that must say 'significant' or 'within noise'."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bench import stats
+from bench.compare import (
+    PIXEL_METRICS,
+    bias_percent,
+    ciede2000,
+    compare_term,
+    flip_map,
+    image_error,
+    psnr_db,
+    relmse,
+    rmse,
+    smape,
+)
+from bench.physical import Estimate
+
+H, W = 32, 40
+MASK = np.ones((H, W), dtype=bool)
+
+
+def const(value, shape=(H, W, 3)):
+    return np.full(shape, value, dtype=np.float64)
+
+
+def test_metrics_recomputed_from_their_formulas():
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 2, (500, 3))
+    r = rng.uniform(0, 2, (500, 3))
+    assert rmse(t, r) == pytest.approx(math.sqrt(np.mean((t - r) ** 2)))
+    assert relmse(t, r) == pytest.approx(np.mean((t - r) ** 2 / (r**2 + 0.01)))
+    assert smape(t, r) == pytest.approx(np.mean(np.abs(t - r) / (np.abs(t) + np.abs(r) + 0.01)))
+    assert bias_percent(t, r) == pytest.approx(100 * (t.mean() - r.mean()) / r.mean())
+    mse = np.mean((np.clip(t, 0, 1) - np.clip(r, 0, 1)) ** 2)
+    assert psnr_db(t, r) == pytest.approx(10 * math.log10(1 / mse))
+
+
+def test_known_answers_for_constant_images():
+    t, r = np.full((10, 3), 0.6), np.full((10, 3), 0.5)
+    assert rmse(t, r) == pytest.approx(0.1)
+    assert bias_percent(t, r) == pytest.approx(20.0)
+    assert psnr_db(t, r) == pytest.approx(20.0)  # MSE 0.01
+    assert smape(t, r) == pytest.approx(0.1 / 1.11)
+    assert psnr_db(r, r) == math.inf and rmse(r, r) == 0.0
+
+
+def test_ciede2000_published_reference_pair():
+    # Sharma, Wu & Dalal (2005), Table 1, pair 1: Lab (50, 2.6772, -79.7751) vs (50, 0, -82.7485): dE00 = 2.0425.
+    import colour
+
+    d = colour.delta_E(np.array([50.0, 2.6772, -79.7751]), np.array([50.0, 0.0, -82.7485]), method="CIE 2000")
+    assert float(d) == pytest.approx(2.0425, abs=1e-4)
+    grey = np.full((4, 3), 0.18)
+    assert np.allclose(ciede2000(grey, grey), 0.0)
+    assert np.all(ciede2000(grey * [1.0, 0.5, 0.5], grey) > 5)  # a red cast is clearly visible
+
+
+def test_flip_is_zero_for_identical_images_and_grows_with_difference():
+    rng = np.random.default_rng(1)
+    ref = rng.uniform(0.1, 1.0, (H, W, 3)).astype(np.float32)
+    assert float(flip_map(ref, ref).mean()) == pytest.approx(0.0, abs=1e-6)
+    small = float(flip_map(ref * 1.05, ref).mean())
+    large = float(flip_map(ref * 2.0, ref).mean())
+    assert 0 < small < large <= 1.0
+    with pytest.raises(ValueError, match="finite"):
+        flip_map(np.full((4, 4, 3), np.nan, dtype=np.float32), ref[:4, :4])
+
+
+def test_shape_invariance_and_the_registry():
+    rng = np.random.default_rng(2)
+    t, r = rng.uniform(0, 1, (H, W, 3)), rng.uniform(0, 1, (H, W, 3))
+    for name, fn in PIXEL_METRICS.items():
+        assert image_error(t, r, method=name) == pytest.approx(fn(t.reshape(-1, 3), r.reshape(-1, 3))), name
+    with pytest.raises(ValueError, match="method"):
+        image_error(t, r, method="psnr-hvs")
+    with pytest.raises(ValueError, match="images"):
+        image_error(t, r[:5])
+
+
+def test_a_real_difference_is_significant():
+    rng = np.random.default_rng(3)
+    se = const(0.01)
+    ref = Estimate(const(0.5) + se * rng.standard_normal((H, W, 3)), se)
+    out = compare_term(const(0.6), ref, MASK)
+    assert out.significance["verdict"] == "significant"
+    assert out.metrics["bias_percent"]["value"] == pytest.approx(20.0, abs=0.5)
+    assert out.metrics["rmse"]["stderr"] > 0
+    np.testing.assert_allclose(out.signed, 0.6 - ref.mean, atol=1e-6)
+
+
+def test_noise_alone_is_within_noise():
+    rng = np.random.default_rng(4)
+    se = const(0.02)
+    truth = const(0.4)
+    ref = Estimate(truth + se * rng.standard_normal((H, W, 3)), se)
+    out = compare_term(truth, ref, MASK)
+    assert out.significance["verdict"] == "within noise", out.significance
+    assert out.metrics["rmse"]["value"] == pytest.approx(0.02, rel=0.1)  # the noise floor itself
+    assert out.metrics["rmse_noise_floor"] == pytest.approx(0.02)
+
+
+def test_small_global_bias_needs_the_image_mean_test():
+    # 1 % bias under 10 % per-pixel noise: every pixel passes, the image mean does not.
+    rng = np.random.default_rng(5)
+    big = 256
+    se = np.full((big, big, 3), 0.05)
+    ref = Estimate(0.5 + se * rng.standard_normal((big, big, 3)), se)
+    x, r, s = np.full((big, big, 3), 0.505), ref.mean, ref.stderr
+    assert stats.pixel_z_test(x, r, s).passed
+    assert not stats.mean_z_test(x, r, s).passed
+    out = compare_term(x, ref, np.ones((big, big), dtype=bool))
+    assert out.significance["verdict"] == "significant"
+    assert out.significance["pixel_test"]["passed"] and not out.significance["mean_test"]["passed"]
+
+
+def test_deterministic_terms_are_judged_at_float_precision():
+    exact = Estimate(const(0.3), const(0.0))
+    assert compare_term(const(0.3) * (1 + 2e-7), exact, MASK).significance["verdict"] == "within noise"
+    assert compare_term(const(0.3) * 1.001, exact, MASK).significance["verdict"] == "significant"
+
+
+def test_nan_and_inf_inputs_do_not_pass():
+    se = np.full(100, 0.1)
+    x = np.full(100, 0.5)
+    x[0] = np.nan
+    assert stats.pixel_z_test(x, np.full(100, 0.5), se, min_fraction=1.0).passed is False
+    x[0] = np.inf
+    assert stats.pixel_z_test(x, np.full(100, 0.5), se, min_fraction=1.0).passed is False
+
+
+def test_sidak_alpha():
+    assert stats.sidak_alpha(0.01, 1) == pytest.approx(0.01)
+    assert stats.sidak_alpha(0.01, 10_000) == pytest.approx(1 - 0.99 ** (1 / 10_000))

@@ -1,0 +1,64 @@
+"""The error ladder: its rungs add up to the whole GL-vs-physical difference, and each rung does its one job."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.gbuffer import render_gbuffer, scene_meshes
+from bench.ladder import STEPS, error_ladder
+from bench.physical import PhysicalOptions, render_terms
+from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
+
+PLASTIC = Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.6, 0.4, 0.3), specular=(0.3, 0.3, 0.3), shininess=20)
+SHAPES = (
+    Shape(type="rectangle", rotate=(1, 0, 0, -90), scale=(3, 3, 3), material=PLASTIC),
+    Shape(type="sphere", radius=0.6, translate=(0, 0.6, 0), material=PLASTIC),
+)
+SPOT = Light(position=(0.5, 2.5, 0.5, 1), spot_direction=(-0.2, -1, -0.2), spot_cutoff=35, spot_exponent=6,
+             constant_attenuation=0.5, quadratic_attenuation=0.3)  # fmt: skip
+
+
+def ladder_for(model: LightModel, lights=(SPOT,), options=None):
+    scene = Scene("t", Camera(eye=(0, 2.5, 4), target=(0, 0.4, 0), fov=45, resolution=(40, 32)), tuple(lights),
+                  model, SHAPES)  # fmt: skip
+    meshes = scene_meshes(scene)
+    gb = render_gbuffer(scene, meshes)
+    return error_ladder(scene, gb, meshes, render_terms(scene, 16, 1, meshes=meshes), options)
+
+
+@pytest.fixture(scope="module")
+def ladder():
+    return ladder_for(LightModel(shading="vertex"))
+
+
+def test_rungs_sum_to_the_total_difference(ladder):
+    steps = ladder["steps"]
+    assert [s["name"] for s in steps] == list(STEPS)
+    total = sum(s["contribution"] for s in steps)
+    assert total == pytest.approx(ladder["total_difference"]["value"], abs=1e-12)
+    assert steps[-1]["rmse_to_physical"] == 0.0  # the last rung is the path-traced image itself
+
+
+def test_each_rung_changes_what_it_says(ladder):
+    by_name = {s["name"]: s for s in ladder["steps"]}
+    assert by_name["physical 1/d^2 falloff"]["contribution"] != 0  # attenuation (0.5, 0, 0.3) is not 1/d^2
+    assert by_name["per-fragment shading"]["contribution"] != 0  # the scene is lit per vertex
+    assert by_name["physical spot profile"]["contribution"] == pytest.approx(0.0, abs=1e-6)  # glspot is exact
+    assert by_name["shadows"]["contribution"] < 0  # the sphere shadows the floor
+    deterministic = [s for s in ladder["steps"] if s["name"] not in STEPS[-2:]]
+    assert all(s["stderr"] == 0 for s in deterministic)
+    assert ladder["steps"][-1]["stderr"] > 0
+
+
+def test_mitsubas_spot_shows_up_in_the_spot_rung():
+    out = ladder_for(LightModel(), options=PhysicalOptions(spot="mitsuba"))
+    spot = next(s for s in out["steps"] if s["name"] == "physical spot profile")
+    assert abs(spot["contribution"]) > 1e-4
+
+
+def test_clamping_rung():
+    bright = Light(position=(0, 3, 1, 1), diffuse=(3, 3, 3), specular=(3, 3, 3))
+    out = ladder_for(LightModel(), lights=(bright,))
+    assert next(s for s in out["steps"] if s["name"] == "unclamped colours")["contribution"] > 0
+    assert np.isfinite(out["total_difference"]["value"])
