@@ -43,20 +43,21 @@ def write_exr(
     attributes: dict[str, str | int | float] | None = None,
     *,
     half: bool = False,
+    half_layers: set[str] | frozenset[str] = frozenset(),
 ) -> Path:
     """Write (H, W, 3) float images as RGB layers of one EXR file, atomically.
 
     attributes become string/int/float header attributes (scene hash, spp, seed,
-    variant, software versions).  ``half`` stores 16-bit floats (smaller files;
-    about 3 significant digits).
+    variant, software versions).  ``half`` stores every layer as 16-bit floats,
+    ``half_layers`` only those named (smaller files; about 3 significant digits).
     """
     path = Path(path)
     if not layers:
         raise ExrError(f"{path}: no layers to write")
     shape = None
     channels = {}
-    dtype = np.float16 if half else np.float32
     for name, image in layers.items():
+        dtype = np.float16 if half or name in half_layers else np.float32
         image = np.asarray(image)
         if image.ndim != 3 or image.shape[2] != 3:
             raise ExrError(f"{path}: layer {name!r}: expected an (H, W, 3) image, got shape {image.shape}")

@@ -1,0 +1,154 @@
+"""Stored reference renders (``reference/``): writing them on request, and comparing new renders with them.
+
+Each default scene has ``reference/<stem>.exr`` (the layers of
+``bench.pipeline.exr_layers``) and an entry in ``reference/manifest.json``
+(scene hash, resolution, spp, seed, variant, layers, SHA-256 of the file).
+Deterministic layers (the GL terms and the physical emission, diffuse and
+specular passes) are float32; Monte Carlo layers and standard errors are
+half floats, which keeps the repository small.
+
+Comparison:
+* deterministic layers: |new - ref| <= 1e-5 |ref| + 1e-6 per pixel (float32
+  results of the same kernels; the allowance covers instruction-selection
+  differences between machines);
+* Monte Carlo layers (ambient, indirect, total): per-pixel z-tests with Sidak
+  correction and an image-mean z-test, with z = (new - ref) / sqrt(s_new^2 +
+  s_ref^2 + (2^-11 ref)^2), the last term for the half-float rounding.
+Nothing overwrites a reference unless ``update_references`` is called.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bench import stats
+from bench.exr import ExrError, read_exr, write_exr
+
+MANIFEST = "manifest.json"
+MONTE_CARLO = ("ambient", "indirect", "total")
+GL_RTOL, GL_ATOL = 1e-5, 1e-6
+HALF_REL = 2.0**-11
+
+
+class ReferenceError(ExrError):
+    """A reference is missing, corrupt, or does not match the render it is compared with."""
+
+
+def half_layers(layers: dict[str, np.ndarray]) -> set[str]:
+    return {name for name in layers if name.endswith(".stderr") or name in {f"phys.{t}" for t in MONTE_CARLO}}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_manifest(ref_dir: Path) -> dict:
+    path = Path(ref_dir) / MANIFEST
+    if not path.is_file():
+        raise ReferenceError(f"{path}: no reference manifest; create references with run-bench --update-references")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ReferenceError(f"{path}: malformed manifest ({err})") from None
+
+
+def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], ref_dir: Path) -> Path:
+    """Write references for (stem, layers, attributes) entries and rewrite the manifest; returns its path."""
+    ref_dir = Path(ref_dir)
+    ref_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        manifest = read_manifest(ref_dir)
+    except ReferenceError:
+        manifest = {"schema": "bench-references/1", "references": {}}
+    for stem, layers, attributes in entries:
+        path = write_exr(ref_dir / f"{stem}.exr", layers, attributes, half_layers=half_layers(layers))
+        manifest["references"][stem] = {
+            "file": path.name,
+            "sha256": _sha256(path),
+            "layers": sorted(layers),
+            "resolution": [int(layers["gl.total"].shape[1]), int(layers["gl.total"].shape[0])],
+            **{k: attributes[k] for k in ("scene_hash", "spp", "seed", "variant") if k in attributes},
+        }
+    fd, tmp = tempfile.mkstemp(prefix=".manifest.", dir=ref_dir)
+    with os.fdopen(fd, "w") as f:
+        json.dump(manifest, f, indent=1, sort_keys=True)
+    os.replace(tmp, ref_dir / MANIFEST)
+    return ref_dir / MANIFEST
+
+
+@dataclass(frozen=True)
+class LayerCheck:
+    layer: str
+    passed: bool
+    detail: str
+
+
+@dataclass(frozen=True)
+class ReferenceCheck:
+    stem: str
+    checks: tuple[LayerCheck, ...]
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def failures(self) -> list[str]:
+        return [f"{self.stem}: {c.layer}: {c.detail}" for c in self.checks if not c.passed]
+
+
+def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """A reference's layers and manifest entry, after checking it is the one the manifest describes."""
+    ref_dir = Path(ref_dir)
+    entry = read_manifest(ref_dir).get("references", {}).get(stem)
+    if entry is None:
+        raise ReferenceError(f"{ref_dir / MANIFEST}: no reference for scene {stem!r}; run-bench --update-references")
+    path = ref_dir / entry["file"]
+    if not path.is_file():
+        raise ReferenceError(f"{path}: reference file missing (listed in {ref_dir / MANIFEST})")
+    if _sha256(path) != entry["sha256"]:
+        raise ReferenceError(f"{path}: contents differ from the manifest's checksum (corrupt or edited)")
+    if scene_hash is not None and entry.get("scene_hash") != scene_hash:
+        raise ReferenceError(
+            f"{path}: made for a different version of scene {stem!r} (scene_hash {entry.get('scene_hash')}, "
+            f"now {scene_hash}); regenerate with run-bench --update-references"
+        )
+    layers, _ = read_exr(path, expect_layers=entry["layers"])
+    return layers, entry
+
+
+def compare_with_reference(stem: str, layers: dict[str, np.ndarray], ref_dir: Path, scene_hash: str) -> ReferenceCheck:
+    """Compare a new render's layers (``exr_layers``) with the stored reference (see the module docstring)."""
+    ref, _ = load_reference(ref_dir, stem, scene_hash)
+    checks = []
+    for name, image in sorted(layers.items()):
+        if name.endswith(".stderr"):
+            continue
+        if name not in ref:
+            raise ReferenceError(f"{Path(ref_dir) / (stem + '.exr')}: reference lacks layer {name!r}")
+        r = ref[name].astype(np.float64)
+        x = np.asarray(image, dtype=np.float64)
+        if r.shape != x.shape:
+            raise ReferenceError(
+                f"{Path(ref_dir) / (stem + '.exr')}: layer {name!r} is {r.shape[1]}x{r.shape[0]}, "
+                f"the render {x.shape[1]}x{x.shape[0]}; render at the reference's resolution"
+            )
+        term = name.split(".", 1)[1]
+        if name.startswith("phys.") and term in MONTE_CARLO:
+            s = np.sqrt(layers[f"{name}.stderr"].astype(np.float64) ** 2 + ref[f"{name}.stderr"].astype(np.float64) ** 2
+                        + (HALF_REL * np.abs(r)) ** 2 + 1e-9**2)  # fmt: skip
+            pixel = stats.pixel_z_test(x, r, s)
+            mean = stats.mean_z_test(x, r, s)
+            detail = f"{100 * pixel.fraction_passed:.2f}% of pixels pass, image-mean z {mean.z:+.2f}"
+            checks.append(LayerCheck(name, pixel.passed and mean.passed, detail))
+        else:
+            err = np.abs(x - r) - (GL_RTOL * np.abs(r) + GL_ATOL)
+            worst = float(np.max(np.abs(x - r)))
+            checks.append(LayerCheck(name, bool(np.all(err <= 0)), f"max |difference| {worst:.2e}"))
+    return ReferenceCheck(stem, tuple(checks))
