@@ -78,6 +78,7 @@ def write_exr(
     try:
         with OpenEXR.File(header, channels) as f:
             f.write(tmp)
+        os.chmod(tmp, 0o644)  # mkstemp makes files private; results are for sharing
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -114,7 +114,9 @@ def error_ladder(
         return float(img[hit].sum() / n)
 
     def mean_se(est: Estimate) -> float:
-        return float(np.sqrt(np.sum(est.stderr[hit] ** 2)) / n)
+        # Channels of a pixel share their light paths: average their errors (fully correlated), pixels independent.
+        per_pixel = est.stderr[hit].mean(axis=-1)
+        return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
 
     se_env, se_total = mean_se(physical["ambient"]), mean_se(physical["total"])
     errors = [0.0] * 8 + [se_env, float(np.hypot(se_env, se_total))]

@@ -12,8 +12,17 @@ Comparison:
   results of the same kernels; the allowance covers instruction-selection
   differences between machines);
 * Monte Carlo layers (ambient, indirect, total): per-pixel z-tests with Sidak
-  correction and an image-mean z-test, with z = (new - ref) / sqrt(s_new^2 +
-  s_ref^2 + (2^-11 ref)^2), the last term for the half-float rounding.
+  correction and an image-mean z-test at family-wise alpha = 0.001, with
+  z = (new - ref) / sqrt(s_new^2 + s_ref^2 + (2^-11 ref)^2 + 6e-8^2).  As in
+  Mitsuba's render tests the new render's error comes from the reference's
+  per-sample variance v = s_ref^2 spp_ref, floored at 1e-4 (Mitsuba's floor,
+  for pixels whose rare bright paths the reference never sampled):
+  s_new = sqrt(max(v, 1e-4) / spp_new).  A low-spp render's own variance
+  estimate would miss those paths.  The last two terms cover half-float
+  rounding (relative, and the spacing of subnormals).  The z-tests run on
+  means over ``BLOCK`` x ``BLOCK`` pixel blocks: at a low test spp a pixel's
+  mean over rare bright indirect paths is far from normal, a block's mean is
+  (central limit), and a changed render still moves the blocks.
 Nothing overwrites a reference unless ``update_references`` is called.
 """
 
@@ -35,6 +44,9 @@ MANIFEST = "manifest.json"
 MONTE_CARLO = ("ambient", "indirect", "total")
 GL_RTOL, GL_ATOL = 1e-5, 1e-6
 HALF_REL = 2.0**-11
+HALF_SUBNORMAL = 6e-8
+VARIANCE_FLOOR = 1e-4  # per-sample variance floor of Mitsuba's render tests
+BLOCK = 4
 
 
 class ReferenceError(ExrError):
@@ -79,6 +91,7 @@ def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], re
     fd, tmp = tempfile.mkstemp(prefix=".manifest.", dir=ref_dir)
     with os.fdopen(fd, "w") as f:
         json.dump(manifest, f, indent=1, sort_keys=True)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, ref_dir / MANIFEST)
     return ref_dir / MANIFEST
 
@@ -123,9 +136,18 @@ def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> t
     return layers, entry
 
 
-def compare_with_reference(stem: str, layers: dict[str, np.ndarray], ref_dir: Path, scene_hash: str) -> ReferenceCheck:
-    """Compare a new render's layers (``exr_layers``) with the stored reference (see the module docstring)."""
-    ref, _ = load_reference(ref_dir, stem, scene_hash)
+def _block_mean(a: np.ndarray) -> np.ndarray:
+    """Means over BLOCK x BLOCK pixel blocks of an (H, W, 3) image (a partial edge block is dropped)."""
+    h, w = (a.shape[0] // BLOCK) * BLOCK, (a.shape[1] // BLOCK) * BLOCK
+    return a[:h, :w].reshape(h // BLOCK, BLOCK, w // BLOCK, BLOCK, -1).mean(axis=(1, 3))
+
+
+def compare_with_reference(
+    stem: str, layers: dict[str, np.ndarray], ref_dir: Path, scene_hash: str, spp: int, alpha: float = 1e-3
+) -> ReferenceCheck:
+    """Compare a new render's layers (``exr_layers``, ``spp`` samples) with the stored reference (module docstring)."""
+    ref, entry = load_reference(ref_dir, stem, scene_hash)
+    spp_ref = float(entry["spp"])
     checks = []
     for name, image in sorted(layers.items()):
         if name.endswith(".stderr"):
@@ -141,11 +163,13 @@ def compare_with_reference(stem: str, layers: dict[str, np.ndarray], ref_dir: Pa
             )
         term = name.split(".", 1)[1]
         if name.startswith("phys.") and term in MONTE_CARLO:
-            s = np.sqrt(layers[f"{name}.stderr"].astype(np.float64) ** 2 + ref[f"{name}.stderr"].astype(np.float64) ** 2
-                        + (HALF_REL * np.abs(r)) ** 2 + 1e-9**2)  # fmt: skip
-            pixel = stats.pixel_z_test(x, r, s)
-            mean = stats.mean_z_test(x, r, s)
-            detail = f"{100 * pixel.fraction_passed:.2f}% of pixels pass, image-mean z {mean.z:+.2f}"
+            s_ref = ref[f"{name}.stderr"].astype(np.float64)
+            s_new2 = np.maximum(s_ref**2 * spp_ref, VARIANCE_FLOOR) / spp
+            s = np.sqrt(s_new2 + s_ref**2 + (HALF_REL * np.abs(r)) ** 2 + HALF_SUBNORMAL**2)
+            xb, rb, sb = _block_mean(x), _block_mean(r), np.sqrt(_block_mean(s**2) / BLOCK**2)
+            pixel = stats.pixel_z_test(xb, rb, sb, alpha=alpha)
+            mean = stats.mean_z_test(x, r, s, alpha=alpha)
+            detail = f"{100 * pixel.fraction_passed:.2f}% of {BLOCK}x{BLOCK} blocks pass, image-mean z {mean.z:+.2f}"
             checks.append(LayerCheck(name, pixel.passed and mean.passed, detail))
         else:
             err = np.abs(x - r) - (GL_RTOL * np.abs(r) + GL_ATOL)

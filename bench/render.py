@@ -1,4 +1,4 @@
-"""Rendering a scene's GL side to files: per-term EXR layers and a PNG of the total."""
+"""Helpers for what a run writes: command-line overrides, scene hashes, versions, PNGs, folder swaps."""
 
 from __future__ import annotations
 
@@ -6,13 +6,11 @@ import dataclasses
 import hashlib
 import json
 import os
-import tempfile
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from bench.exr import write_exr
-from bench.gl import TERMS, shade_image
 from bench.scene import Scene
 
 
@@ -76,35 +74,6 @@ def write_png(path: Path, image: np.ndarray) -> None:
     mi.Bitmap(data, mi.Bitmap.PixelFormat.RGB).write(str(path))
 
 
-def render_gl(scene: Scene, out_dir: Path, *, shadows: bool = False) -> dict[str, np.ndarray]:
-    """Shade ``scene`` on the GL side and write ``gl.exr`` and ``gl.png`` into ``out_dir``.
-
-    The files are written into a temporary folder beside ``out_dir`` that
-    replaces it at the end, so a failure leaves no half-written output.
-    """
-    images = shade_image(scene, shadows=shadows)
-    versions = software_versions()
-    attributes = {
-        "scene_name": scene.name,
-        "scene_hash": scene_hash(scene),
-        "shading": scene.light_model.shading,
-        "specular": scene.light_model.specular,
-        "shadows": int(shadows),
-        **{f"version_{k}": v for k, v in versions.items()},
-    }
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        write_exr(tmp / "gl.exr", {f"gl.{t}": images[t] for t in TERMS}, attributes)
-        write_png(tmp / "gl.png", images["total"])
-        replace_dir(tmp, out_dir)
-    finally:
-        if tmp.exists():
-            _rmtree(tmp)
-    return images
-
-
 def replace_dir(src: Path, dst: Path) -> None:
     """Move folder ``src`` to ``dst``, replacing what was there."""
     old = None
@@ -113,10 +82,4 @@ def replace_dir(src: Path, dst: Path) -> None:
         os.replace(dst, old)
     os.replace(src, dst)
     if old is not None:
-        _rmtree(old)
-
-
-def _rmtree(path: Path) -> None:
-    import shutil
-
-    shutil.rmtree(path, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)

@@ -73,6 +73,7 @@ def write_json(path: str | Path, results: dict) -> Path:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(dumps(results))
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -4,7 +4,7 @@ Following Mitsuba 3's render tests: each pixel's z = |x - r| / stderr is
 tested at the Sidak-corrected level alpha_N = 1 - (1 - alpha)^(1/N), and the
 image passes when at least ``min_fraction`` of the pixels pass.  Because the
 per-pixel test cannot see a small global bias, the image mean is tested too:
-z = (mean x - mean r) / sqrt(sum stderr^2) * N.
+z = (mean x - mean r) / (sqrt(sum stderr^2) / N) over the N pixels.
 """
 
 from __future__ import annotations
@@ -57,8 +57,18 @@ def pixel_z_test(
 
 
 def mean_z_test(x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float = 0.01) -> MeanTest:
-    """Two-sided z-test of the image means (pixels independent)."""
-    x, r, stderr = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, r, stderr))
+    """Two-sided z-test of the image means.
+
+    Pixels are independent samples, but the colour channels of one pixel come
+    from the same light paths: for (..., 3) inputs the channels are averaged
+    first and their errors taken as fully correlated (the average of the
+    channel errors, an upper bound).  Treating them as independent
+    underestimates the error of the mean by up to sqrt(3).
+    """
+    x, r, stderr = (np.asarray(a, dtype=np.float64) for a in (x, r, stderr))
+    if x.ndim >= 2 and x.shape[-1] == 3:
+        x, r, stderr = x.mean(axis=-1), r.mean(axis=-1), stderr.mean(axis=-1)
+    x, r, stderr = x.reshape(-1), r.reshape(-1), stderr.reshape(-1)
     diff = float(x.mean() - r.mean())
     se = float(np.sqrt(np.sum(stderr**2)) / x.size)
     z = diff / se if se > 0 else (0.0 if diff == 0 else math.copysign(math.inf, diff))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,7 @@ import bench
 from bench.cli import main
 from bench.exr import ExrError, read_exr, write_exr
 from bench.gl import TERMS, shade_image
+from bench.physical import TERMS as PHYSICAL_TERMS
 from bench.render import with_overrides
 from bench.scene import load_scene
 
@@ -24,19 +26,45 @@ def in_root(monkeypatch):
     monkeypatch.chdir(ROOT)
 
 
-def test_renders_exr_layers_and_png(in_root, tmp_path, capsys):
+def test_run_writes_exr_layers_results_and_report(in_root, tmp_path):
     out = tmp_path / "out"
-    assert main(["point-sphere", "--out", str(out), "--resolution", "40x30", "--quiet"]) == 0
+    args = ["point-sphere", "--out", str(out), "--resolution", "40x30", "--spp", "4", "--quiet"]
+    assert main(args) == 0
     folder = out / "point-sphere"
-    layers, header = read_exr(folder / "gl.exr", expect_layers=[f"gl.{t}" for t in TERMS])
-    assert (folder / "gl.png").stat().st_size > 100
+    expected = [f"gl.{t}" for t in TERMS] + [f"phys.{t}" for t in PHYSICAL_TERMS]
+    expected += [f"phys.{t}.stderr" for t in PHYSICAL_TERMS]
+    layers, header = read_exr(folder / "render.exr", expect_layers=expected)
+    assert (folder / "gl.png").stat().st_size > 100 and (folder / "physical.png").stat().st_size > 100
     assert layers["gl.total"].shape == (30, 40, 3)
     want = shade_image(with_overrides(load_scene(ROOT / "scenes/point-sphere.toml"), resolution=(40, 30)))
     for term in TERMS:
         np.testing.assert_array_equal(layers[f"gl.{term}"], want[term])  # GL renders are bit-reproducible
-    assert header["shading"] == "fragment" and header["version_variant"] == bench.variant()
-    assert len(header["scene_hash"]) == 16
+    assert header["variant"] == bench.variant() and header["spp"] == 4 and len(header["scene_hash"]) == 16
+    results = json.loads((out / "results.json").read_text())
+    assert results["schema"] == "bench-results/1"
+    entry = results["scenes"][0]
+    assert entry["stem"] == "point-sphere" and entry["equivalence"]["passed"]
+    assert entry["metrics"]["total"]["significance"]["verdict"] in ("significant", "within noise")
+    assert (out / "index.html").is_file() and (folder / "index.html").is_file()
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary leftovers
+
+
+def test_same_seed_same_numbers(in_root, tmp_path, capsys):
+    args = ["spot-square", "--resolution", "24x24", "--spp", "4", "--quiet", "--json"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert main([*args, "--out", str(tmp_path / "b")]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert first["scenes"][0]["metrics"] == second["scenes"][0]["metrics"]
+    a, _ = read_exr(tmp_path / "a" / "spot-square" / "render.exr")
+    b, _ = read_exr(tmp_path / "b" / "spot-square" / "render.exr")
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_check_equivalence_option(in_root, capsys):
+    assert main(["point-sphere", "directional-cube", "--check-equivalence", "--resolution", "32x32"]) == 0
+    assert "ok" in capsys.readouterr().err
 
 
 def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys):
@@ -59,7 +87,22 @@ def test_missing_scene_and_bad_option(tmp_path, capsys):
 
 def test_console_script_help():
     proc = subprocess.run([sys.executable, "-m", "bench.cli", "--help"], capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0 and "--resolution" in proc.stdout and "--shading" in proc.stdout
+    assert proc.returncode == 0
+    for option in (
+        "--out",
+        "--resolution",
+        "--spp",
+        "--seed",
+        "--variant",
+        "--shading",
+        "--specular",
+        "--check-equivalence",
+        "--update-references",
+        "--compare-references",
+        "--json",
+        "--quiet",
+    ):
+        assert option in proc.stdout, option
 
 
 def test_exr_round_trip_and_errors(tmp_path):

@@ -11,6 +11,9 @@ need=()
 have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 if ! have_pkg libllvm19 && ! have_pkg libllvm22; then need+=(libllvm19); fi
 have_pkg libosmesa6 || need+=(libosmesa6)
+# Headless Chromium and its WebDriver for the report's browser test (tests/test_report.py), and the
+# font the report's pages name.
+for pkg in chromium chromium-driver fonts-dejavu-core; do have_pkg "$pkg" || need+=("$pkg"); done
 if ! command -v python3 >/dev/null || ! python3 -c 'import sys, venv, ensurepip; assert sys.version_info >= (3, 11)' 2>/dev/null; then
   need+=(python3 python3-venv)
 fi
