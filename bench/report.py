@@ -338,7 +338,7 @@ class ErrorMap:
 
 
 def error_maps(signed: np.ndarray) -> tuple[ErrorMap, ErrorMap]:
-    """The signed map (Rec. 709 luminance of physical − GL, diverging, symmetric range) and the
+    """The signed map (Rec. 709 luminance of GL − physical, diverging, symmetric range) and the
     absolute map (the luminance-weighted sum of the channels' magnitudes, viridis), on one scale."""
     dy = signed @ REC709
     da = np.abs(signed) @ REC709
@@ -346,12 +346,12 @@ def error_maps(signed: np.ndarray) -> tuple[ErrorMap, ErrorMap]:
     signed_map = ErrorMap(
         "Signed error",
         png_data_uri(apply_lut(dy, -top, top, DIVERGING)),
-        colour_bar(DIVERGING, -top, top, "ΔY = Y(physical − GL); blue: physical darker", clipped),
+        colour_bar(DIVERGING, -top, top, "ΔY = Y(GL − physical); red: GL brighter, blue: GL darker", clipped),
     )
     abs_map = ErrorMap(
         "Absolute error",
         png_data_uri(apply_lut(da, 0.0, top, VIRIDIS)),
-        colour_bar(VIRIDIS, 0.0, top, "Rec. 709-weighted |physical − GL|", clipped),
+        colour_bar(VIRIDIS, 0.0, top, "Rec. 709-weighted |GL − physical|", clipped),
     )
     return signed_map, abs_map
 
@@ -878,7 +878,7 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
         same = gl is not None and phys is not None and gl.shape == phys.shape
         signed = _as_rgb(imgs.get(f"signed.{term}"))
         if signed is None and same:
-            signed = phys - gl
+            signed = gl - phys
         maps = list(error_maps(signed)) if signed is not None else []
         if term == "total" and flip_arr is not None:
             maps.append(flip_map(flip_arr))

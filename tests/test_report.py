@@ -62,7 +62,7 @@ def synthetic_images(seed: int = 0) -> dict[str, np.ndarray]:
         images[f"gl.{term}"] = gl.astype(np.float32)
         images[f"phys.{term}"] = phys.astype(np.float32)
         images[f"phys.{term}.stderr"] = np.full_like(gl, 0.01, dtype=np.float32)
-        images[f"signed.{term}"] = (phys - gl).astype(np.float32)
+        images[f"signed.{term}"] = (gl - phys).astype(np.float32)  # GL - physical, as bench.compare
     images["phys.indirect"] = (0.05 * np.stack([xx, xx, yy], axis=-1)).astype(np.float32)
     images["flip.total"] = np.clip(np.abs(images["signed.total"]).mean(axis=-1), 0, 1).astype(np.float32)
     return images
@@ -159,7 +159,7 @@ def synthetic_results() -> dict:
                 {"name": "area of the light", "contribution": -0.024, "stderr": 0.001},
             ],
             "total_difference": {"value": -0.05, "stderr": 0.002},
-            "metric": "mean radiance difference (physical - GL), total term",
+            "metric": "mean radiance over the pixels that see a surface; contributions: rung - previous",
         },
     }
     hostile = {
@@ -519,7 +519,7 @@ def test_scene_page_in_the_browser(browser, report, tmp_path):
     np.testing.assert_allclose([float(v) for v in field("gl").split(",")], gl[hy, hx], rtol=1e-5)
     np.testing.assert_allclose([float(v) for v in field("phys").split(",")], phys[hy, hx], rtol=1e-5)
     np.testing.assert_allclose([float(v) for v in field("stderr").split(",")], [0.01] * 3, rtol=1e-5)
-    np.testing.assert_allclose([float(v) for v in field("diff").split(",")], phys[hy, hx] - gl[hy, hx], atol=1e-6)
+    np.testing.assert_allclose([float(v) for v in field("diff").split(",")], gl[hy, hx] - phys[hy, hx], atol=1e-6)
     assert float(field("flip")) == pytest.approx(float(images["flip.total"][hy, hx]), rel=1e-5)
 
     # Exposure: ten steps of 0.1 to the right double the values; the sRGB toggle encodes them.

@@ -99,7 +99,7 @@
     field("gl", gl ? gl.map(num).join(", ") : "n/a");
     field("phys", phys ? phys.map(num).join(", ") : "n/a");
     field("stderr", se ? se.map(num).join(", ") : "n/a");
-    field("diff", gl && phys ? phys.map((p, k) => num(p - gl[k])).join(", ") : "n/a");
+    field("diff", gl && phys ? gl.map((g, k) => num(g - phys[k])).join(", ") : "n/a");
     if (v.flip) field("flip", num(v.flip.values[y * v.flip.w + x]));
     readout.dataset.x = String(x);
     readout.dataset.y = String(y);
