@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.compare import compare_terms
-from bench.falloff import analyse_light
+from bench.falloff import analyse_light, measured_exponent
 from bench.gbuffer import render_gbuffer, scene_meshes
 from bench.gl import TERMS as GL_TERMS
 from bench.gl import shade_image
@@ -57,6 +57,20 @@ def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict
         layers[f"phys.{t}"] = physical[t].mean.astype(np.float32)
         layers[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
     return layers
+
+
+def measured_falloff(light, gb, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
+    """Falloff exponents fitted to the rendered diffuse images (log-log, cosine from the G-buffer divided out)."""
+    hit = gb.hit
+    to_light = np.asarray(light.position[:3]) / light.position[3] - gb.position[hit]
+    d = np.linalg.norm(to_light, axis=1)
+    cos = np.einsum("nk,nk->n", gb.normal[hit], to_light / d[:, None])
+    try:
+        p_phys, se_phys = measured_exponent(phys_diffuse[hit].mean(axis=1), d, cos)
+        p_gl, se_gl = measured_exponent(gl_diffuse[hit].mean(axis=1), d, cos)
+    except ValueError:
+        return None
+    return {"physical_exponent": p_phys, "physical_stderr": se_phys, "gl_exponent": p_gl, "gl_stderr": se_gl}
 
 
 def run_scene(
@@ -122,6 +136,8 @@ def run_scene(
     for i, light in enumerate(scene.lights):
         analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
         if analysis is not None:
+            if len(scene.lights) == 1:  # the diffuse images are this light's alone: measure the falloff too
+                analysis["measured"] = measured_falloff(light, gb, gl["diffuse"], physical["diffuse"].mean)
             result["falloff"].append(analysis)
     step("error ladder")
     result["ladder"] = error_ladder(scene, gb, meshes, physical, options)

@@ -838,6 +838,11 @@ def falloff_views(falloff: Any) -> list[dict[str, Any]]:
             ("best fit keeping kc", f"{coefficients(fit)}; {rms[0]}"),
             ("best intensity scale alone", f"{coefficients(scale, ('scale',))}; {rms[1]}"),
         ]
+        measured = _get(entry, "measured")
+        if isinstance(measured, Mapping):
+            for side, label in (("physical", "path traced"), ("gl", "GL")):
+                p, se = _get(measured, f"{side}_exponent"), _get(measured, f"{side}_stderr")
+                rows.append((f"measured exponent p in L ~ cos / d^p, {label}", f"{fmt(p, 4)} ± {fmt(se, 2)}"))
         title = f"Light {_compact(_get(entry, 'light', default=i))}"
         views.append({"title": title, "attenuation": attenuation, "ratio": ratio, "rows": rows})
     return views
