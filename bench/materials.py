@@ -49,7 +49,21 @@ def _pow0(x, e: float):
     return dr.select(x > 0, dr.exp2(e * dr.log2(dr.maximum(x, 1e-38))), 0.0)
 
 
-class ModifiedPhong(mi.BSDF):
+class _TwoLobes(mi.BSDF):
+    """What both BSDFs share: a diffuse and a specular albedo, exposed to ``mi.traverse``."""
+
+    kd: mi.Color3f
+    ks: mi.Color3f
+
+    def traverse(self, callback):
+        callback.put("diffuse", self.kd, mi.ParamFlags.NonDifferentiable)
+        callback.put("specular", self.ks, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys):
+        pass
+
+
+class ModifiedPhong(_TwoLobes):
     """Energy-normalised modified Phong: ``diffuse`` kd, ``specular`` ks, ``shininess`` s (>= 0)."""
 
     def __init__(self, props: mi.Properties):
@@ -121,18 +135,11 @@ class ModifiedPhong(mi.BSDF):
         ok = active & (pdf > 0)
         return bs, mi.Spectrum(dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0))
 
-    def traverse(self, callback):
-        callback.put("diffuse", self.kd, mi.ParamFlags.NonDifferentiable)
-        callback.put("specular", self.ks, mi.ParamFlags.NonDifferentiable)
-
-    def parameters_changed(self, keys):
-        pass
-
     def to_string(self):
         return f"ModifiedPhong[shininess={self.shininess}]"
 
 
-class GLExact(mi.BSDF):
+class GLExact(_TwoLobes):
     """GL's lighting equation as a BRDF (see the module docstring); proof of equivalence only."""
 
     def __init__(self, props: mi.Properties):
@@ -176,13 +183,6 @@ class GLExact(mi.BSDF):
         bs.sampled_component = mi.UInt32(0)
         ok = active & (pdf > 0)
         return bs, mi.Spectrum(dr.select(ok, self.eval(ctx, si, wo, active) / dr.select(ok, pdf, 1.0), 0.0))
-
-    def traverse(self, callback):
-        callback.put("diffuse", self.kd, mi.ParamFlags.NonDifferentiable)
-        callback.put("specular", self.ks, mi.ParamFlags.NonDifferentiable)
-
-    def parameters_changed(self, keys):
-        pass
 
     def to_string(self):
         return f"GLExact[{self.model}, shininess={self.shininess}]"

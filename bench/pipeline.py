@@ -22,7 +22,7 @@ from bench.ladder import error_ladder
 from bench.physical import TERMS as PHYSICAL_TERMS
 from bench.physical import Estimate, PhysicalOptions, check_equivalence, mapping_notes, render_terms
 from bench.render import scene_hash
-from bench.scene import Scene
+from bench.scene import Scene, to_plain
 
 
 @dataclass(frozen=True)
@@ -39,15 +39,7 @@ class SceneRun:
 
 def scene_parameters(scene: Scene) -> dict:
     """The scene as plain JSON (what the report shows as its parameters)."""
-
-    def plain(obj):
-        if dataclasses.is_dataclass(obj):
-            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "path"}
-        if isinstance(obj, (tuple, list)):
-            return [plain(v) for v in obj]
-        return obj
-
-    return {key: plain(getattr(scene, key)) for key in ("camera", "light_model", "lights", "shapes")}
+    return {key: to_plain(getattr(scene, key)) for key in ("camera", "light_model", "lights", "shapes")}
 
 
 def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict[str, np.ndarray]:

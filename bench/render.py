@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.scene import Scene
+from bench.scene import Scene, to_plain
 
 
 def with_overrides(
@@ -35,14 +35,7 @@ def with_overrides(
 def scene_hash(scene: Scene) -> str:
     """A digest of everything that determines the renders (not the file's comments)."""
 
-    def plain(obj):
-        if dataclasses.is_dataclass(obj):
-            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "path"}
-        if isinstance(obj, (tuple, list)):
-            return [plain(v) for v in obj]
-        return obj
-
-    text = json.dumps(plain(scene), sort_keys=True)
+    text = json.dumps(to_plain(scene), sort_keys=True)
     for shape in scene.shapes:
         if shape.type == "mesh" and scene.path is not None:
             mesh = Path(shape.filename)

@@ -281,6 +281,15 @@ class Scene:
             )
 
 
+def to_plain(obj: Any) -> Any:
+    """A scene (or any part of it) as plain JSON-ready data, without its file path."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "path"}
+    if isinstance(obj, (tuple, list)):
+        return [to_plain(v) for v in obj]
+    return obj
+
+
 # ---------------------------------------------------------------------------
 # Loading TOML scene files
 
