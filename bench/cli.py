@@ -144,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
 def _console(args):
     from rich.console import Console
 
-    return Console(stderr=True, quiet=args.quiet)
+    # Not a terminal (a log, CI): rich would assume 80 columns and cut the summary table.
+    return Console(stderr=True, quiet=args.quiet, width=None if sys.stderr.isatty() else 132)
 
 
 def _check_equivalence(args, paths, scenes) -> int:
