@@ -23,9 +23,13 @@ where u . v means max(u . v, 0) and
 uses -n and the back material for back-facing vertices; with separate specular
 the specular sum is a secondary colour, clamped on its own and added after.
 
-The light loop is unrolled in Python into a single kernel; light and material
-values enter as opaque Dr.Jit variables, so the compiled kernel is reused for
-any values with the same number of lights and the same light-model switches.
+The light loop is unrolled in Python into a single kernel, specialised on each
+light's structure (directional or positional, spot or not, which colour products
+are non-zero); light and material values enter as opaque Dr.Jit variables, so
+the compiled kernel is reused for any values with the same structure and the
+same light-model switches.  Colour products (a_cm a_cli, d_cm d_cli, s_cm s_cli,
+a_cm a_cs) are formed once on the host, in float64.  Float32 inputs in C order
+are mapped without copies.
 """
 
 from __future__ import annotations
@@ -48,6 +52,21 @@ def _pow_gl(x, e):
     return dr.select(e == 0, 1.0, powered)
 
 
+def _rgb(c) -> tuple[float, float, float]:
+    return (float(c[0]), float(c[1]), float(c[2]))
+
+
+def _product(a, b) -> tuple[float, float, float]:
+    """Componentwise RGB product in float64 (plain floats: cheaper than NumPy for three values)."""
+    return (float(a[0]) * float(b[0]), float(a[1]) * float(b[1]), float(a[2]) * float(b[2]))
+
+
+def _unit(v) -> list[float]:
+    x, y, z = (float(c) for c in v[:3])
+    r = math.sqrt(x * x + y * y + z * z)
+    return [x / r, y / r, z / r]
+
+
 def _opaque_color(c) -> mi.Color3f:
     return dr.opaque(mi.Color3f, [float(c[0]), float(c[1]), float(c[2])])
 
@@ -60,55 +79,45 @@ def _vector3(a: np.ndarray, what: str) -> mi.Vector3f:
     a = np.asarray(a)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{what}: expected an (N, 3) array, got shape {a.shape}")
-    # One flat copy in, unravelled by Dr.Jit: cheaper than three strided column copies.
+    # One flat array in (no copy for C-ordered float32), unravelled by gathers inside the kernel.
     return dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
 
 
+def _sided(front, back, is_back):
+    """A colour (an RGB tuple) or scalar per side as opaque Dr.Jit values, chosen per vertex where two-sided."""
+    make = _opaque if isinstance(front, float) else _opaque_color
+    value = make(front)
+    if is_back is not None and front != back:
+        value = dr.select(is_back, make(back), value)
+    return value
+
+
 class _LightParams:
-    """One light's values as opaque Dr.Jit scalars, cosines taken once here."""
+    """One light's values as opaque Dr.Jit scalars, and the structure the kernel is specialised on.
 
-    def __init__(self, light: Light):
+    Colour products with the material are formed on the host; a product that is
+    zero on both sides is left out of the kernel (``None``).
+    """
+
+    def __init__(self, light: Light, front: Material, back: Material, is_back):
         x, y, z, w = light.position
-        positional = w != 0.0
-        self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w] if positional else [x, y, z])
-        self.positional = _opaque(1.0 if positional else 0.0)
-        # Directional lights are never attenuated: feed them (1, 0, 0).
-        k = (
-            (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
-            if positional
-            else (1.0, 0.0, 0.0)
-        )
-        self.k0, self.k1, self.k2 = (_opaque(v) for v in k)
-        s = np.asarray(light.spot_direction, dtype=np.float64)
-        s = s / np.linalg.norm(s)
-        self.spot_direction = dr.opaque(mi.Vector3f, [float(v) for v in s])
-        if light.is_spot:
-            # cos computed in float32, as GL implementations store the cutoff's cosine
-            cos_cutoff = float(np.cos(np.float32(math.radians(light.spot_cutoff))))
-            exponent = light.spot_exponent
+        self.positional = w != 0.0
+        if self.positional:
+            self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w])
+            k = (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
+            self.k0, self.k1, self.k2 = (_opaque(v) for v in k)
         else:
-            cos_cutoff, exponent = -2.0, 0.0  # every direction passes; factor 1
-        self.cos_cutoff = _opaque(cos_cutoff)
-        self.spot_exponent = _opaque(exponent)
-        self.ambient = _opaque_color(light.ambient)
-        self.diffuse = _opaque_color(light.diffuse)
-        self.specular = _opaque_color(light.specular)
-
-
-class _MaterialParams:
-    def __init__(self, m: Material):
-        self.ambient = _opaque_color(m.ambient)
-        self.diffuse = _opaque_color(m.diffuse)
-        self.specular = _opaque_color(m.specular)
-        self.emission = _opaque_color(m.emission)
-        self.shininess = _opaque(m.shininess)
-
-    def select(self, mask, other: _MaterialParams) -> _MaterialParams:
-        """Per-vertex choice: ``other`` where ``mask`` holds, else self."""
-        out = object.__new__(_MaterialParams)
-        for key in ("ambient", "diffuse", "specular", "emission", "shininess"):
-            setattr(out, key, dr.select(mask, getattr(other, key), getattr(self, key)))
-        return out
+            self.direction = dr.opaque(mi.Vector3f, _unit((x, y, z)))
+        self.is_spot = light.is_spot
+        if self.is_spot:
+            self.spot_direction = dr.opaque(mi.Vector3f, _unit(light.spot_direction))
+            # cos computed in float32, as GL implementations store the cutoff's cosine
+            self.cos_cutoff = _opaque(float(np.cos(np.float32(math.radians(light.spot_cutoff)))))
+            self.spot_exponent = _opaque(light.spot_exponent)
+        for term in ("ambient", "diffuse", "specular"):
+            f = _product(getattr(front, term), getattr(light, term))
+            b = _product(getattr(back, term), getattr(light, term))
+            setattr(self, term, _sided(f, b, is_back) if any(f) or any(b) else None)
 
 
 def light_vertices(
@@ -147,46 +156,63 @@ def light_vertices(
         if visibility.shape != (count, len(lights)):
             raise ValueError(f"visibility: expected shape {(count, len(lights))}, got {visibility.shape}")
 
-    mat = _MaterialParams(material)
+    is_back = None
+    back = material
     if model.two_side and back_facing is not None:
         back_facing = np.asarray(back_facing, dtype=bool).reshape(-1)
         if back_facing.shape[0] != count:
             raise ValueError(f"back_facing: expected {count} entries, got {back_facing.shape[0]}")
         is_back = mi.Bool(back_facing)
         n = dr.select(is_back, -n, n)
-        mat = mat.select(is_back, _MaterialParams(back_material or material))
+        back = back_material or material
+
+    global_ambient = _sided(_product(material.ambient, model.ambient), _product(back.ambient, model.ambient), is_back)
+    emission = _sided(_rgb(material.emission), _rgb(back.emission), is_back)
 
     if model.local_viewer:
         to_eye = dr.normalize(-p_eye)
     else:
         to_eye = mi.Vector3f(0.0, 0.0, 1.0)
+    shininess = _sided(float(material.shininess), float(back.shininess), is_back)
 
-    ambient = mat.ambient * _opaque_color(model.ambient)
-    diffuse = mi.Color3f(0.0)
-    specular = mi.Color3f(0.0)
+    zero = mi.Color3f(dr.zeros(mi.Float, count))
+    ambient = global_ambient + zero
+    diffuse = specular = zero
     for i, light in enumerate(lights):
-        L = _LightParams(light)
-        to_light = L.position - L.positional * p_eye
-        dist = dr.norm(to_light)
-        wi = to_light / dist
-        att = dr.rcp(L.k0 + L.k1 * dist + L.k2 * dist * dist)
-        cos_spot = dr.maximum(dr.dot(-wi, L.spot_direction), 0.0)
-        spot = dr.select(cos_spot >= L.cos_cutoff, _pow_gl(cos_spot, L.spot_exponent), 0.0)
-        scale = att * spot
-        n_dot_l = dr.dot(n, wi)
-        if model.specular == "blinn":
-            cos_spec = dr.dot(n, dr.normalize(wi + to_eye))
+        L = _LightParams(light, material, back, is_back)
+        scale = None  # attenuation times spot factor; None stands for 1
+        if L.positional:
+            to_light = L.position - p_eye
+            dist2 = dr.squared_norm(to_light)
+            inv_dist = dr.rsqrt(dist2)
+            dist = dist2 * inv_dist
+            wi = to_light * inv_dist
+            scale = dr.rcp(dr.fma(dr.fma(L.k2, dist, L.k1), dist, L.k0))
         else:
-            cos_spec = dr.dot(2.0 * n_dot_l * n - wi, to_eye)
-        spec = dr.select(n_dot_l > 0, _pow_gl(dr.maximum(cos_spec, 0.0), mat.shininess), 0.0)
+            wi = L.direction
+        if L.is_spot:
+            cos_spot = dr.maximum(-dr.dot(wi, L.spot_direction), 0.0)
+            spot = dr.select(cos_spot >= L.cos_cutoff, _pow_gl(cos_spot, L.spot_exponent), 0.0)
+            scale = spot if scale is None else scale * spot
         direct = scale
         if visibility is not None:
-            direct = scale * mi.Float(visibility[:, i])
-        ambient += scale * mat.ambient * L.ambient
-        diffuse += direct * dr.maximum(n_dot_l, 0.0) * mat.diffuse * L.diffuse
-        specular += direct * spec * mat.specular * L.specular
+            vis = mi.Float(np.ascontiguousarray(visibility[:, i]))
+            direct = vis if scale is None else scale * vis
+        if L.ambient is not None:
+            ambient = ambient + L.ambient if scale is None else dr.fma(L.ambient, scale, ambient)
+        n_dot_l = dr.dot(n, wi)
+        if L.diffuse is not None:
+            lambert = dr.maximum(n_dot_l, 0.0)
+            diffuse = dr.fma(L.diffuse, lambert if direct is None else lambert * direct, diffuse)
+        if L.specular is not None:
+            if model.specular == "blinn":
+                cos_spec = dr.dot(n, dr.normalize(wi + to_eye))
+            else:
+                cos_spec = dr.dot(2.0 * n_dot_l * n - wi, to_eye)
+            spec = dr.select(n_dot_l > 0, _pow_gl(dr.maximum(cos_spec, 0.0), shininess), 0.0)
+            specular = dr.fma(L.specular, spec if direct is None else spec * direct, specular)
 
-    emission = mat.emission + mi.Color3f(dr.zeros(mi.Float, count))
+    emission = emission + zero
     primary = emission + ambient + diffuse
     if model.clamp:
         if model.separate_specular:
