@@ -981,6 +981,16 @@ def perf_view(perf: Any, out_dir: Path) -> dict[str, Any]:
     uri = None
     if svg.is_file():
         uri = "data:image/svg+xml;base64," + base64.b64encode(svg.read_bytes()).decode("ascii")
+    targets = perf.get("targets") if isinstance(perf, Mapping) else None
+    if isinstance(targets, list) and all(isinstance(t, Mapping) for t in targets):
+        # The benchmark's own verdicts against its targets read better than every number it stored.
+        rows = [
+            (str(t.get("target", NA)), f"{fmt(t.get('value'), 4)} (goal {t.get('goal', NA)}: "
+                                       f"{'met' if t.get('met') else 'not met'})")
+            for t in targets
+        ]  # fmt: skip
+        rows += _flat_numbers(perf.get("machine", {}), "machine")
+        return {"svg": uri, "rows": rows}
     return {"svg": uri, "rows": _flat_numbers(perf)}
 
 
