@@ -24,6 +24,9 @@ rho is rho / pi, so the reflected radiance is rho I cos(theta) / (pi d^2).
   occlusion of the environment and its specular reflection join the ambient
   error.  Per-light ambient (a_cm a_cli) has no physical counterpart: it
   stays in GL's ambient term and shows up as ambient error.
+* Two-sided lighting with a back material -> Mitsuba's ``twosided`` BSDF with
+  the back material's lobes on the back side (one-sided GL scenes keep one
+  material: a physical surface is lit on whichever side the light reaches).
 * Emission e_cm -> an ``area`` emitter of radiance e_cm on the shape (seen from
   its front side; it also lights other shapes, which the physical side counts
   as indirect light).
@@ -230,7 +233,12 @@ def build_scene(
     """A Mitsuba scene of ``scene``'s meshes with the given emitters and BSDF part."""
     d: dict = {"type": "scene"}
     for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
-        bsdf = mi.load_dict(material_bsdf(shape.material, scene.light_model, part, options.bsdf))
+        bsdf = material_bsdf(shape.material, scene.light_model, part, options.bsdf)
+        if shape.back_material is not None and scene.light_model.two_side and options.bsdf == "modphong":
+            # A sheet with a different material on each side: Mitsuba's twosided picks by the side hit.
+            back = material_bsdf(shape.back_material, scene.light_model, part, options.bsdf)
+            bsdf = {"type": "twosided", "front": bsdf, "back": back}
+        bsdf = mi.load_dict(bsdf)
         emitter = None
         e = _rgb(shape.material.emission)
         if emission and max(e) > 0:

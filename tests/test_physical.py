@@ -233,3 +233,16 @@ def test_mapping_notes_flag_what_physics_cannot_do():
     assert any("conserve energy" in n for n in notes)
     kd, ks, scaled = physical_albedos(shiny.material)
     assert scaled and kd[0] + ks[0] == pytest.approx(1.0)
+
+
+def test_two_sided_back_material_on_the_physical_side():
+    # A card seen (and lit) from behind shows its back material, as GL's two-sided lighting does.
+    card = Shape(
+        type="rectangle", material=Material(diffuse=(0.9, 0.1, 0.1)), back_material=Material(diffuse=(0.1, 0.1, 0.9))
+    )
+    behind = Camera(eye=(0, 0, -4), target=(0, 0, 0), fov=30, resolution=(16, 16))
+    light = Light(position=(0, 0, -3, 1))
+    for two_side, channel in ((True, 2), (False, 0)):
+        s = Scene("t", behind, (light,), LightModel(two_side=two_side), (card,))
+        diffuse = render_terms(s, 2, 0)["diffuse"].mean[8, 8]
+        assert np.argmax(diffuse) == channel and diffuse.max() > 0.05
