@@ -525,7 +525,8 @@ def check_equivalence(
             TermCheck(
                 term=term,
                 passed=bool(np.all(good[sel])) and int(mask.sum()) > 0,
-                max_rel_error=float(rel[sel].max()) if sel.any() else float("nan"),
+                # over pixels above the absolute floor, where "relative" means something
+                max_rel_error=float(rel[sel & (scale > 1e-3)].max()) if (sel & (scale > 1e-3)).any() else 0.0,
                 compared=int(mask.sum()),
                 excluded=int((lit & ~mask).sum()),
             )
