@@ -124,13 +124,15 @@ def render_gbuffer(scene: Scene, meshes: list[TriangleMesh] | None = None) -> GB
         if sel.size == 0:
             continue
         tri = mesh.faces[prim[sel]]
-        verts = mesh.positions.astype(np.float32).astype(np.float64)[tri]  # what Mitsuba stores
-        w = bary[sel][:, :, None]
-        position[sel] = (w * verts).sum(axis=1)
-        nrm = (w * mesh.normals.astype(np.float32).astype(np.float64)[tri]).sum(axis=1)
-        normal[sel] = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
-        g = np.cross(verts[:, 1] - verts[:, 0], verts[:, 2] - verts[:, 0])
-        geo[sel] = g / np.linalg.norm(g, axis=1, keepdims=True)
+        b = bary[sel]
+        p = mesh.positions.astype(np.float32).astype(np.float64)  # what Mitsuba stores
+        nv = mesh.normals.astype(np.float32).astype(np.float64)
+        p0, p1, p2 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+        position[sel] = b[:, :1] * p0 + b[:, 1:2] * p1 + b[:, 2:] * p2
+        nrm = b[:, :1] * nv[tri[:, 0]] + b[:, 1:2] * nv[tri[:, 1]] + b[:, 2:] * nv[tri[:, 2]]
+        normal[sel] = nrm / np.sqrt(np.einsum("nk,nk->n", nrm, nrm))[:, None]
+        g = np.cross(p1 - p0, p2 - p0)
+        geo[sel] = g / np.sqrt(np.einsum("nk,nk->n", g, g))[:, None]
     bary[~hit] = 0.0
     distance = np.where(hit, pi.t.numpy().astype(np.float64), np.inf)
 
