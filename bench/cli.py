@@ -115,8 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.variant:
         os.environ["BENCH_VARIANT"] = args.variant
     try:
-        import bench  # noqa: F401  (selects the variant)
-    except ImportError as err:
+        import bench  # selects the variant from BENCH_VARIANT, unless this package was imported before
+
+        if args.variant:
+            bench.use_variant(args.variant)  # before any module that defines Mitsuba plugins is imported
+    except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
         print(f"run-bench: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     from bench.exr import ExrError

@@ -124,3 +124,12 @@ def test_exr_round_trip_and_errors(tmp_path):
     with pytest.raises(ExrError, match="differs"):
         write_exr(tmp_path / "y.exr", {"a": np.zeros((2, 2, 3)), "b": np.zeros((3, 2, 3))})
     assert not (tmp_path / "y.exr").exists()
+
+
+def test_unavailable_variant_is_bad_input(in_root, capsys):
+    import drjit as dr
+
+    if dr.has_backend(dr.JitBackend.CUDA):
+        return  # a GPU machine: cuda_ad_rgb is available, nothing to refuse
+    assert main(["point-sphere", "--variant", "cuda_ad_rgb", "--quiet"]) == 2
+    assert "cuda_ad_rgb" in capsys.readouterr().err
