@@ -112,10 +112,8 @@ def main(argv: list[str] | None = None) -> int:
 
         return perf_main(argv[1:])
     args = build_parser().parse_args(argv)
-    if args.variant:
-        os.environ["BENCH_VARIANT"] = args.variant
     try:
-        import bench  # selects the variant from BENCH_VARIANT, unless this package was imported before
+        import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
 
         if args.variant:
             bench.use_variant(args.variant)  # before any module that defines Mitsuba plugins is imported

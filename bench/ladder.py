@@ -36,10 +36,9 @@ from bench.gl import shade_image
 from bench.physical import (
     Estimate,
     PhysicalOptions,
-    _sample,
     build_scene,
     equivalent_gl_scene,
-    render_samples,
+    render_pass,
 )
 from bench.scene import Scene
 
@@ -66,8 +65,7 @@ def _direct(scene: Scene, meshes, part: str, colour: str, options: PhysicalOptio
     total = np.zeros((height, width, 3))
     for light in scene.lights:
         mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
-        est = render_samples(scene, {"v": lambda r, s, n, sc=mi_scene: _sample(sc, integrator, r, s, n)}, 1, 0)
-        total += est["v"].mean
+        total += render_pass(scene, mi_scene, integrator, 1, 0).mean
     return total
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 import ctypes
 import os
 import sys
+import time
 from collections.abc import Sequence
 from types import SimpleNamespace
 from typing import Any
@@ -41,7 +42,7 @@ import numpy as np
 
 from bench.scene import Light, LightModel, Material
 
-__all__ = ["mesa_available", "mesa_info", "mesa_light_vertices"]
+__all__ = ["gl_seconds", "mesa_available", "mesa_info", "mesa_light_vertices"]
 
 if "OpenGL.platform" not in sys.modules:
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
@@ -213,6 +214,14 @@ def _set_state(
         raise RuntimeError("unclamped colours need glClampColor (GL 3.0 / ARB_color_buffer_float), which is missing")
 
 
+_gl_seconds = 0.0  # wall time spent inside GL (draw + feedback), for the benchmarks
+
+
+def gl_seconds() -> float:
+    """Seconds spent inside GL's draw and feedback calls so far (a running total)."""
+    return _gl_seconds
+
+
 def _feedback(g: SimpleNamespace, mode: int, verts: np.ndarray, norms: np.ndarray, floats: int) -> np.ndarray:
     """Draw the float32 arrays in feedback mode; return the filled part of the feedback buffer."""
     GL, R, R11 = g.GL, g.R, g.R11
@@ -222,11 +231,14 @@ def _feedback(g: SimpleNamespace, mode: int, verts: np.ndarray, norms: np.ndarra
     R.glFeedbackBuffer(floats, GL.GL_3D_COLOR, buf)
     R11.glVertexPointer(3, GL.GL_FLOAT, 0, ctypes.c_void_p(verts.ctypes.data))
     R11.glNormalPointer(GL.GL_FLOAT, 0, ctypes.c_void_p(norms.ctypes.data))
+    start = time.perf_counter()
     R.glRenderMode(GL.GL_FEEDBACK)
     try:
         R11.glDrawArrays(mode, 0, len(verts))
     finally:
         written = R.glRenderMode(GL.GL_RENDER)
+        global _gl_seconds
+        _gl_seconds += time.perf_counter() - start
     if written < 0:
         raise RuntimeError(f"feedback buffer overflow ({floats} floats for {len(verts)} vertices)")
     return buf[:written]

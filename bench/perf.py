@@ -168,10 +168,10 @@ class CpuShare:
     """CPU seconds that other processes used while this one ran (they disturb the timings)."""
 
     def __init__(self) -> None:
-        self.start = self._sample()
+        self.start = self.sample_radiance()
 
     @staticmethod
-    def _sample() -> tuple[float, float, float]:
+    def sample_radiance() -> tuple[float, float, float]:
         t = os.times()
         ours = t.user + t.system + t.children_user + t.children_system
         try:
@@ -183,7 +183,7 @@ class CpuShare:
 
     def result(self) -> dict[str, float]:
         ours0, busy0, t0 = self.start
-        ours1, busy1, t1 = self._sample()
+        ours1, busy1, t1 = self.sample_radiance()
         others = max((busy1 - busy0) - (ours1 - ours0), 0.0)
         cores = os.cpu_count() or 1
         return {
@@ -490,33 +490,20 @@ def ir_flops(ir: str) -> int:
     return total
 
 
-@contextlib.contextmanager
-def _mesa_in_gl():
-    """Per call of the yielded wrapper, the seconds Mesa spends drawing with feedback (``bench.mesa._feedback``)."""
-    import bench.mesa as mesa
+def _mesa_in_gl(fn: Callable[[], Any]) -> tuple[Callable[[], Any], list[float]]:
+    """``fn`` wrapped to record, per call, the seconds Mesa spends inside GL (``bench.mesa.gl_seconds``)."""
+    from bench.mesa import gl_seconds
 
     per_call: list[float] = []
-    original = mesa._feedback
 
-    def timed(*args, **kwargs):
-        start = time.perf_counter()
+    def call():
+        before = gl_seconds()
         try:
-            return original(*args, **kwargs)
-        finally:
-            per_call[-1] += time.perf_counter() - start
-
-    def wrap(fn: Callable[[], Any]) -> Callable[[], Any]:
-        def call():
-            per_call.append(0.0)
             return fn()
+        finally:
+            per_call.append(gl_seconds() - before)
 
-        return call
-
-    mesa._feedback = timed
-    try:
-        yield per_call, wrap
-    finally:
-        mesa._feedback = original
+    return call, per_call
 
 
 # ---------------------------------------------------------------------------
@@ -545,8 +532,8 @@ def measure_lighting(cfg: Config, progress: Callable[[str], None]) -> tuple[list
                 call = functools.partial(fn, *w.args)
                 in_gl: list[float] = []
                 if impl == "mesa":
-                    with _mesa_in_gl() as (in_gl, wrap):
-                        timing, jit = time_calls(wrap(call), cfg.runs)
+                    timed, in_gl = _mesa_in_gl(call)
+                    timing, jit = time_calls(timed, cfg.runs)
                 else:
                     timing, jit = time_calls(call, cfg.runs, history=impl == "drjit")
                 rec = {
@@ -711,7 +698,7 @@ def builtin_scene(scene: Scene, meshes: Sequence, environment: Sequence[float] |
 def measure_physical(cfg: Config, progress: Callable[[str], None]) -> list[dict]:
     """Samples per second of the full path-traced total (``render_terms``' total pass) per scene and plugin set."""
     from bench.gbuffer import scene_meshes
-    from bench.physical import PhysicalOptions, _integrator, _sample, build_scene, render_samples
+    from bench.physical import PhysicalOptions, build_scene, path_integrator, render_samples, sample_radiance
     from bench.scene import load_scene
 
     paths = (
@@ -722,7 +709,7 @@ def measure_physical(cfg: Config, progress: Callable[[str], None]) -> list[dict]
     if not paths:
         raise FileNotFoundError("scenes/: no scene files; run from the project folder")
     options = PhysicalOptions()
-    integrator = _integrator(options.max_depth, True)
+    integrator = path_integrator(options.max_depth, True)
     out = []
     for path in paths:
         scene = load_scene(path)
@@ -752,7 +739,7 @@ def measure_physical(cfg: Config, progress: Callable[[str], None]) -> list[dict]
             progress(f"physical: {path.stem}, {name} plugins")
 
             def render(mi_scene=mi_scene, scene=scene):
-                passes = {"total": lambda ray, seed, lanes: _sample(mi_scene, integrator, ray, seed, lanes)}
+                passes = {"total": lambda ray, seed, lanes: sample_radiance(mi_scene, integrator, ray, seed, lanes)}
                 return render_samples(scene, passes, cfg.spp, 0)
 
             timing, _ = time_calls(render, cfg.physical_runs)

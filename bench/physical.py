@@ -257,11 +257,11 @@ def build_scene(
 # Rendering with pixel-centre rays
 
 
-def _integrator(max_depth: int, hide_emitters: bool) -> mi.SamplingIntegrator:
+def path_integrator(max_depth: int, hide_emitters: bool) -> mi.SamplingIntegrator:
     return mi.load_dict({"type": "path", "max_depth": max_depth, "hide_emitters": hide_emitters})
 
 
-def _sample(
+def sample_radiance(
     mi_scene: mi.Scene, integrator: mi.SamplingIntegrator, ray: mi.RayDifferential3f, seed: int, lanes: int
 ) -> mi.Color3f:
     sampler = mi.load_dict({"type": "independent"})
@@ -315,11 +315,16 @@ def render_samples(
     return out
 
 
+def render_pass(scene: Scene, mi_scene: mi.Scene, integrator: mi.SamplingIntegrator, spp: int, seed: int) -> Estimate:
+    """One Mitsuba scene and integrator rendered through the pixel centres: ``render_samples`` of a single pass."""
+    passes = {"v": lambda ray, s, n: sample_radiance(mi_scene, integrator, ray, s, n)}
+    return render_samples(scene, passes, spp, seed)["v"]
+
+
 def _exact(scene: Scene, mi_scene: mi.Scene, max_depth: int, hide_emitters: bool) -> Estimate:
     """A deterministic pass (delta lights or directly seen emitters): one sample at each pixel centre."""
-    integrator = _integrator(max_depth, hide_emitters)
-    est = render_samples(scene, {"v": lambda ray, seed, lanes: _sample(mi_scene, integrator, ray, seed, lanes)}, 1, 0)
-    return Estimate(est["v"].mean, np.zeros_like(est["v"].mean))
+    mean = render_pass(scene, mi_scene, path_integrator(max_depth, hide_emitters), 1, 0).mean
+    return Estimate(mean, np.zeros_like(mean))
 
 
 def render_direct_lights(
@@ -369,9 +374,9 @@ def render_terms(
 
     step("ambient")
     env_scene = build_scene(scene, meshes, environment=ambient_rgb, options=options)
-    direct = _integrator(2, True)
+    direct = path_integrator(2, True)
     out["ambient"] = render_samples(
-        scene, {"v": lambda ray, s, n: _sample(env_scene, direct, ray, s ^ 0x5EED, n)}, spp, seed
+        scene, {"v": lambda ray, s, n: sample_radiance(env_scene, direct, ray, s ^ 0x5EED, n)}, spp, seed
     )["v"]
 
     step("indirect")
@@ -383,13 +388,13 @@ def render_terms(
         if has_area
         else direct_scene
     )
-    full = _integrator(options.max_depth, True)
+    full = path_integrator(options.max_depth, True)
 
     def full_pass(ray, s, n):
-        return _sample(full_scene, full, ray, s, n)
+        return sample_radiance(full_scene, full, ray, s, n)
 
     def indirect_pass(ray, s, n):
-        return _sample(full_scene, full, ray, s, n) - _sample(direct_scene, direct, ray, s, n)
+        return sample_radiance(full_scene, full, ray, s, n) - sample_radiance(direct_scene, direct, ray, s, n)
 
     both = render_samples(scene, {"total": full_pass, "indirect": indirect_pass}, spp, seed)
     out["indirect"] = both["indirect"]
@@ -545,8 +550,8 @@ def _check_ambient(scene: Scene, meshes, gb, spp: int, seed: int, stats) -> Term
                                                                         specular=(0, 0, 0))),),
     )  # fmt: skip
     env = build_scene(albedo_scene, meshes, environment=scene.light_model.ambient[:3])
-    direct = _integrator(2, True)
-    est = render_samples(scene, {"v": lambda ray, s, n: _sample(env, direct, ray, s, n)}, spp, seed)["v"]
+    direct = path_integrator(2, True)
+    est = render_pass(scene, env, direct, spp, seed)
     expected = np.zeros_like(est.mean)
     expected[gb.hit] = np.asarray(shape.material.ambient[:3]) * np.asarray(scene.light_model.ambient[:3])
     hit = gb.hit
