@@ -95,59 +95,49 @@ def pixel_rays(scene: Scene) -> mi.Ray3f:
 
 
 def render_gbuffer(scene: Scene, meshes: list[TriangleMesh] | None = None) -> GBuffer:
-    """Trace one primary ray per pixel centre and record what it hits."""
+    """Trace one primary ray per pixel centre and record what it hits.
+
+    Mitsuba interpolates the hit (float32, as it stores the meshes): the
+    position and shading normal from the barycentrics, the geometric normal
+    from the triangle's CCW edges; for a mesh without texture coordinates
+    ``si.uv`` holds the barycentrics (b1, b2).
+    """
     meshes = scene_meshes(scene) if meshes is None else meshes
     mi_scene, ids = geometry_scene(meshes)
     width, height = scene.camera.resolution
     ray = pixel_rays(scene)
-    pi = mi_scene.ray_intersect_preliminary(ray)
-    hit_id = dr.reinterpret_array(mi.UInt32, pi.shape)
-    dr.eval(pi.t, pi.prim_index, pi.prim_uv, hit_id)
+    si = mi_scene.ray_intersect(ray)
+    hit_id = dr.reinterpret_array(mi.UInt32, si.shape)
+    fields = (si.t, si.prim_index, si.uv, si.p, si.n, si.sh_frame.n, ray.d, hit_id)
+    dr.eval(*fields)
+
+    def columns(v) -> np.ndarray:
+        return np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in v], axis=-1)
 
     shape_of_id = np.full(max(ids) + 1, -1, dtype=np.int32)
     shape_of_id[ids] = np.arange(len(ids), dtype=np.int32)
     raw_id = hit_id.numpy().astype(np.int64)
     shape_index = np.where(raw_id < len(shape_of_id), shape_of_id[np.minimum(raw_id, len(shape_of_id) - 1)], -1)
-    hit = np.isfinite(pi.t.numpy()) & (shape_index >= 0)
-    shape_index = np.where(hit, shape_index, -1).astype(np.int32)
-    prim = np.where(hit, pi.prim_index.numpy().astype(np.int64), 0)
-    b1, b2 = (np.asarray(c.numpy(), dtype=np.float64) for c in (pi.prim_uv.x, pi.prim_uv.y))
-    bary = np.stack([1.0 - b1 - b2, b1, b2], axis=-1)
-    direction = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in ray.d], axis=-1)
-
-    n_pix = width * height
-    position = np.zeros((n_pix, 3))
-    normal = np.zeros((n_pix, 3))
-    geo = np.zeros((n_pix, 3))
-    for s, mesh in enumerate(meshes):
-        sel = np.nonzero(shape_index == s)[0]
-        if sel.size == 0:
-            continue
-        tri = mesh.faces[prim[sel]]
-        b = bary[sel]
-        p = mesh.positions.astype(np.float32).astype(np.float64)  # what Mitsuba stores
-        nv = mesh.normals.astype(np.float32).astype(np.float64)
-        p0, p1, p2 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
-        position[sel] = b[:, :1] * p0 + b[:, 1:2] * p1 + b[:, 2:] * p2
-        nrm = b[:, :1] * nv[tri[:, 0]] + b[:, 1:2] * nv[tri[:, 1]] + b[:, 2:] * nv[tri[:, 2]]
-        normal[sel] = nrm / np.sqrt(np.einsum("nk,nk->n", nrm, nrm))[:, None]
-        g = np.cross(p1 - p0, p2 - p0)
-        geo[sel] = g / np.sqrt(np.einsum("nk,nk->n", g, g))[:, None]
-    bary[~hit] = 0.0
-    distance = np.where(hit, pi.t.numpy().astype(np.float64), np.inf)
+    t = si.t.numpy().astype(np.float64)
+    hit = np.isfinite(t) & (shape_index >= 0)
+    b12 = np.where(hit[:, None], columns(si.uv), 0.0)
+    bary = np.concatenate([np.where(hit, 1.0 - b12.sum(axis=1), 0.0)[:, None], b12], axis=1)
 
     def img(a: np.ndarray) -> np.ndarray:
         return a.reshape(height, width, *a.shape[1:])
 
+    def surface(v) -> np.ndarray:
+        return img(np.where(hit[:, None], columns(v), 0.0))
+
     return GBuffer(
-        shape_index=img(shape_index),
-        prim_index=img(prim.astype(np.int32)),
+        shape_index=img(np.where(hit, shape_index, -1).astype(np.int32)),
+        prim_index=img(np.where(hit, si.prim_index.numpy(), 0).astype(np.int32)),
         barycentric=img(bary),
-        position=img(position),
-        normal=img(normal),
-        geometric_normal=img(geo),
-        ray_direction=img(direction),
-        distance=img(distance),
+        position=surface(si.p),
+        normal=surface(si.sh_frame.n),
+        geometric_normal=surface(si.n),
+        ray_direction=img(columns(ray.d)),
+        distance=img(np.where(hit, t, np.inf)),
     )
 
 
