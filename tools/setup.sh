@@ -22,7 +22,7 @@ if ((${#need[@]})); then
     echo "setup: installing system packages: ${need[*]}"
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
-    apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
+    apt-get install -y -qq "${need[@]}" >/dev/null
   else
     echo "setup: missing system packages: ${need[*]}" >&2
     echo "setup: install them with: sudo apt-get install ${need[*]}" >&2
