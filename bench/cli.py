@@ -200,13 +200,15 @@ def _run(args, paths, scenes) -> int:
 
     import bench
 
-    attrs = {
-        r.stem: {"scene_hash": r.result["scene_hash"], "spp": spp, "seed": args.seed, "variant": bench.variant()}
-        for r in runs
-    }
     settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
                 "specular": args.specular, "spot": args.spot, "variant": bench.variant()}  # fmt: skip
     results = build_results([r.result for r in runs], settings)
+    versions = {f"version_{k}": v for k, v in results["software"].items() if k != "variant"}
+    attrs = {
+        r.stem: {"scene_hash": r.result["scene_hash"], "spp": spp, "seed": args.seed, "variant": bench.variant(),
+                 **versions}
+        for r in runs
+    }  # fmt: skip
 
     # Everything goes to a temporary folder first, then is renamed into place.
     out = args.out

@@ -112,10 +112,7 @@ def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float)
 
 def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Distances (world units) from a positional light to the surface points it reaches (n . l > 0, inside its spot)."""
-    x, y, z, w = light.position
-    to_light = np.array([x, y, z]) / w - position
-    d = np.linalg.norm(to_light, axis=1)
-    l_dir = to_light / np.maximum(d, 1e-30)[:, None]
+    l_dir, d = light.towards(position)
     lit = np.einsum("nk,nk->n", normal, l_dir) > 0
     if light.is_spot:
         axis = np.asarray(light.spot_direction) / np.linalg.norm(light.spot_direction)

@@ -156,15 +156,8 @@ def light_visibility(
     offset = epsilon * max(extent, 1e-6)
     out = np.ones((len(points), len(lights)), dtype=np.float32)
     for i, light in enumerate(lights):
-        x, y, z, w = light.position
-        if w != 0.0:
-            to_light = np.array([x, y, z]) / w - points
-            dist = np.linalg.norm(to_light, axis=1, keepdims=True)
-            wi = to_light / np.maximum(dist, 1e-30)
-            maxt = dist[:, 0] * (1.0 - 1e-4) - offset
-        else:
-            wi = np.broadcast_to(np.array([x, y, z]) / np.linalg.norm([x, y, z]), points.shape)
-            maxt = np.full(len(points), np.inf)
+        wi, dist = light.towards(points)
+        maxt = np.where(np.isfinite(dist), dist * (1.0 - 1e-4) - offset, np.inf)
         side = np.sign(np.einsum("nk,nk->n", normals, wi))[:, None]
         origin = points + side * offset * normals
         ray = mi.Ray3f(mi.Point3f(*(mi.Float(c) for c in origin.T)), mi.Vector3f(*(mi.Float(c) for c in wi.T)))

@@ -28,17 +28,14 @@ from __future__ import annotations
 
 import dataclasses
 
-import mitsuba as mi
 import numpy as np
 
-from bench import integrators
 from bench.gl import shade_image
 from bench.physical import (
     Estimate,
     PhysicalOptions,
-    build_scene,
     equivalent_gl_scene,
-    render_pass,
+    render_direct_lights,
 )
 from bench.scene import Scene
 
@@ -54,19 +51,6 @@ STEPS = (
     "environment occlusion instead of flat ambient",
     "indirect light (full path-traced image)",
 )
-
-integrators.register()
-
-
-def _direct(scene: Scene, meshes, part: str, colour: str, options: PhysicalOptions, shadows: bool) -> np.ndarray:
-    """Direct light of every GL light through one BSDF part, one light at a time (exact)."""
-    integrator = mi.load_dict({"type": "gldirect", "shadows": shadows})
-    width, height = scene.camera.resolution
-    total = np.zeros((height, width, 3))
-    for light in scene.lights:
-        mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
-        total += render_pass(scene, mi_scene, integrator, 1, 0).mean
-    return total
 
 
 def error_ladder(
@@ -92,16 +76,18 @@ def error_ladder(
     unclamped = parts(gl(clamp=False))
     fragment = parts(gl(clamp=False, shading="fragment"))
     local = parts(gl(clamp=False, shading="fragment", local_viewer=True))
-    physical_falloff = shade_image(equivalent_gl_scene(scene), gbuffer, meshes=meshes)
+    eq = equivalent_gl_scene(scene)
+    physical_falloff = shade_image(eq, gbuffer, meshes=meshes)
     flat = physical_falloff["emission"] + physical_falloff["ambient"]  # GL's emission and flat ambient
     falloff = flat + physical_falloff["diffuse"] + physical_falloff["specular"]
-    eq = equivalent_gl_scene(scene)
-    gl_bsdf = dataclasses.replace(options, bsdf="glexact")
-    spot = flat + _direct(eq, meshes, "diffuse", "diffuse", gl_bsdf, False)
-    spot = spot + _direct(eq, meshes, "specular", "specular", gl_bsdf, False)
-    phys_bsdf = dataclasses.replace(options, bsdf="modphong")
-    lobe = flat + _direct(eq, meshes, "full", "diffuse", phys_bsdf, False)
-    shadows = flat + _direct(eq, meshes, "full", "diffuse", phys_bsdf, True)
+
+    def direct(part: str, colour: str, bsdf: str, shadows: bool) -> np.ndarray:
+        opts = dataclasses.replace(options, bsdf=bsdf)
+        return render_direct_lights(eq, meshes, part, colour, opts, shadows=shadows).mean
+
+    spot = flat + direct("diffuse", "diffuse", "glexact", False) + direct("specular", "specular", "glexact", False)
+    lobe = flat + direct("full", "diffuse", "modphong", False)
+    shadows = flat + direct("full", "diffuse", "modphong", True)
     environment = shadows - physical_falloff["ambient"] + physical["ambient"].mean
     total = physical["total"].mean
 

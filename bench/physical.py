@@ -77,6 +77,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from bench import integrators as _integrators
 from bench import lights as _lights
 from bench import materials as _materials
 from bench.gbuffer import mitsuba_mesh, pixel_rays, scene_meshes
@@ -88,6 +89,7 @@ MAX_LANES = 1 << 21  # samples per wavefront
 
 _lights.register()
 _materials.register()
+_integrators.register()
 
 
 @dataclass(frozen=True)
@@ -333,19 +335,20 @@ def render_direct_lights(
     part: str,
     colour: str,
     options: PhysicalOptions = PhysicalOptions(),
-    lights: Sequence[Light] | None = None,
+    shadows: bool = True,
 ) -> Estimate:
-    """Direct light from each GL light through one BSDF part, summed; exact (one light at a time)."""
-    total = None
-    for light in scene.lights if lights is None else lights:
+    """Direct light from each GL light (emitting pi x its ``colour``) through one BSDF part, summed.
+
+    Exact: one light at a time, one sample per pixel centre.  With shadows it is
+    Mitsuba's ``path`` tracer at depth 2; without, ``gldirect`` (GL has no shadows).
+    """
+    integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
+    width, height = scene.camera.resolution
+    mean = np.zeros((height, width, 3))
+    for light in scene.lights:
         mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
-        est = _exact(scene, mi_scene, 2, True)
-        total = est if total is None else total + est
-    if total is None:
-        width, height = scene.camera.resolution
-        zero = np.zeros((height, width, 3))
-        total = Estimate(zero, zero.copy())
-    return total
+        mean += render_pass(scene, mi_scene, integrator, 1, 0).mean
+    return Estimate(mean, np.zeros_like(mean))
 
 
 def render_terms(
@@ -467,12 +470,7 @@ def _unambiguous(scene: Scene, gb, mi_geometry) -> np.ndarray:
     p, ns, ng = gb.position[hit], gb.normal[hit], gb.geometric_normal[hit]
     ok = np.ones(len(p), dtype=bool)
     for light in scene.lights:
-        x, y, z, w = light.position
-        if w != 0.0:
-            to_light = np.array([x, y, z]) / w - p
-        else:
-            to_light = np.broadcast_to(np.array([x, y, z]), p.shape)
-        l_dir = to_light / np.linalg.norm(to_light, axis=1, keepdims=True)
+        l_dir, _ = light.towards(p)
         cs, cg = np.einsum("nk,nk->n", ns, l_dir), np.einsum("nk,nk->n", ng, l_dir)
         ok &= (np.sign(cs) == np.sign(cg)) & (np.abs(cs) > 1e-3) & (np.abs(cg) > 1e-3)
         if light.is_spot:
@@ -495,6 +493,8 @@ def check_equivalence(
     seed: int = 0,
     options: PhysicalOptions = PhysicalOptions(bsdf="glexact"),
     keep_attenuation: bool = False,
+    meshes: list[TriangleMesh] | None = None,
+    gbuffer=None,
 ) -> EquivalenceResult:
     """Prove the mapping: Mitsuba with the exact-GL BSDF equals the GL kernel (see the module docstring).
 
@@ -505,15 +505,17 @@ def check_equivalence(
     unoccluded): a constant environment of the global ambient radiance on
     albedo = material ambient vs GL's global ambient term, per-pixel (Sidak)
     and image-mean z-tests.  ``options`` and ``keep_attenuation`` exist to
-    show that the check fails when the mapping is wrong.
+    show that the check fails when the mapping is wrong.  ``meshes`` and
+    ``gbuffer`` (of ``scene``: the check changes lights, not geometry or camera)
+    save tessellating and tracing again.
     """
     from bench import stats
     from bench.gbuffer import geometry_scene, render_gbuffer
     from bench.gl import shade_image
 
     gl_scene = equivalent_gl_scene(scene, keep_attenuation=keep_attenuation)
-    meshes = scene_meshes(gl_scene)
-    gb = render_gbuffer(gl_scene, meshes)
+    meshes = scene_meshes(gl_scene) if meshes is None else meshes
+    gb = render_gbuffer(gl_scene, meshes) if gbuffer is None else gbuffer
     gl = shade_image(gl_scene, gb, meshes=meshes, shadows=True)
     mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
     checks = []

@@ -54,9 +54,8 @@ def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict
 def measured_falloff(light, gb, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
     """Falloff exponents fitted to the rendered diffuse images (log-log, cosine from the G-buffer divided out)."""
     hit = gb.hit
-    to_light = np.asarray(light.position[:3]) / light.position[3] - gb.position[hit]
-    d = np.linalg.norm(to_light, axis=1)
-    cos = np.einsum("nk,nk->n", gb.normal[hit], to_light / d[:, None])
+    l_dir, d = light.towards(gb.position[hit])
+    cos = np.einsum("nk,nk->n", gb.normal[hit], l_dir)
     try:
         p_phys, se_phys = measured_exponent(phys_diffuse[hit].mean(axis=1), d, cos)
         p_gl, se_gl = measured_exponent(gl_diffuse[hit].mean(axis=1), d, cos)
@@ -89,7 +88,7 @@ def run_scene(
     step("physical terms")
     physical = render_terms(scene, spp, seed, options=options, meshes=meshes, progress=lambda t: step(f"physical {t}"))
     step("equivalence check")
-    equivalence = check_equivalence(scene, seed=seed)
+    equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)
 
     result = {
         "stem": stem,
@@ -109,10 +108,7 @@ def run_scene(
         "ladder": None,
         "withheld": None,
     }
-    images = {f"gl.{t}": gl[t] for t in GL_TERMS}
-    for t in PHYSICAL_TERMS:
-        images[f"phys.{t}"] = physical[t].mean.astype(np.float32)
-        images[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
+    images = exr_layers(gl, physical)
     if not equivalence.passed:
         result["withheld"] = "the equivalence self-check failed: " + equivalence.summary()
         return SceneRun(stem, scene, result, images, gl, physical)

@@ -1,4 +1,4 @@
-"""Helpers for what a run writes: command-line overrides, scene hashes, versions, PNGs, folder swaps."""
+"""Helpers for what a run writes: command-line overrides, scene hashes, PNGs, folder swaps."""
 
 from __future__ import annotations
 
@@ -42,21 +42,6 @@ def scene_hash(scene: Scene) -> str:
             mesh = mesh if mesh.is_absolute() else scene.path.parent / mesh
             text += hashlib.sha256(mesh.read_bytes()).hexdigest()
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def software_versions() -> dict[str, str]:
-    import drjit
-    import mitsuba
-
-    import bench
-
-    return {
-        "bench": bench.__version__,
-        "mitsuba": mitsuba.__version__,
-        "drjit": drjit.__version__,
-        "numpy": np.__version__,
-        "variant": bench.variant(),
-    }
 
 
 def write_png(path: Path, image: np.ndarray) -> None:

@@ -24,15 +24,14 @@ def software_versions() -> dict[str, str]:
     from importlib.metadata import version
 
     import bench
-    from bench.render import software_versions as render_versions
 
-    out = render_versions()
-    for dist in ("colour-science", "flip-evaluator", "OpenEXR", "scipy"):
+    out = {"bench": bench.__version__}
+    for dist in ("mitsuba", "drjit", "numpy", "colour-science", "flip-evaluator", "OpenEXR", "scipy"):
         try:
             out[dist] = version(dist)
         except Exception:  # not installed: say so rather than fail the run
             out[dist] = "not installed"
-    out["bench"] = bench.__version__
+    out["variant"] = bench.variant()
     return out
 
 

@@ -108,6 +108,19 @@ class Light:
     def is_directional(self) -> bool:
         return self.position[3] == 0.0
 
+    def towards(self, points: Any) -> tuple[Any, Any]:
+        """Unit directions (N, 3) from ``points`` (N, 3) to the light and their distances (N,), inf if directional."""
+        import numpy as np
+
+        points = np.asarray(points, dtype=np.float64)
+        x, y, z, w = self.position
+        if w == 0.0:
+            d = np.array([x, y, z]) / math.hypot(x, y, z)
+            return np.broadcast_to(d, points.shape), np.full(len(points), np.inf)
+        to_light = np.array([x, y, z]) / w - points
+        dist = np.sqrt(np.einsum("nk,nk->n", to_light, to_light))
+        return to_light / np.maximum(dist, 1e-30)[:, None], dist
+
     @property
     def is_spot(self) -> bool:
         return self.spot_cutoff != 180.0
