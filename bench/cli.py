@@ -193,7 +193,15 @@ def _run(args, paths, scenes) -> int:
                 progress.update(task, description=f"{stem}: {what}")
 
             t0 = time.perf_counter()
-            run = run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options, progress=step)
+            run = run_scene(
+                scene,
+                path.stem,
+                spp=spp,
+                seed=args.seed,
+                options=options,
+                progress=step,
+                allowance=args.compare_references,
+            )
             run.result["seconds"] = time.perf_counter() - t0
             runs.append(run)
             progress.advance(task)
@@ -246,7 +254,12 @@ def _run(args, paths, scenes) -> int:
         failures = []
         for r in runs:
             check = references.compare_with_reference(
-                r.stem, exr_layers(r.gl, r.physical), REFERENCE_DIR, r.result["scene_hash"], spp
+                r.stem,
+                exr_layers(r.gl, r.physical),
+                REFERENCE_DIR,
+                r.result["scene_hash"],
+                spp,
+                allowance=r.allowance,
             )
             failures += check.failures()
         for line in failures:

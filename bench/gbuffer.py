@@ -8,6 +8,7 @@ meshes through the same sensor.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import drjit as dr
@@ -165,3 +166,69 @@ def light_visibility(
         blocked = mi_scene.ray_test(ray).numpy()
         out[:, i] = np.where(blocked, 0.0, 1.0)
     return out
+
+
+# float32 intersection error: what another CPU may see at the same pixel centre
+FLOAT32_EPS = 2.0**-24
+INTERSECTION_ROUNDINGS = 8  # roundings in a float32 ray-triangle test and in the camera ray it starts from
+
+
+def rounding_variants(gb: GBuffer, meshes: list[TriangleMesh]) -> tuple[list[GBuffer], np.ndarray]:
+    """G-buffers with every hit moved by the float32 intersection error bound, and the pixels it may move off.
+
+    A float32 ray-triangle test (and the float32 camera ray before it) rounds
+    about ``INTERSECTION_ROUNDINGS`` times on quantities of the size of the ray
+    distance t, so the hit may land off the exact one by ds = k eps t / cos_g
+    along the surface (cos_g: the cosine between the ray and the geometric
+    normal; grazing hits move furthest).  In barycentric terms that is
+    db_j = ds / h_j, h_j the triangle's height over the edge opposite vertex j.
+    Other instruction sets (AVX2, AVX-512) round differently within that bound.
+
+    Returns four G-buffers, each with the barycentrics moved by +-db along one
+    of two edges (position and shading normal re-interpolated from the mesh,
+    as Mitsuba does), and an (H, W) mask of the pixels where a moved hit leaves
+    its triangle next to another shape or the background: there the hit may
+    land on something else altogether.
+    """
+    hit = gb.hit
+    b = gb.barycentric[hit]
+    shape, prim = gb.shape_index[hit], gb.prim_index[hit]
+    cos_g = np.abs(np.einsum("nk,nk->n", gb.geometric_normal[hit], gb.ray_direction[hit]))
+    ds = INTERSECTION_ROUNDINGS * FLOAT32_EPS * gb.distance[hit] / np.maximum(cos_g, 1e-3)
+    corners = np.empty((len(b), 3, 3))
+    corner_normals = np.empty((len(b), 3, 3))
+    for s, mesh in enumerate(meshes):
+        sel = shape == s
+        tri = mesh.faces[prim[sel]]
+        corners[sel], corner_normals[sel] = mesh.positions[tri], mesh.normals[tri]
+    edges = [corners[:, 2] - corners[:, 1], corners[:, 0] - corners[:, 2], corners[:, 1] - corners[:, 0]]
+    double_area = np.linalg.norm(np.cross(edges[2], -edges[1]), axis=1)
+    height = [double_area / np.maximum(np.linalg.norm(e, axis=1), 1e-30) for e in edges]
+    db = [ds / np.maximum(h, 1e-30) for h in height]
+
+    variants, leaves = [], np.zeros(len(b), dtype=bool)
+    for j in (1, 2):
+        for sign in (1.0, -1.0):
+            moved = b.copy()
+            moved[:, j] += sign * db[j]
+            moved[:, 0] -= sign * db[j]
+            leaves |= (moved < 0.0).any(axis=1) | (moved > 1.0).any(axis=1)
+            position, normal = gb.position.copy(), gb.normal.copy()
+            position[hit] = np.einsum("nj,njk->nk", moved, corners)
+            n = np.einsum("nj,njk->nk", moved, corner_normals)
+            normal[hit] = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+            bary = gb.barycentric.copy()
+            bary[hit] = moved
+            variants.append(dataclasses.replace(gb, barycentric=bary, position=position, normal=normal))
+    edge = np.zeros(hit.shape, dtype=bool)
+    idx = gb.shape_index
+    for axis in (0, 1):
+        differ = np.diff(idx, axis=axis) != 0
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        edge[tuple(lo)] |= differ
+        edge[tuple(hi)] |= differ
+    off = np.zeros(hit.shape, dtype=bool)
+    off[hit] = leaves
+    return variants, off & edge

@@ -15,7 +15,7 @@ import numpy as np
 
 from bench.compare import compare_terms
 from bench.falloff import analyse_light, measured_exponent
-from bench.gbuffer import render_gbuffer, scene_meshes
+from bench.gbuffer import GBuffer, render_gbuffer, rounding_variants, scene_meshes
 from bench.gl import TERMS as GL_TERMS
 from bench.gl import shade_image
 from bench.ladder import error_ladder
@@ -35,6 +35,7 @@ class SceneRun:
     images: dict[str, np.ndarray]  # report images: gl.<term>, phys.<term>[.stderr], signed.<term>, flip.total
     gl: dict[str, np.ndarray]
     physical: dict[str, Estimate]
+    allowance: dict[str, np.ndarray] | None = None  # rounding_allowance, when asked for
 
 
 def scene_parameters(scene: Scene) -> dict:
@@ -49,6 +50,36 @@ def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict
         layers[f"phys.{t}"] = physical[t].mean.astype(np.float32)
         layers[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
     return layers
+
+
+def rounding_allowance(scene: Scene, meshes: list, gb: GBuffer, physical: dict[str, Estimate]) -> dict[str, np.ndarray]:
+    """Per deterministic EXR layer, how far another CPU's render may differ through float32 hit points alone.
+
+    The GL terms are shaded again on ``rounding_variants`` of the G-buffer (hits
+    moved by the float32 intersection error bound); a pixel's allowance is the
+    largest change.  The physical emission, diffuse and specular passes are
+    Mitsuba's own renders of the same hits: they take the relative change of
+    GL's shadowed terms (shadow edges move with the hit) times their value.
+    Pixels whose hit may move onto another shape or the background get an
+    infinite allowance: their value is not comparable between CPUs.
+    """
+    variants, off = rounding_variants(gb, meshes)
+    base = shade_image(scene, gb, meshes=meshes)
+    base_shadowed = shade_image(scene, gb, meshes=meshes, shadows=True)
+    change = {t: np.zeros(base[t].shape) for t in GL_TERMS}
+    change_shadowed = {t: np.zeros(base[t].shape) for t in GL_TERMS}
+    for v in variants:
+        moved, moved_shadowed = shade_image(scene, v, meshes=meshes), shade_image(scene, v, meshes=meshes, shadows=True)
+        for t in GL_TERMS:
+            change[t] = np.maximum(change[t], np.abs(moved[t].astype(np.float64) - base[t]))
+            change_shadowed[t] = np.maximum(change_shadowed[t], np.abs(moved_shadowed[t] - base_shadowed[t]))
+    allowance = {f"gl.{t}": change[t] for t in GL_TERMS}
+    for t in ("emission", "diffuse", "specular"):
+        relative = change_shadowed[t] / np.maximum(np.abs(base_shadowed[t]), 1e-6)
+        allowance[f"phys.{t}"] = relative * np.abs(physical[t].mean)
+    for a in allowance.values():
+        a[off] = np.inf
+    return allowance
 
 
 def measured_falloff(light, gb, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
@@ -72,11 +103,13 @@ def run_scene(
     seed: int = 0,
     options: PhysicalOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    allowance: bool = False,
 ) -> SceneRun:
     """Render both sides of ``scene``, check the mapping, compare term by term, analyse falloff and the ladder.
 
     When the equivalence self-check fails the comparison is meaningless: the
     metrics, falloff and ladder are withheld (``result['withheld']`` says why).
+    ``allowance`` also computes ``rounding_allowance`` (for reference comparisons).
     """
     options = options or PhysicalOptions()
     step = progress or (lambda _what: None)
@@ -109,9 +142,10 @@ def run_scene(
         "withheld": None,
     }
     images = exr_layers(gl, physical)
+    rounding = rounding_allowance(scene, meshes, gb, physical) if allowance else None
     if not equivalence.passed:
         result["withheld"] = "the equivalence self-check failed: " + equivalence.summary()
-        return SceneRun(stem, scene, result, images, gl, physical)
+        return SceneRun(stem, scene, result, images, gl, physical, rounding)
 
     step("comparison")
     comparison = compare_terms(gl, physical, gb.hit, seed)
@@ -129,4 +163,4 @@ def run_scene(
             result["falloff"].append(analysis)
     step("error ladder")
     result["ladder"] = error_ladder(scene, gb, meshes, physical, options)
-    return SceneRun(stem, scene, result, images, gl, physical)
+    return SceneRun(stem, scene, result, images, gl, physical, rounding)

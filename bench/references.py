@@ -8,9 +8,12 @@ specular passes) are float32; Monte Carlo layers and standard errors are
 half floats, which keeps the repository small.
 
 Comparison:
-* deterministic layers: |new - ref| <= 1e-5 |ref| + 1e-6 per pixel (float32
-  results of the same kernels; the allowance covers instruction-selection
-  differences between machines);
+* deterministic layers: |new - ref| <= 1e-5 |ref| + 1e-6 + a per pixel: the
+  first two cover float32 rounding of the shading itself, ``a`` the float32
+  hit points, which differ between instruction sets (AVX2, AVX-512):
+  ``bench.pipeline.rounding_allowance`` shades the hits again, moved by the
+  float32 intersection error bound, and takes the largest change (pixels
+  whose hit may land on another shape are not compared);
 * Monte Carlo layers (ambient, indirect, total): per-pixel z-tests with Sidak
   correction and an image-mean z-test at family-wise alpha = 0.001, with
   z = (new - ref) / sqrt(s_new^2 + s_ref^2 + (2^-11 ref)^2 + 6e-8^2).  As in
@@ -143,9 +146,21 @@ def _block_mean(a: np.ndarray) -> np.ndarray:
 
 
 def compare_with_reference(
-    stem: str, layers: dict[str, np.ndarray], ref_dir: Path, scene_hash: str, spp: int, alpha: float = 1e-3
+    stem: str,
+    layers: dict[str, np.ndarray],
+    ref_dir: Path,
+    scene_hash: str,
+    spp: int,
+    alpha: float = 1e-3,
+    allowance: dict[str, np.ndarray] | None = None,
 ) -> ReferenceCheck:
-    """Compare a new render's layers (``exr_layers``, ``spp`` samples) with the stored reference (module docstring)."""
+    """Compare a new render's layers (``exr_layers``, ``spp`` samples) with the stored reference (module docstring).
+
+    ``allowance`` adds, per deterministic layer and pixel, how far the render
+    may differ through float32 hit points on another CPU
+    (``bench.pipeline.rounding_allowance``); without it the layers must agree
+    to float rounding of the shading alone.
+    """
     ref, entry = load_reference(ref_dir, stem, scene_hash)
     spp_ref = float(entry["spp"])
     checks = []
@@ -172,7 +187,15 @@ def compare_with_reference(
             detail = f"{100 * pixel.fraction_passed:.2f}% of {BLOCK}x{BLOCK} blocks pass, image-mean z {mean.z:+.2f}"
             checks.append(LayerCheck(name, pixel.passed and mean.passed, detail))
         else:
-            err = np.abs(x - r) - (GL_RTOL * np.abs(r) + GL_ATOL)
+            rounding = np.zeros_like(r) if allowance is None or name not in allowance else allowance[name]
+            beyond_shading = np.abs(x - r) > GL_RTOL * np.abs(r) + GL_ATOL
+            err = np.abs(x - r) - (GL_RTOL * np.abs(r) + GL_ATOL + rounding)
             worst = float(np.max(np.abs(x - r)))
-            checks.append(LayerCheck(name, bool(np.all(err <= 0)), f"max |difference| {worst:.2e}"))
+            detail = f"max |difference| {worst:.2e}"
+            if allowance is not None:
+                detail += (
+                    f"; {int(beyond_shading.any(axis=-1).sum())} px beyond shading rounding, "
+                    f"{int(np.isinf(rounding).any(axis=-1).sum())} px at silhouettes not compared"
+                )
+            checks.append(LayerCheck(name, bool(np.all(err <= 0)), detail))
     return ReferenceCheck(stem, tuple(checks))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -9,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.gbuffer import render_gbuffer, scene_meshes
+from bench.gbuffer import render_gbuffer, rounding_variants, scene_meshes
 from bench.gl import shade_image
 from bench.physical import render_terms
-from bench.pipeline import exr_layers
+from bench.pipeline import exr_layers, rounding_allowance
 from bench.references import (
     GL_ATOL,
     GL_RTOL,
@@ -32,10 +33,13 @@ SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 TEST_SPP = 32
 
 
-def render_layers(scene):
+def render_layers(scene, with_allowance=False):
     meshes = scene_meshes(scene)
-    gl = shade_image(scene, render_gbuffer(scene, meshes), meshes=meshes)
-    return exr_layers(gl, render_terms(scene, TEST_SPP, 12345, meshes=meshes))
+    gb = render_gbuffer(scene, meshes)
+    gl = shade_image(scene, gb, meshes=meshes)
+    physical = render_terms(scene, TEST_SPP, 12345, meshes=meshes)
+    layers = exr_layers(gl, physical)
+    return (layers, rounding_allowance(scene, meshes, gb, physical)) if with_allowance else layers
 
 
 def test_every_default_scene_has_a_reference():
@@ -51,9 +55,44 @@ def test_render_matches_reference(path):
     # GL layers within rtol GL_RTOL + atol GL_ATOL; path-traced layers by z-tests against the reference's variance,
     # rendered here at 32 spp with another seed.
     scene = load_scene(path)
-    check = compare_with_reference(path.stem, render_layers(scene), REFERENCE, scene_hash(scene), TEST_SPP)
+    layers, allowance = render_layers(scene, with_allowance=True)
+    check = compare_with_reference(path.stem, layers, REFERENCE, scene_hash(scene), TEST_SPP, allowance=allowance)
     assert check.passed, "\n".join(check.failures())
     assert GL_RTOL <= 1e-5 and GL_ATOL <= 1e-6
+
+
+def test_rounding_allowance_covers_another_cpu_and_still_catches_a_1e3_change(tmp_path):
+    # Another CPU rounds the float32 hits differently within the intersection error bound: simulate it by moving
+    # every hit to a random point inside the bound, shade again, and compare with a reference made from the exact
+    # render. The allowance must cover that, and a 1e-3 change must still fail.
+    scene = load_scene(ROOT / "scenes" / "teapot-gold.toml")
+    meshes = scene_meshes(scene)
+    gb = render_gbuffer(scene, meshes)
+    physical = render_terms(scene, 4, 7, meshes=meshes)
+    layers = exr_layers(shade_image(scene, gb, meshes=meshes), physical)
+    allowance = rounding_allowance(scene, meshes, gb, physical)
+    update_references([("t", layers, {"scene_hash": "h", "spp": 4, "seed": 7, "variant": "x"})], tmp_path)
+
+    variants, _ = rounding_variants(gb, meshes)
+    rng = np.random.default_rng(3)
+    pick = rng.integers(0, len(variants), gb.hit.shape)
+    f = rng.uniform(0.0, 1.0, gb.hit.shape)[..., None]
+
+    def moved(field):
+        target = np.choose(pick[..., None], [getattr(v, field) for v in variants])
+        return getattr(gb, field) + f * (target - getattr(gb, field))
+
+    normal = moved("normal")
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
+    other = dataclasses.replace(gb, barycentric=moved("barycentric"), position=moved("position"), normal=normal)
+    other_layers = exr_layers(shade_image(scene, other, meshes=meshes), physical)
+    assert np.abs(other_layers["gl.diffuse"] - layers["gl.diffuse"]).max() > GL_ATOL  # the move shows
+    check = compare_with_reference("t", other_layers, tmp_path, "h", 4, allowance=allowance)
+    assert check.passed, "\n".join(check.failures())
+    changed = dict(other_layers, **{"gl.diffuse": other_layers["gl.diffuse"] * 1.001})
+    failed = {c.layer for c in compare_with_reference("t", changed, tmp_path, "h", 4, allowance=allowance).checks
+              if not c.passed}  # fmt: skip
+    assert failed == {"gl.diffuse"}
 
 
 def copy_references(tmp_path: Path, stem: str) -> Path:
