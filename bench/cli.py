@@ -120,9 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
         print(f"run-bench: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from bench.exr import ExrError
-    from bench.render import with_overrides
-    from bench.scene import SceneError, load_scene
+    from bench.io.exr import ExrError
+    from bench.scene import SceneError, load_scene, with_overrides
 
     try:
         paths = resolve_scenes(args.scenes)
@@ -152,7 +151,7 @@ def _console(args):
 def _check_equivalence(args, paths, scenes) -> int:
     from rich.table import Table
 
-    from bench.physical import check_equivalence
+    from bench.equivalence import check_equivalence
 
     console = _console(args)
     table = Table(title="Equivalence self-check: Mitsuba (exact-GL BSDF) vs the GL kernel")
@@ -172,10 +171,11 @@ def _check_equivalence(args, paths, scenes) -> int:
 def _run(args, paths, scenes) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from bench import references
+    from bench.files import replace_dir
+    from bench.io import references
+    from bench.io.exr import exr_layers, write_exr, write_png
     from bench.physical import PhysicalOptions
-    from bench.pipeline import exr_layers, run_scene
-    from bench.render import replace_dir, write_png
+    from bench.pipeline import run_scene
     from bench.results import build_results, dumps, write_json
 
     console = _console(args)
@@ -223,8 +223,6 @@ def _run(args, paths, scenes) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".run-bench.", dir=out))
     try:
-        from bench.exr import write_exr
-
         for r in runs:
             folder = tmp / r.stem
             folder.mkdir()

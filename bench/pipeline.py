@@ -14,15 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.compare import compare_terms
-from bench.falloff import analyse_light, measured_exponent
-from bench.gbuffer import GBuffer, render_gbuffer, rounding_variants, scene_meshes
-from bench.gl import TERMS as GL_TERMS
-from bench.gl import shade_image
+from bench.compare.falloff import analyse_light, measured_exponent
+from bench.equivalence import check_equivalence
+from bench.gl import GBuffer, render_gbuffer, shade_image
+from bench.io.exr import exr_layers
+from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
-from bench.physical import TERMS as PHYSICAL_TERMS
-from bench.physical import Estimate, PhysicalOptions, check_equivalence, mapping_notes, render_terms
-from bench.render import scene_hash
-from bench.scene import Scene, to_plain
+from bench.physical import PhysicalOptions, mapping_notes, render_terms
+from bench.scene import Scene, scene_hash, to_plain
+from bench.scene.mitsuba import scene_meshes
+from bench.terms import Estimate
 
 
 @dataclass(frozen=True)
@@ -43,46 +44,7 @@ def scene_parameters(scene: Scene) -> dict:
     return {key: to_plain(getattr(scene, key)) for key in ("camera", "light_model", "lights", "shapes")}
 
 
-def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict[str, np.ndarray]:
-    """The layers of a scene's EXR: GL terms, physical terms and their standard errors."""
-    layers = {f"gl.{t}": gl[t] for t in GL_TERMS}
-    for t in PHYSICAL_TERMS:
-        layers[f"phys.{t}"] = physical[t].mean.astype(np.float32)
-        layers[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
-    return layers
-
-
-def rounding_allowance(scene: Scene, meshes: list, gb: GBuffer, physical: dict[str, Estimate]) -> dict[str, np.ndarray]:
-    """Per deterministic EXR layer, how far another CPU's render may differ through float32 hit points alone.
-
-    The GL terms are shaded again on ``rounding_variants`` of the G-buffer (hits
-    moved by the float32 intersection error bound); a pixel's allowance is the
-    largest change.  The physical emission, diffuse and specular passes are
-    Mitsuba's own renders of the same hits: they take the relative change of
-    GL's shadowed terms (shadow edges move with the hit) times their value.
-    Pixels whose hit may move onto another shape or the background get an
-    infinite allowance: their value is not comparable between CPUs.
-    """
-    variants, off = rounding_variants(gb, meshes)
-    base = shade_image(scene, gb, meshes=meshes)
-    base_shadowed = shade_image(scene, gb, meshes=meshes, shadows=True)
-    change = {t: np.zeros(base[t].shape) for t in GL_TERMS}
-    change_shadowed = {t: np.zeros(base[t].shape) for t in GL_TERMS}
-    for v in variants:
-        moved, moved_shadowed = shade_image(scene, v, meshes=meshes), shade_image(scene, v, meshes=meshes, shadows=True)
-        for t in GL_TERMS:
-            change[t] = np.maximum(change[t], np.abs(moved[t].astype(np.float64) - base[t]))
-            change_shadowed[t] = np.maximum(change_shadowed[t], np.abs(moved_shadowed[t] - base_shadowed[t]))
-    allowance = {f"gl.{t}": change[t] for t in GL_TERMS}
-    for t in ("emission", "diffuse", "specular"):
-        relative = change_shadowed[t] / np.maximum(np.abs(base_shadowed[t]), 1e-6)
-        allowance[f"phys.{t}"] = relative * np.abs(physical[t].mean)
-    for a in allowance.values():
-        a[off] = np.inf
-    return allowance
-
-
-def measured_falloff(light, gb, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
+def measured_falloff(light, gb: GBuffer, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
     """Falloff exponents fitted to the rendered diffuse images (log-log, cosine from the G-buffer divided out)."""
     hit = gb.hit
     l_dir, d = light.towards(gb.position[hit])

@@ -9,12 +9,11 @@ from __future__ import annotations
 import datetime
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from bench.compare import CONVENTIONS
+from bench.files import write_text
 
 SCHEMA = "bench-results/1"
 
@@ -66,15 +65,4 @@ def dumps(results: dict) -> str:
 
 def write_json(path: str | Path, results: dict) -> Path:
     """Write ``results`` atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(dumps(results))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_text(path, dumps(results))

@@ -12,11 +12,10 @@ import pytest
 
 import bench
 from bench.cli import main
-from bench.exr import ExrError, read_exr, write_exr
 from bench.gl import TERMS, shade_image
+from bench.io.exr import ExrError, read_exr, write_exr
 from bench.physical import TERMS as PHYSICAL_TERMS
-from bench.render import with_overrides
-from bench.scene import load_scene
+from bench.scene import load_scene, with_overrides
 
 ROOT = Path(__file__).parent.parent
 

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from bench import stats
 from bench.compare import (
     PIXEL_METRICS,
     bias_percent,
@@ -19,8 +18,9 @@ from bench.compare import (
     relmse,
     rmse,
     smape,
+    stats,
 )
-from bench.physical import Estimate
+from bench.terms import Estimate
 
 H, W = 32, 40
 MASK = np.ones((H, W), dtype=bool)

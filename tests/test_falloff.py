@@ -18,8 +18,7 @@ from bench.falloff import (
     ratio_gl_to_physical,
     within_ranges,
 )
-from bench.gbuffer import render_gbuffer
-from bench.gl import shade_image
+from bench.gl import render_gbuffer, shade_image
 from bench.physical import render_terms
 from bench.scene import Light, load_scene
 

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from bench.camera import eye_from_world, transform_points
-from bench.gbuffer import render_gbuffer, scene_meshes
-from bench.gl import TERMS, eye_space_lights, light_vertices, shade_image
+from bench.gl import TERMS, eye_space_lights, light_vertices, render_gbuffer, shade_image
 from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
+from bench.scene.camera import eye_from_world, transform_points
+from bench.scene.mitsuba import scene_meshes
 
 FLOOR = Shape(type="rectangle", rotate=(1, 0, 0, -90), scale=(3, 3, 3))
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.gbuffer import render_gbuffer, scene_meshes
+from bench.gl import render_gbuffer
 from bench.ladder import STEPS, error_ladder
 from bench.physical import PhysicalOptions, render_terms
 from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
+from bench.scene.mitsuba import scene_meshes
 
 PLASTIC = Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.6, 0.4, 0.3), specular=(0.3, 0.3, 0.3), shininess=20)
 SHAPES = (

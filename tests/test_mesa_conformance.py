@@ -1,6 +1,6 @@
 """Conformance of the Dr.Jit kernel with real OpenGL: Mesa's fixed-function pipeline (OSMesa, llvmpipe).
 
-Per-vertex lit colours come back from Mesa through feedback mode (``bench.mesa``)
+Per-vertex lit colours come back from Mesa through feedback mode (``bench.gl.mesa``)
 and are compared with ``bench.gl.light_vertices`` on thousands of random
 vertices per configuration.
 
@@ -12,7 +12,7 @@ shininess 128, where the power amplifies float32 rounding of n . h (about
 
 Avoided corner: Mesa 22.3.6 computes the specular factor for shininess 0 as
 (n . VP)^(n . VP) instead of 1 for attenuated and spot lights (errors up to
-0.31; see ``bench.mesa``), so random materials here have shininess >= 1; a
+0.31; see ``bench.gl.mesa``), so random materials here have shininess >= 1; a
 separate test pins the bug down so a fixed Mesa is noticed.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from bench.gl import light_vertices
-from bench.mesa import mesa_info, mesa_light_vertices
+from bench.gl.mesa import mesa_info, mesa_light_vertices
 from bench.scene import Light, LightModel, Material
 
 RTOL, ATOL = 2e-5, 1e-5

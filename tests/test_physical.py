@@ -11,17 +11,17 @@ import numpy as np
 import pytest
 from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
 
-from bench import stats
-from bench.lights import spot_power
+from bench.compare import stats
+from bench.equivalence import check_equivalence
 from bench.physical import (
     TERMS,
     PhysicalOptions,
-    check_equivalence,
     light_emitter,
     mapping_notes,
     physical_albedos,
     render_terms,
 )
+from bench.physical.emitters import spot_power
 from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
 
 PLASTIC = Material(ambient=(0.3, 0.3, 0.3), diffuse=(0.6, 0.3, 0.2), specular=(0.3, 0.3, 0.3), shininess=24)

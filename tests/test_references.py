@@ -10,11 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.gbuffer import render_gbuffer, rounding_variants, scene_meshes
-from bench.gl import shade_image
-from bench.physical import render_terms
-from bench.pipeline import exr_layers, rounding_allowance
-from bench.references import (
+from bench.gl import render_gbuffer, rounding_variants, shade_image
+from bench.io.exr import exr_layers
+from bench.io.references import (
     GL_ATOL,
     GL_RTOL,
     MANIFEST,
@@ -22,10 +20,12 @@ from bench.references import (
     compare_with_reference,
     load_reference,
     read_manifest,
+    rounding_allowance,
     update_references,
 )
-from bench.render import scene_hash
-from bench.scene import load_scene
+from bench.physical import render_terms
+from bench.scene import load_scene, scene_hash
+from bench.scene.mitsuba import scene_meshes
 
 ROOT = Path(__file__).parent.parent
 REFERENCE = ROOT / "reference"

@@ -23,15 +23,10 @@ from xml.etree import ElementTree
 import numpy as np
 import pytest
 
-from bench.report import (
-    Axis,
-    _slug,
-    apply_lut,
-    fmt_pm,
-    png_bytes,
-    script_json,
-    write_report,
-)
+from bench.report import write_report
+from bench.report.charts import Axis
+from bench.report.format import fmt_pm, script_json, slug
+from bench.report.images import apply_lut, png_bytes
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
@@ -312,10 +307,10 @@ def test_number_formatting_with_uncertainty():
 
 def test_slugs_are_safe_and_unique():
     taken: set[str] = set()
-    assert _slug("point-sphere", taken) == "point-sphere"
-    assert _slug("point-sphere", taken) == "point-sphere-2"
-    assert _slug("../../etc", taken) == "etc"
-    assert _slug(None, taken) == "scene"
+    assert slug("point-sphere", taken) == "point-sphere"
+    assert slug("point-sphere", taken) == "point-sphere-2"
+    assert slug("../../etc", taken) == "etc"
+    assert slug(None, taken) == "scene"
 
 
 def test_png_encoder_writes_a_valid_png():
@@ -340,7 +335,7 @@ def test_axes_map_values_and_pick_ticks():
 
 
 def test_colour_maps_cover_the_range():
-    from bench.report import DIVERGING, VIRIDIS
+    from bench.report.images import DIVERGING, VIRIDIS
 
     ends = apply_lut(np.array([-1.0, 0.0, 1.0]), -1.0, 1.0, DIVERGING)
     assert ends[1].min() > 235  # white in the middle

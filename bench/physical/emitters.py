@@ -11,7 +11,7 @@ Mitsuba's built-in ``spot`` instead ramps linearly in angle from
 ``beam_width`` to ``cutoff_angle``; the two agree only for exponent 0 with
 beam_width = cutoff.
 
-Register once with ``register()`` (``bench.physical`` does it on import).
+Register once with ``register()`` (importing ``bench.physical`` does it).
 """
 
 from __future__ import annotations

@@ -1,9 +1,7 @@
-"""The G-buffer: what each pixel centre sees, from Mitsuba primary rays.
+"""The G-buffer: what each pixel centre sees, from Mitsuba primary rays, as the GL side shades it.
 
-Both sides of the testbench see the same triangles: every ``Shape`` is
-tessellated once (``bench.geometry``) and handed to Mitsuba as a mesh.  The
-GL side shades the G-buffer's hit points; the physical side renders the same
-meshes through the same sensor.
+The GL side shades the G-buffer's hit points (``bench.gl.shading``); the
+physical side renders the same meshes through the same pixel centres.
 """
 
 from __future__ import annotations
@@ -15,44 +13,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from bench.camera import sensor_dict
-from bench.geometry import TriangleMesh, tessellate
-from bench.scene import Light, Scene
-
-
-def scene_meshes(scene: Scene) -> list[TriangleMesh]:
-    """Tessellate every shape of ``scene`` (world space)."""
-    base = scene.path.parent if scene.path is not None else None
-    return [tessellate(shape, base) for shape in scene.shapes]
-
-
-def mitsuba_mesh(
-    mesh: TriangleMesh, name: str, bsdf: mi.BSDF | None = None, emitter: mi.Emitter | None = None
-) -> mi.Mesh:
-    """A Mitsuba mesh with exactly ``mesh``'s vertices, normals and faces (and a BSDF / area emitter)."""
-    props = mi.Properties()
-    if bsdf is not None:
-        props["bsdf"] = bsdf
-    if emitter is not None:
-        props["emitter"] = emitter
-    m = mi.Mesh(name, len(mesh.positions), len(mesh.faces), props=props, has_vertex_normals=True)
-    params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
-    params["vertex_normals"] = mi.Float(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
-    params["faces"] = mi.UInt32(np.ascontiguousarray(mesh.faces, dtype=np.uint32).ravel())
-    params.update()
-    return m
-
-
-def geometry_scene(meshes: list[TriangleMesh]) -> tuple[mi.Scene, list[int]]:
-    """A Mitsuba scene of the meshes alone, and each mesh's shape id (for ``shape_ids``)."""
-    shapes = {f"shape_{i:04d}": mitsuba_mesh(m, f"shape_{i:04d}") for i, m in enumerate(meshes)}
-    mi_scene = mi.load_dict({"type": "scene", **shapes})
-    return mi_scene, [_shape_id(shapes[f"shape_{i:04d}"]) for i in range(len(meshes))]
-
-
-def _shape_id(shape: mi.Shape) -> int:
-    return int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])
+from bench.scene.geometry import TriangleMesh
+from bench.scene.mitsuba import geometry_scene, pixel_rays, scene_meshes
+from bench.scene.model import Light, Scene
 
 
 @dataclass(frozen=True)
@@ -81,18 +44,6 @@ class GBuffer:
     def front_facing(self) -> np.ndarray:
         """True where the visible side of the triangle is its front (CCW) side."""
         return np.einsum("hwk,hwk->hw", self.geometric_normal, self.ray_direction) < 0
-
-
-def pixel_rays(scene: Scene) -> mi.Ray3f:
-    """One ray through each pixel centre, in row-major order (y down)."""
-    width, height = scene.camera.resolution
-    sensor = mi.load_dict(sensor_dict(scene.camera))
-    idx = dr.arange(mi.UInt32, width * height)
-    x = mi.Float(idx % width) + 0.5
-    y = mi.Float(idx // width) + 0.5
-    film_uv = mi.Point2f(x / width, y / height)
-    ray, _ = sensor.sample_ray(time=0.0, sample1=0.0, sample2=film_uv, sample3=mi.Point2f(0.5, 0.5))
-    return ray
 
 
 def render_gbuffer(scene: Scene, meshes: list[TriangleMesh] | None = None) -> GBuffer:

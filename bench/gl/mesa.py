@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.scene import Light, LightModel, Material
+from bench.scene.model import Light, LightModel, Material
 
 __all__ = ["gl_seconds", "mesa_available", "mesa_info", "mesa_light_vertices"]
 

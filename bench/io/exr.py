@@ -1,4 +1,4 @@
-"""Multi-layer OpenEXR files: one RGB layer per term, with provenance in the header.
+"""Image files: multi-layer OpenEXR (one RGB layer per term, provenance in the header) and 8-bit PNG.
 
 A layer ``gl.diffuse`` is stored as the channels ``gl.diffuse.R``, ``.G`` and
 ``.B`` of a single scanline part (the layer naming convention of OpenEXR's
@@ -8,12 +8,13 @@ written to a temporary name and renamed, so a reader never sees half a file.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import OpenEXR
+
+from bench.files import atomic_path
+from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 CHANNELS = ("R", "G", "B")
 _RESERVED = {
@@ -72,17 +73,8 @@ def write_exr(
         if key in _RESERVED:
             raise ExrError(f"{path}: header attribute {key!r} is reserved by OpenEXR")
         header[key] = value if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.exr", dir=path.parent)
-    os.close(fd)
-    try:
-        with OpenEXR.File(header, channels) as f:
-            f.write(tmp)
-        os.chmod(tmp, 0o644)  # mkstemp makes files private; results are for sharing
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(path) as tmp, OpenEXR.File(header, channels) as f:
+        f.write(str(tmp))
     return path
 
 
@@ -119,3 +111,22 @@ def read_exr(path: str | Path, expect_layers: list[str] | None = None) -> tuple[
             raise ExrError(f"{path}: missing layer(s) {', '.join(missing)} (has {', '.join(sorted(layers))})")
     attributes = {k: v for k, v in header.items() if k not in _RESERVED}
     return layers, attributes
+
+
+def write_png(path: str | Path, image: np.ndarray) -> Path:
+    """8-bit PNG of framebuffer values in [0, 1] (no sRGB curve: GL writes colours as they are)."""
+    import mitsuba as mi
+
+    data = np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
+    with atomic_path(path) as tmp:
+        mi.Bitmap(data, mi.Bitmap.PixelFormat.RGB).write(str(tmp))
+    return Path(path)
+
+
+def exr_layers(gl: dict[str, np.ndarray], physical: dict[str, Estimate]) -> dict[str, np.ndarray]:
+    """The layers of a scene's EXR: GL terms, physical terms and their standard errors."""
+    layers = {f"gl.{t}": gl[t] for t in GL_TERMS}
+    for t in PHYSICAL_TERMS:
+        layers[f"phys.{t}"] = physical[t].mean.astype(np.float32)
+        layers[f"phys.{t}.stderr"] = physical[t].stderr.astype(np.float32)
+    return layers

@@ -7,7 +7,7 @@ One run on one machine measures
   4096 x 4096 G-buffer with 8 lights (whole frame, and in row chunks);
 * ``numpy_light_vertices`` below, the same equation in NumPy float32 (planar
   arrays, one pass per light), checked equal to the kernel;
-* Mesa's fixed-function pipeline (``bench.mesa``, llvmpipe through PyOpenGL and
+* Mesa's fixed-function pipeline (``bench.gl.mesa``, llvmpipe through PyOpenGL and
   feedback mode) on the same vertices, up to GL_MAX_LIGHTS = 8 lights: the whole
   call, and the time spent inside GL (draw plus feedback) alone;
 * Mitsuba path tracing of the full total for every scene in ``scenes/``, with the
@@ -82,9 +82,10 @@ from typing import Any
 import numpy as np
 
 from bench.scene import Light, LightModel, Material, Scene
+from bench.terms import GL_TERMS
 
-TERMS = ("emission", "ambient", "diffuse", "specular", "total")
-WORKLOAD_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "eight-lights.toml"
+TERMS = GL_TERMS
+WORKLOAD_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "eight-lights.toml"
 CHECK_TOL = {"rtol": 1e-4, "atol": 1e-5}  # NumPy and Mesa against the kernel, away from cutoff edges
 EDGE_TOL = 1e-5  # vertices this close to a spot cutoff or to n . l = 0 are left out of the checks
 FMA_UNITS = 2  # per core, assumed (see the module docstring)
@@ -168,10 +169,10 @@ class CpuShare:
     """CPU seconds that other processes used while this one ran (they disturb the timings)."""
 
     def __init__(self) -> None:
-        self.start = self.sample_radiance()
+        self.start = self.cpu_times()
 
     @staticmethod
-    def sample_radiance() -> tuple[float, float, float]:
+    def cpu_times() -> tuple[float, float, float]:
         t = os.times()
         ours = t.user + t.system + t.children_user + t.children_system
         try:
@@ -183,7 +184,7 @@ class CpuShare:
 
     def result(self) -> dict[str, float]:
         ours0, busy0, t0 = self.start
-        ours1, busy1, t1 = self.sample_radiance()
+        ours1, busy1, t1 = self.cpu_times()
         others = max((busy1 - busy0) - (ours1 - ours0), 0.0)
         cores = os.cpu_count() or 1
         return {
@@ -261,9 +262,9 @@ class Workload:
 
 def benchmark_lights(count: int) -> tuple[list[Light], Material, LightModel]:
     """``count`` eye-space lights of the eight-lights scene (cycled, each cycle moved), its material and model."""
-    from bench.camera import eye_from_world
     from bench.gl import eye_space_lights
     from bench.scene import load_scene
+    from bench.scene.camera import eye_from_world
 
     scene = load_scene(WORKLOAD_SCENE)
     base = eye_space_lights(scene.lights, eye_from_world(scene.camera))
@@ -491,8 +492,8 @@ def ir_flops(ir: str) -> int:
 
 
 def _mesa_in_gl(fn: Callable[[], Any]) -> tuple[Callable[[], Any], list[float]]:
-    """``fn`` wrapped to record, per call, the seconds Mesa spends inside GL (``bench.mesa.gl_seconds``)."""
-    from bench.mesa import gl_seconds
+    """``fn`` wrapped to record, per call, the seconds Mesa spends inside GL (``bench.gl.mesa.gl_seconds``)."""
+    from bench.gl.mesa import gl_seconds
 
     per_call: list[float] = []
 
@@ -513,7 +514,7 @@ def _mesa_in_gl(fn: Callable[[], Any]) -> tuple[Callable[[], Any], list[float]]:
 def measure_lighting(cfg: Config, progress: Callable[[str], None]) -> tuple[list[dict], dict[int, dict]]:
     """Throughput records of the kernel, NumPy and Mesa, and the kernel's flops per light count."""
     from bench.gl import light_vertices
-    from bench.mesa import mesa_available, mesa_light_vertices
+    from bench.gl.mesa import mesa_available, mesa_light_vertices
 
     impls: dict[str, tuple[Callable, tuple[int, ...], int]] = {
         "drjit": (light_vertices, cfg.sizes, max(cfg.light_counts)),
@@ -574,7 +575,7 @@ def measure_lighting(cfg: Config, progress: Callable[[str], None]) -> tuple[list
 def check_implementations(cfg: Config) -> dict[str, dict]:
     """NumPy (every term) and Mesa (the clamped total) against the kernel, on ``cfg.check_size`` vertices."""
     from bench.gl import light_vertices
-    from bench.mesa import mesa_available, mesa_light_vertices
+    from bench.gl.mesa import mesa_available, mesa_light_vertices
 
     w = workload(cfg.check_size, cfg.headline_lights, seed=1)
     want = light_vertices(*w.args)
@@ -673,8 +674,8 @@ def builtin_scene(scene: Scene, meshes: Sequence, environment: Sequence[float] |
     """The full render's Mitsuba scene with Mitsuba's own plugins: ``diffuse`` (reflectance Kd) and ``spot``."""
     import mitsuba as mi
 
-    from bench.gbuffer import mitsuba_mesh
     from bench.physical import light_emitter
+    from bench.scene.mitsuba import mitsuba_mesh
 
     d: dict = {"type": "scene"}
     for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
@@ -697,9 +698,9 @@ def builtin_scene(scene: Scene, meshes: Sequence, environment: Sequence[float] |
 
 def measure_physical(cfg: Config, progress: Callable[[str], None]) -> list[dict]:
     """Samples per second of the full path-traced total (``render_terms``' total pass) per scene and plugin set."""
-    from bench.gbuffer import scene_meshes
     from bench.physical import PhysicalOptions, build_scene, path_integrator, render_samples, sample_radiance
     from bench.scene import load_scene
+    from bench.scene.mitsuba import scene_meshes
 
     paths = (
         sorted(Path("scenes").glob("*.toml"))

@@ -1,7 +1,7 @@
 """Stored reference renders (``reference/``): writing them on request, and comparing new renders with them.
 
 Each default scene has ``reference/<stem>.exr`` (the layers of
-``bench.pipeline.exr_layers``) and an entry in ``reference/manifest.json``
+``bench.io.exr.exr_layers``) and an entry in ``reference/manifest.json``
 (scene hash, resolution, spp, seed, variant, layers, SHA-256 of the file).
 Deterministic layers (the GL terms and the physical emission, diffuse and
 specular passes) are float32; Monte Carlo layers and standard errors are
@@ -11,7 +11,7 @@ Comparison:
 * deterministic layers: |new - ref| <= 1e-5 |ref| + 1e-6 + a per pixel: the
   first two cover float32 rounding of the shading itself, ``a`` the float32
   hit points, which differ between instruction sets (AVX2, AVX-512):
-  ``bench.pipeline.rounding_allowance`` shades the hits again, moved by the
+  ``rounding_allowance`` shades the hits again, moved by the
   float32 intersection error bound, and takes the largest change (pixels
   whose hit may land on another shape are not compared);
 * Monte Carlo layers (ambient, indirect, total): per-pixel z-tests with Sidak
@@ -33,15 +33,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from bench import stats
-from bench.exr import ExrError, read_exr, write_exr
+from bench.compare import stats
+from bench.files import write_text
+from bench.gl import GBuffer, rounding_variants, shade_image
+from bench.io.exr import ExrError, read_exr, write_exr
+from bench.scene.geometry import TriangleMesh
+from bench.scene.model import Scene
+from bench.terms import GL_TERMS, Estimate
 
 MANIFEST = "manifest.json"
 MONTE_CARLO = ("ambient", "indirect", "total")
@@ -91,12 +94,7 @@ def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], re
             "resolution": [int(layers["gl.total"].shape[1]), int(layers["gl.total"].shape[0])],
             **{k: attributes[k] for k in ("scene_hash", "spp", "seed", "variant") if k in attributes},
         }
-    fd, tmp = tempfile.mkstemp(prefix=".manifest.", dir=ref_dir)
-    with os.fdopen(fd, "w") as f:
-        json.dump(manifest, f, indent=1, sort_keys=True)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, ref_dir / MANIFEST)
-    return ref_dir / MANIFEST
+    return write_text(ref_dir / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
 
 
 @dataclass(frozen=True)
@@ -158,7 +156,7 @@ def compare_with_reference(
 
     ``allowance`` adds, per deterministic layer and pixel, how far the render
     may differ through float32 hit points on another CPU
-    (``bench.pipeline.rounding_allowance``); without it the layers must agree
+    (``rounding_allowance``); without it the layers must agree
     to float rounding of the shading alone.
     """
     ref, entry = load_reference(ref_dir, stem, scene_hash)
@@ -199,3 +197,35 @@ def compare_with_reference(
                 )
             checks.append(LayerCheck(name, bool(np.all(err <= 0)), detail))
     return ReferenceCheck(stem, tuple(checks))
+
+
+def rounding_allowance(
+    scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, physical: dict[str, Estimate]
+) -> dict[str, np.ndarray]:
+    """Per deterministic EXR layer, how far another CPU's render may differ through float32 hit points alone.
+
+    The GL terms are shaded again on ``rounding_variants`` of the G-buffer (hits
+    moved by the float32 intersection error bound); a pixel's allowance is the
+    largest change.  The physical emission, diffuse and specular passes are
+    Mitsuba's own renders of the same hits: they take the relative change of
+    GL's shadowed terms (shadow edges move with the hit) times their value.
+    Pixels whose hit may move onto another shape or the background get an
+    infinite allowance: their value is not comparable between CPUs.
+    """
+    variants, off = rounding_variants(gb, meshes)
+    base = shade_image(scene, gb, meshes=meshes)
+    base_shadowed = shade_image(scene, gb, meshes=meshes, shadows=True)
+    change = {t: np.zeros(base[t].shape) for t in GL_TERMS}
+    change_shadowed = {t: np.zeros(base[t].shape) for t in GL_TERMS}
+    for v in variants:
+        moved, moved_shadowed = shade_image(scene, v, meshes=meshes), shade_image(scene, v, meshes=meshes, shadows=True)
+        for t in GL_TERMS:
+            change[t] = np.maximum(change[t], np.abs(moved[t].astype(np.float64) - base[t]))
+            change_shadowed[t] = np.maximum(change_shadowed[t], np.abs(moved_shadowed[t] - base_shadowed[t]))
+    allowance = {f"gl.{t}": change[t] for t in GL_TERMS}
+    for t in ("emission", "diffuse", "specular"):
+        relative = change_shadowed[t] / np.maximum(np.abs(base_shadowed[t]), 1e-6)
+        allowance[f"phys.{t}"] = relative * np.abs(physical[t].mean)
+    for a in allowance.values():
+        a[off] = np.inf
+    return allowance

@@ -43,8 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench import stats
-from bench.physical import Estimate
+from bench.compare import stats
+from bench.terms import Estimate
 
 REPLICAS = 16
 FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}

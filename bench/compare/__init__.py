@@ -1,0 +1,50 @@
+"""The comparison: GL's images against the physical ones, term by term, with their Monte Carlo uncertainty.
+
+``metrics`` the per-term errors and their conventions, ``stats`` the z-tests,
+``falloff`` GL's attenuation against 1/d^2.  NumPy, SciPy, colour-science and
+FLIP only: nothing here renders.
+"""
+
+from bench.compare.metrics import (
+    CONVENTIONS,
+    FLIP_PARAMETERS,
+    PIXEL_METRICS,
+    REPLICAS,
+    TERM_PAIRS,
+    TermComparison,
+    bias_percent,
+    ciede2000,
+    ciede2000_mean,
+    ciede2000_p95,
+    compare_term,
+    compare_terms,
+    flip_map,
+    image_error,
+    physical_counterpart,
+    psnr_db,
+    relmse,
+    rmse,
+    smape,
+)
+
+__all__ = [
+    "CONVENTIONS",
+    "FLIP_PARAMETERS",
+    "PIXEL_METRICS",
+    "REPLICAS",
+    "TERM_PAIRS",
+    "TermComparison",
+    "bias_percent",
+    "ciede2000",
+    "ciede2000_mean",
+    "ciede2000_p95",
+    "compare_term",
+    "compare_terms",
+    "flip_map",
+    "image_error",
+    "physical_counterpart",
+    "psnr_db",
+    "relmse",
+    "rmse",
+    "smape",
+]

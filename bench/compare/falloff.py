@@ -1,0 +1,172 @@
+"""How GL's attenuation 1/(kc + kl d + kq d^2) differs from physical 1/d^2, over the distances a scene shows.
+
+With the mapping of ``bench.physical`` (intensity pi Ld), a positional light's
+diffuse term is GL: Kd Ld cos(theta) / q(d), q(d) = kc + kl d + kq d^2, and
+physical: Kd Ld cos(theta) / d^2.  Their ratio GL / physical is
+d^2 / q(d): it tends to 1/kq far away and to 0 close to the light, where
+1/d^2 diverges; (0, 0, 1) reproduces physics exactly.
+
+``analyse_light`` takes the distances from the G-buffer (the pixels the light
+reaches, weighted by how many pixels see each distance) and reports the
+curves, their crossings, where GL is within 10 % of physical, and two fits:
+
+(a) ``fit_keep_constant``: holding kc (kept > 0 so light stays bounded near
+    the source), the kl, kq >= 0 that best imitate 1/d^2 over the shown
+    range, least squares in relative error (ratio - 1), with what remains;
+(b) ``fit_intensity``: the physical intensity scale s (intensity s pi Ld)
+    that best matches the GL light as configured over the pixels it lights,
+    least squares in error relative to GL, so a GL scene can be turned into
+    a physical one.
+
+``measured_exponent`` fits the falloff exponent p in L ~ cos(theta) / d^p to
+a rendered image (log-log regression after dividing out the cosine known
+from the G-buffer): a path-traced plane lit by a point light gives p = 2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bench.scene.model import Light
+
+TOLERANCE = 0.10  # "GL within 10 % of physical"
+
+
+def gl_attenuation(d: np.ndarray, kc: float, kl: float, kq: float) -> np.ndarray:
+    """GL's distance attenuation 1 / (kc + kl d + kq d^2) (GL 2.1 section 2.14.1); d in scene units."""
+    return 1.0 / (kc + kl * d + kq * d * d)
+
+
+def physical_falloff(d: np.ndarray) -> np.ndarray:
+    """Inverse-square falloff 1/d^2 of a point light (irradiance per unit intensity, normal incidence)."""
+    return 1.0 / (d * d)
+
+
+def ratio_gl_to_physical(d: np.ndarray, kc: float, kl: float, kq: float) -> np.ndarray:
+    """GL / physical = d^2 / (kc + kl d + kq d^2)."""
+    return d * d / (kc + kl * d + kq * d * d)
+
+
+def crossings(kc: float, kl: float, kq: float) -> list[float]:
+    """Distances d > 0 where GL and physical agree: (kq - 1) d^2 + kl d + kc = 0."""
+    a, b, c = kq - 1.0, kl, kc
+    if abs(a) < 1e-15:
+        return [] if b == 0 else [d for d in (-c / b,) if d > 0]
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return []
+    roots = sorted({(-b + s * math.sqrt(disc)) / (2 * a) for s in (-1.0, 1.0)})
+    return [r for r in roots if r > 0]
+
+
+def within_ranges(d: np.ndarray, ratio: np.ndarray, tolerance: float = TOLERANCE) -> list[list[float]]:
+    """Intervals of the sorted grid ``d`` where |ratio - 1| <= tolerance."""
+    ok = np.abs(ratio - 1.0) <= tolerance
+    out, start = [], None
+    for i, flag in enumerate(ok):
+        if flag and start is None:
+            start = i
+        if start is not None and (not flag or i == len(ok) - 1):
+            end = i if flag else i - 1
+            out.append([float(d[start]), float(d[end])])
+            start = None
+    return out
+
+
+def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> dict:
+    """(a): kl, kq >= 0 minimising sum w (d^2 / (kc + kl d + kq d^2) - 1)^2 with kc held."""
+    from scipy.optimize import least_squares
+
+    sw = np.sqrt(w / w.sum())
+
+    def residual(x):
+        return sw * (ratio_gl_to_physical(d, kc, x[0], x[1]) - 1.0)
+
+    starts = [(0.0, 1.0), (0.0, 0.5), (1.0 / max(d.max(), 1e-9), 0.5)]
+    best = min((least_squares(residual, x0, bounds=([0.0, 0.0], [np.inf, np.inf])) for x0 in starts),
+               key=lambda r: r.cost)  # fmt: skip
+    kl, kq = (float(v) for v in best.x)
+    rel = ratio_gl_to_physical(d, kc, kl, kq) - 1.0
+    return {
+        "kc": kc,
+        "kl": kl,
+        "kq": kq,
+        "rms_rel_error": float(np.sqrt(np.sum(w * rel**2) / w.sum())),
+        "max_rel_error": float(np.max(np.abs(rel))),
+    }
+
+
+def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float) -> dict:
+    """(b): scale s of the physical intensity (s pi Ld) best matching GL: min sum w (s u - 1)^2, u = q(d) / d^2."""
+    u = (kc + kl * d + kq * d * d) / (d * d)  # physical / GL for s = 1
+    s = float(np.sum(w * u) / np.sum(w * u * u))
+    rel = s * u - 1.0
+    return {
+        "scale": s,
+        "rms_rel_error": float(np.sqrt(np.sum(w * rel**2) / w.sum())),
+        "max_rel_error": float(np.max(np.abs(rel))),
+    }
+
+
+def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Distances (world units) from a positional light to the surface points it reaches (n . l > 0, inside its spot)."""
+    l_dir, d = light.towards(position)
+    lit = np.einsum("nk,nk->n", normal, l_dir) > 0
+    if light.is_spot:
+        axis = np.asarray(light.spot_direction) / np.linalg.norm(light.spot_direction)
+        lit &= -l_dir @ axis >= math.cos(math.radians(light.spot_cutoff))
+    return d[lit & (d > 0)]
+
+
+def analyse_light(light: Light, index: int, position: np.ndarray, normal: np.ndarray, bins: int = 64) -> dict | None:
+    """The falloff analysis of one positional light over the given surface points (None if it lights none)."""
+    if light.is_directional:
+        return None
+    d = lit_distances(light, position, normal)
+    if d.size == 0:
+        return None
+    kc, kl, kq = light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation
+    lo, hi = float(d.min()), float(d.max())
+    hi = hi if hi > lo else lo * 1.001 + 1e-9
+    edges = np.linspace(lo, hi, bins + 1)
+    counts, _ = np.histogram(d, edges)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    weight = counts / counts.sum()
+    fine = np.linspace(lo, hi, 2000)
+    used = weight > 0
+    return {
+        "light": index,
+        "kc": kc,
+        "kl": kl,
+        "kq": kq,
+        "distance_range": [lo, hi],
+        "pixels": int(d.size),
+        "curve": {
+            "d": centres.tolist(),
+            "gl": gl_attenuation(centres, kc, kl, kq).tolist(),
+            "physical": physical_falloff(centres).tolist(),
+            "ratio": ratio_gl_to_physical(centres, kc, kl, kq).tolist(),
+            "weight": weight.tolist(),
+        },
+        "crossings": crossings(kc, kl, kq),
+        "within_10_percent": within_ranges(fine, ratio_gl_to_physical(fine, kc, kl, kq)),
+        "fit_keep_kc": fit_keep_constant(centres[used], weight[used], kc),
+        "fit_intensity": fit_intensity(centres[used], weight[used], kc, kl, kq),
+    }
+
+
+def measured_exponent(radiance: np.ndarray, distance: np.ndarray, cos_theta: np.ndarray) -> tuple[float, float]:
+    """Falloff exponent p (and its standard error) of L = C cos(theta) / d^p, by log-log least squares."""
+    ok = (radiance > 0) & (cos_theta > 1e-3) & (distance > 0)
+    x = np.log(distance[ok])
+    y = np.log(radiance[ok] / cos_theta[ok])
+    if x.size < 3 or np.ptp(x) == 0:
+        raise ValueError("measured_exponent: need at least 3 lit pixels at different distances")
+    A = np.stack([np.ones_like(x), x], axis=1)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    sigma2 = float(resid @ resid) / (x.size - 2)
+    se = math.sqrt(sigma2 / float(np.sum((x - x.mean()) ** 2)))
+    return float(-coef[1]), se

@@ -1,0 +1,163 @@
+"""The proof that both sides see the same lights: Mitsuba with GL's equation as a BSDF equals the GL kernel.
+
+With attenuation (0, 0, 1), a local viewer and the exact-GL BSDF
+(``bench.physical.bsdfs.GLExact``), the mapping of ``bench.physical.mapping``
+makes Mitsuba's direct light equal GL's diffuse and specular terms pixel by
+pixel; a constant environment on a convex shape reproduces the global ambient
+term.  A scene that fails this check gets no comparison numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.compare import stats
+from bench.gl import light_visibility, render_gbuffer, shade_image
+from bench.gl.gbuffer import GBuffer
+from bench.physical import PhysicalOptions, build_scene, equivalent_gl_scene, path_integrator, render_direct_lights
+from bench.physical.render import render_pass
+from bench.scene.geometry import TriangleMesh
+from bench.scene.mitsuba import geometry_scene, scene_meshes
+from bench.scene.model import Scene
+
+
+@dataclass(frozen=True)
+class TermCheck:
+    """One term of the equivalence check."""
+
+    term: str
+    passed: bool
+    max_rel_error: float  # over the compared pixels
+    compared: int  # pixels compared
+    excluded: int  # lit pixels left out as ambiguous (terminator, shadow or cutoff edges)
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class EquivalenceResult:
+    checks: tuple[TermCheck, ...]
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def summary(self) -> str:
+        return "; ".join(
+            f"{c.term}: {'ok' if c.passed else 'FAILED'} ({c.detail or f'max rel {c.max_rel_error:.2e}'}, "
+            f"{c.compared} px, {c.excluded} excluded)"
+            for c in self.checks
+        )
+
+
+REL_TOL = 1e-4
+
+
+def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
+    """Pixels whose lighting both sides must agree on to float precision.
+
+    Left out: pixels near a light's terminator (geometric and shading normal
+    disagree about facing the light, or either is within 1e-3 of grazing),
+    near a shadow edge (visibility changes with the shadow-ray offset), and
+    near a spot cone's edge (float32 vs float64 cutoff test).
+    """
+    hit = gb.hit
+    p, ns, ng = gb.position[hit], gb.normal[hit], gb.geometric_normal[hit]
+    ok = np.ones(len(p), dtype=bool)
+    for light in scene.lights:
+        l_dir, _ = light.towards(p)
+        cs, cg = np.einsum("nk,nk->n", ns, l_dir), np.einsum("nk,nk->n", ng, l_dir)
+        ok &= (np.sign(cs) == np.sign(cg)) & (np.abs(cs) > 1e-3) & (np.abs(cg) > 1e-3)
+        if light.is_spot:
+            axis = np.asarray(light.spot_direction) / np.linalg.norm(light.spot_direction)
+            c = -l_dir @ axis
+            ok &= np.abs(c - math.cos(math.radians(light.spot_cutoff))) > 1e-5
+    if scene.lights:
+        near = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-5)
+        far = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-3)
+        ok &= np.all(near == far, axis=1)
+    mask = np.zeros(hit.shape, dtype=bool)
+    mask[hit] = ok
+    return mask
+
+
+def check_equivalence(
+    scene: Scene,
+    *,
+    ambient_spp: int = 256,
+    seed: int = 0,
+    options: PhysicalOptions = PhysicalOptions(bsdf="glexact"),
+    keep_attenuation: bool = False,
+    meshes: list[TriangleMesh] | None = None,
+    gbuffer=None,
+) -> EquivalenceResult:
+    """Prove the mapping: Mitsuba with the exact-GL BSDF equals the GL kernel (see the module docstring).
+
+    Diffuse and specular: GL with attenuation (0, 0, 1) and shadow rays vs
+    Mitsuba's path tracer with direct light only, one light at a time at pixel
+    centres, within ``REL_TOL`` relative on every unambiguous pixel.  Ambient
+    (only for a single convex, flat-faced shape, where the environment is
+    unoccluded): a constant environment of the global ambient radiance on
+    albedo = material ambient vs GL's global ambient term, per-pixel (Sidak)
+    and image-mean z-tests.  ``options`` and ``keep_attenuation`` exist to
+    show that the check fails when the mapping is wrong.  ``meshes`` and
+    ``gbuffer`` (of ``scene``: the check changes lights, not geometry or camera)
+    save tessellating and tracing again.
+    """
+    gl_scene = equivalent_gl_scene(scene, keep_attenuation=keep_attenuation)
+    meshes = scene_meshes(gl_scene) if meshes is None else meshes
+    gb = render_gbuffer(gl_scene, meshes) if gbuffer is None else gbuffer
+    gl = shade_image(gl_scene, gb, meshes=meshes, shadows=True)
+    mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
+    checks = []
+    for term in ("diffuse", "specular"):
+        phys = render_direct_lights(gl_scene, meshes, term, term, options)
+        a, b = gl[term].astype(np.float64), phys.mean
+        scale = np.maximum(np.abs(a), np.abs(b))
+        err = np.abs(a - b)
+        rel = np.where(scale > 0, err / np.maximum(scale, 1e-30), 0.0)
+        good = err <= REL_TOL * scale + 1e-7
+        sel = np.broadcast_to(mask[..., None], a.shape)
+        lit = (scale.max(axis=-1) > 0) & gb.hit
+        checks.append(
+            TermCheck(
+                term=term,
+                passed=bool(np.all(good[sel])) and int(mask.sum()) > 0,
+                # over pixels above the absolute floor, where "relative" means something
+                max_rel_error=float(rel[sel & (scale > 1e-3)].max()) if (sel & (scale > 1e-3)).any() else 0.0,
+                compared=int(mask.sum()),
+                excluded=int((lit & ~mask).sum()),
+            )
+        )
+    convex = len(scene.shapes) == 1 and scene.shapes[0].type in ("cube", "rectangle", "sphere")
+    if convex and scene.shapes[0].normal_mode == "face" and max(scene.light_model.ambient[:3]) > 0:
+        checks.append(_check_ambient(gl_scene, meshes, gb, ambient_spp, seed))
+    return EquivalenceResult(tuple(checks))
+
+
+def _check_ambient(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, spp: int, seed: int) -> TermCheck:
+    shape = scene.shapes[0]
+    albedo_scene = dataclasses.replace(
+        scene,
+        shapes=(dataclasses.replace(shape, material=dataclasses.replace(shape.material, diffuse=shape.material.ambient,
+                                                                        specular=(0, 0, 0))),),
+    )  # fmt: skip
+    env = build_scene(albedo_scene, meshes, environment=scene.light_model.ambient[:3])
+    direct = path_integrator(2, True)
+    est = render_pass(scene, env, direct, spp, seed)
+    expected = np.zeros_like(est.mean)
+    expected[gb.hit] = np.asarray(shape.material.ambient[:3]) * np.asarray(scene.light_model.ambient[:3])
+    hit = gb.hit
+    pixel = stats.pixel_z_test(est.mean[hit], expected[hit], est.stderr[hit])
+    mean = stats.mean_z_test(est.mean[hit], expected[hit], est.stderr[hit])
+    return TermCheck(
+        term="ambient",
+        passed=pixel.passed and mean.passed,
+        max_rel_error=float(np.max(np.abs(est.mean[hit] - expected[hit]) / np.maximum(expected[hit], 1e-30))),
+        compared=int(hit.sum()),
+        excluded=0,
+        detail=f"image-mean z {mean.z:+.2f}, {100 * pixel.fraction_passed:.2f}% of pixels pass, {spp} spp",
+    )

@@ -1,0 +1,53 @@
+"""The physical side: Mitsuba 3 path-traced equivalents of a scene's GL lights and materials.
+
+``mapping`` the GL-to-Mitsuba mapping (its docstring derives every pi),
+``emitters`` the GL spot light, ``bsdfs`` the normalised modified Phong and
+GL's equation as a BSDF, ``integrators`` unshadowed direct light, ``render``
+the per-term renders with their standard errors (``render_terms``).
+Importing the package registers the plugins with Mitsuba.
+"""
+
+from bench.physical import bsdfs, emitters, integrators
+from bench.physical.mapping import (
+    PhysicalOptions,
+    build_scene,
+    equivalent_gl_scene,
+    light_emitter,
+    mapping_notes,
+    material_bsdf,
+    physical_albedos,
+)
+from bench.physical.render import (
+    MAX_LANES,
+    TERMS,
+    path_integrator,
+    render_direct_lights,
+    render_pass,
+    render_samples,
+    render_terms,
+    sample_radiance,
+)
+from bench.terms import Estimate
+
+emitters.register()
+bsdfs.register()
+integrators.register()
+
+__all__ = [
+    "MAX_LANES",
+    "TERMS",
+    "Estimate",
+    "PhysicalOptions",
+    "build_scene",
+    "equivalent_gl_scene",
+    "light_emitter",
+    "mapping_notes",
+    "material_bsdf",
+    "path_integrator",
+    "physical_albedos",
+    "render_direct_lights",
+    "render_pass",
+    "render_samples",
+    "render_terms",
+    "sample_radiance",
+]

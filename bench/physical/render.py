@@ -1,0 +1,183 @@
+"""Rendering the physical terms with rays through exact pixel centres, each with its standard error.
+
+``render_terms`` renders, with rays through exact pixel centres (the
+G-buffer's rays), each term as a mean image and its per-pixel standard error:
+
+* ``emission``: emitters seen directly (deterministic, one sample);
+* ``diffuse`` / ``specular``: direct light from the GL lights through the
+  diffuse / specular lobe alone, shadowed.  Delta lights make this
+  deterministic: one light at a time, one sample per pixel, standard error 0;
+* ``ambient``: direct light from the environment (occluded), Monte Carlo;
+* ``indirect``: everything else: total minus the direct light from the GL
+  lights and the environment, computed sample by sample from two renders
+  with the same seed (the direct render is an exact prefix of the full one,
+  which keeps the variance of the difference low);
+* ``total``: the full path-traced image (plus ``emission``).
+
+Standard errors come from the per-pixel sample variance of independent
+samples (sum and sum of squares, not the ``moment`` integrator), so sums
+and differences of samples have exact errors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from bench.physical.mapping import PhysicalOptions, build_scene
+from bench.scene.geometry import TriangleMesh
+from bench.scene.mitsuba import pixel_rays, scene_meshes
+from bench.scene.model import Scene
+from bench.terms import PHYSICAL_TERMS, Estimate
+
+TERMS = PHYSICAL_TERMS
+MAX_LANES = 1 << 21  # samples per wavefront
+
+
+def path_integrator(max_depth: int, hide_emitters: bool) -> mi.SamplingIntegrator:
+    return mi.load_dict({"type": "path", "max_depth": max_depth, "hide_emitters": hide_emitters})
+
+
+def sample_radiance(
+    mi_scene: mi.Scene, integrator: mi.SamplingIntegrator, ray: mi.RayDifferential3f, seed: int, lanes: int
+) -> mi.Color3f:
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(seed, lanes)
+    value, _, _ = integrator.sample(mi_scene, sampler, ray, None, True)
+    return mi.Color3f(value)
+
+
+def render_samples(
+    scene: Scene,
+    passes: dict[str, Callable[[mi.RayDifferential3f, int, int], mi.Color3f]],
+    spp: int,
+    seed: int,
+) -> dict[str, Estimate]:
+    """Per-pixel means and standard errors of sample-valued ``passes`` over ``spp`` samples per pixel.
+
+    Each pass maps (rays, seed, lanes) to one colour per lane; lanes are
+    pixel-major, ``k`` consecutive lanes per pixel.
+    """
+    width, height = scene.camera.resolution
+    n_pix = width * height
+    k = max(1, min(spp, MAX_LANES // n_pix))
+    sums = {name: np.zeros((n_pix, 3)) for name in passes}
+    squares = {name: np.zeros((n_pix, 3)) for name in passes}
+    done, chunk = 0, 0
+    base = pixel_rays(scene)
+    while done < spp:
+        k_now = min(k, spp - done)
+        lanes = n_pix * k_now
+        idx = dr.arange(mi.UInt32, lanes) // k_now
+        ray = mi.RayDifferential3f(mi.Ray3f(dr.gather(mi.Point3f, base.o, idx), dr.gather(mi.Vector3f, base.d, idx)))
+        chunk_seed = (seed * 1_000_003 + chunk) & 0xFFFFFFFF
+        for name, fn in passes.items():
+            value = fn(ray, chunk_seed, lanes)
+            s1 = dr.block_sum(value, k_now)
+            s2 = dr.block_sum(value * value, k_now)
+            dr.eval(s1, s2)
+            sums[name] += np.stack([np.asarray(s1[c], dtype=np.float64) for c in range(3)], axis=1)
+            squares[name] += np.stack([np.asarray(s2[c], dtype=np.float64) for c in range(3)], axis=1)
+        done += k_now
+        chunk += 1
+    out = {}
+    for name in passes:
+        mean = sums[name] / spp
+        if spp > 1:
+            var = np.maximum(squares[name] / spp - mean * mean, 0.0) * spp / (spp - 1)
+            stderr = np.sqrt(var / spp)
+        else:
+            stderr = np.zeros_like(mean)
+        out[name] = Estimate(mean.reshape(height, width, 3), stderr.reshape(height, width, 3))
+    return out
+
+
+def render_pass(scene: Scene, mi_scene: mi.Scene, integrator: mi.SamplingIntegrator, spp: int, seed: int) -> Estimate:
+    """One Mitsuba scene and integrator rendered through the pixel centres: ``render_samples`` of a single pass."""
+    passes = {"v": lambda ray, s, n: sample_radiance(mi_scene, integrator, ray, s, n)}
+    return render_samples(scene, passes, spp, seed)["v"]
+
+
+def _exact(scene: Scene, mi_scene: mi.Scene, max_depth: int, hide_emitters: bool) -> Estimate:
+    """A deterministic pass (delta lights or directly seen emitters): one sample at each pixel centre."""
+    mean = render_pass(scene, mi_scene, path_integrator(max_depth, hide_emitters), 1, 0).mean
+    return Estimate(mean, np.zeros_like(mean))
+
+
+def render_direct_lights(
+    scene: Scene,
+    meshes: list[TriangleMesh],
+    part: str,
+    colour: str,
+    options: PhysicalOptions = PhysicalOptions(),
+    shadows: bool = True,
+) -> Estimate:
+    """Direct light from each GL light (emitting pi x its ``colour``) through one BSDF part, summed.
+
+    Exact: one light at a time, one sample per pixel centre.  With shadows it is
+    Mitsuba's ``path`` tracer at depth 2; without, ``gldirect`` (GL has no shadows).
+    """
+    integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
+    width, height = scene.camera.resolution
+    mean = np.zeros((height, width, 3))
+    for light in scene.lights:
+        mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
+        mean += render_pass(scene, mi_scene, integrator, 1, 0).mean
+    return Estimate(mean, np.zeros_like(mean))
+
+
+def render_terms(
+    scene: Scene,
+    spp: int = 64,
+    seed: int = 0,
+    *,
+    options: PhysicalOptions = PhysicalOptions(),
+    meshes: list[TriangleMesh] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Estimate]:
+    """Render every term of ``TERMS`` (see the module docstring) at ``spp`` samples per pixel."""
+    if spp < 2:
+        raise ValueError(f"spp: need at least 2 samples per pixel for standard errors, got {spp}")
+    meshes = scene_meshes(scene) if meshes is None else meshes
+    step = progress or (lambda _name: None)
+    ambient_rgb = scene.light_model.ambient[:3]
+    out: dict[str, Estimate] = {}
+
+    step("emission")
+    out["emission"] = _exact(scene, build_scene(scene, meshes, emission=True, options=options), 1, False)
+    step("diffuse")
+    out["diffuse"] = render_direct_lights(scene, meshes, "diffuse", "diffuse", options)
+    step("specular")
+    out["specular"] = render_direct_lights(scene, meshes, "specular", "specular", options)
+
+    step("ambient")
+    env_scene = build_scene(scene, meshes, environment=ambient_rgb, options=options)
+    direct = path_integrator(2, True)
+    out["ambient"] = render_samples(
+        scene, {"v": lambda ray, s, n: sample_radiance(env_scene, direct, ray, s ^ 0x5EED, n)}, spp, seed
+    )["v"]
+
+    step("indirect")
+    gl_lights = [(light, light.diffuse) for light in scene.lights]
+    direct_scene = build_scene(scene, meshes, lights=gl_lights, environment=ambient_rgb, options=options)
+    has_area = any(max(s.material.emission[:3]) > 0 for s in scene.shapes)
+    full_scene = (
+        build_scene(scene, meshes, lights=gl_lights, environment=ambient_rgb, emission=True, options=options)
+        if has_area
+        else direct_scene
+    )
+    full = path_integrator(options.max_depth, True)
+
+    def full_pass(ray, s, n):
+        return sample_radiance(full_scene, full, ray, s, n)
+
+    def indirect_pass(ray, s, n):
+        return sample_radiance(full_scene, full, ray, s, n) - sample_radiance(direct_scene, direct, ray, s, n)
+
+    both = render_samples(scene, {"total": full_pass, "indirect": indirect_pass}, spp, seed)
+    out["indirect"] = both["indirect"]
+    out["total"] = Estimate(both["total"].mean + out["emission"].mean, both["total"].stderr)
+    return {term: out[term] for term in TERMS}

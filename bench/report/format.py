@@ -1,0 +1,139 @@
+"""Number and text formatting for the report: values with their uncertainty, parameters, safe inline JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from markupsafe import Markup
+
+NA = "n/a"
+
+
+def _get(obj: Any, *path: str | int, default: Any = None) -> Any:
+    """``obj[path[0]][path[1]]...``, or ``default`` where any step is missing or of the wrong type."""
+    for key in path:
+        if (
+            isinstance(key, int)
+            and isinstance(obj, Sequence)
+            and not isinstance(obj, str)
+            and -len(obj) <= key < len(obj)
+        ):
+            obj = obj[key]
+        elif isinstance(key, str) and isinstance(obj, Mapping) and key in obj:
+            obj = obj[key]
+        else:
+            return default
+    return default if obj is None else obj
+
+
+def _list(x: Any) -> list[Any]:
+    """``x`` as a list if it is a list or tuple (a JSON array), else an empty list."""
+    return list(x) if isinstance(x, list | tuple) else []
+
+
+def _num(x: Any) -> float | None:
+    """A real number (NaN and infinities included), or None for anything else (bools too)."""
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        return None
+    return float(x)
+
+
+def _value(entry: Any) -> tuple[float | None, float | None]:
+    """(value, standard error) of a metric entry ``{"value": v, "stderr": s}`` or a bare number."""
+    if isinstance(entry, Mapping):
+        return _num(entry.get("value")), _num(entry.get("stderr"))
+    return _num(entry), None
+
+
+def fmt(x: Any, digits: int = 4) -> str:
+    """A number with ``digits`` significant digits; "n/a" for a non-number or NaN, "∞" for infinity."""
+    v = _num(x)
+    if v is None or math.isnan(v):
+        return NA
+    if math.isinf(v):
+        return "∞" if v > 0 else "−∞"
+    return f"{v:.{digits}g}"
+
+
+def fmt_pm(value: Any, stderr: Any = None) -> str:
+    """``value ± stderr``, the error rounded to one significant digit (two when it starts with 1 or 2)
+    and the value to the same decimal place.
+
+    Small or large magnitudes share one exponent: ``(1.23 ± 0.05)e-05``. Without a usable error
+    the value alone is shown with four significant digits.
+    """
+    v, s = _num(value), _num(stderr)
+    if v is None or math.isnan(v) or math.isinf(v):
+        return fmt(v)
+    if s is None or not math.isfinite(s) or s <= 0:
+        return fmt(v)
+    lead = math.floor(math.log10(s))
+    place = lead - 1 if s / 10**lead < 3 else lead  # decimal exponent of the error's last shown digit
+    top = max(abs(v), s)
+    if 1e-3 <= top < 1e6:
+        decimals = max(0, -place)
+        return f"{v:.{decimals}f} ± {s:.{decimals}f}"
+    exp = math.floor(math.log10(top))
+    decimals = max(0, exp - place)
+    return f"({v / 10**exp:.{decimals}f} ± {s / 10**exp:.{decimals}f})e{exp:+03d}"
+
+
+def _fmt_entry(entry: Any) -> str:
+    return fmt_pm(*_value(entry))
+
+
+def _compact(x: Any) -> str:
+    """A short text form of a parameter value: numbers with %g, flat lists in brackets, else JSON."""
+    if x is None:
+        return "none"
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if _num(x) is not None:
+        return fmt(x, 6)
+    if isinstance(x, str):
+        return x
+    if isinstance(x, Sequence) and all(_num(e) is not None or isinstance(e, str | bool) for e in x):
+        return "[" + ", ".join(_compact(e) for e in x) + "]"
+    return json.dumps(_jsonable(x), ensure_ascii=False, separators=(", ", ": "))
+
+
+def _shown(x: Any) -> str:
+    """``_compact(x)``, or "n/a" where the value is missing (None or empty)."""
+    return NA if x is None or x == "" or x == [] else _compact(x)
+
+
+def _jsonable(x: Any) -> Any:
+    """Plain JSON data: NaN and infinities become None, numpy scalars and arrays become Python ones."""
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple | np.ndarray):
+        return [_jsonable(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
+    if isinstance(x, bool | str) or x is None:
+        return x
+    v = _num(x)
+    if v is not None:
+        return v if math.isfinite(v) else None
+    return str(x)
+
+
+def script_json(obj: Any) -> Markup:
+    """JSON safe to place inside an inline ``<script>``: ``<``, ``>``, ``&``, U+2028/9 escaped as \\uXXXX."""
+    text = json.dumps(_jsonable(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    for ch in "<>&\u2028\u2029":
+        text = text.replace(ch, f"\\u{ord(ch):04x}")
+    return Markup(text)
+
+
+def slug(stem: Any, taken: set[str]) -> str:
+    """A folder name for a scene: its stem with anything but letters, digits, '.', '_', '-' replaced."""
+    base = re.sub(r"[^A-Za-z0-9._-]+", "-", str(stem or "")).strip(".-") or "scene"
+    slug, n = base, 2
+    while slug.lower() in taken:
+        slug, n = f"{base}-{n}", n + 1
+    taken.add(slug.lower())
+    return slug

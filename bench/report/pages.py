@@ -1,0 +1,77 @@
+"""The self-contained HTML report: an index page with a card per scene, and one page per scene.
+
+``write_report(results, images, out_dir, perf)`` turns the comparison's results (the parsed
+``results.json``, schema "bench-results/1") and its images into::
+
+    out_dir/index.html           a card per scene, the software versions, the optional performance section
+    out_dir/<stem>/index.html    per scene: the renders, error maps, metrics, falloff, ladder, parameters
+
+The pages need no network. A scene page embeds its renders as float32 arrays (zlib-compressed,
+base64) that the page's inline script (``templates/viewer.js``) draws to canvases, with an
+exposure control, an sRGB toggle, an A/B flip, a wipe slider and the exact pixel values on hover;
+images that need none of that are PNG data URIs in plain ``<img>`` elements (thumbnails, error
+maps, colour bars). Charts are inline SVG drawn
+here. All HTML comes from Jinja templates in ``bench/templates`` with autoescaping on; data for
+the inline script is JSON with ``<``, ``>`` and ``&`` escaped, so no scene text can close a tag.
+
+Every key of ``results`` may be missing, and so may any image: what is missing shows as "n/a".
+The module is organised top-down in the order a page is built: small accessors and number
+formatting, images (PNG, colour maps, float arrays), SVG charts, the per-page view models
+handed to the templates, and writing the files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from bench.files import write_text
+from bench.report.format import _get, _list, slug
+from bench.report.views import card, perf_view, scene_page, software_view
+
+
+def _environment() -> jinja2.Environment:
+    """Templates from ``bench/templates``, every ``{{ value }}`` HTML-escaped."""
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("bench.report", "templates"),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def write_report(
+    results: dict[str, Any], images: dict[str, dict[str, np.ndarray]], out_dir: Path, perf: dict[str, Any] | None = None
+) -> Path:
+    """Write ``out_dir/index.html`` and ``out_dir/<stem>/index.html`` per scene; return the index path.
+
+    ``results`` is the parsed results.json (schema "bench-results/1"), ``images[stem]`` maps names
+    such as "gl.total", "phys.total", "phys.total.stderr", "signed.total" and "flip.total" to
+    float arrays, and ``perf`` is the optional parsed perf.json. Scene pages are written first and
+    the index last, each through a temporary file, so no page is ever half-written.
+    """
+    out_dir = Path(out_dir)
+    env = _environment()
+    scenes = [s for s in _list(_get(results, "scenes")) if isinstance(s, Mapping)]
+    taken = {"index.html"}  # no scene folder may take the index's name
+    cards = []
+    for scene in scenes:
+        folder = slug(scene.get("stem"), taken)
+        imgs = images.get(str(scene.get("stem")), {}) if isinstance(images, Mapping) else {}
+        imgs = imgs if isinstance(imgs, Mapping) else {}
+        page = scene_page(scene, results, imgs)
+        write_text(out_dir / folder / "index.html", env.get_template("scene.html.j2").render(page=page))
+        cards.append(card(scene, folder, imgs))
+    index = {
+        "cards": cards,
+        "perf": perf_view(perf, out_dir) if perf is not None else None,
+        **software_view(results),
+    }
+    path = out_dir / "index.html"
+    write_text(path, env.get_template("index.html.j2").render(page=index))
+    return path

@@ -1,0 +1,245 @@
+"""Reading TOML scene files: validation that names the file and the key, the classic GL materials, overrides.
+
+``load_scene`` checks every key and type against the dataclasses of
+``bench.scene.model`` and raises ``SceneError`` with one line naming the file
+and the key; ``with_overrides`` applies command-line overrides, validated the
+same way; ``scene_hash`` is the digest of everything that determines a render.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import tomllib
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from bench.scene.model import (
+    SHAPE_TYPES,
+    Camera,
+    Light,
+    LightModel,
+    Material,
+    Scene,
+    SceneError,
+    Shape,
+    to_plain,
+)
+
+
+@cache
+def gl_materials() -> dict[str, Material]:
+    """The classic table of 24 OpenGL materials (emerald ... yellow rubber), by name."""
+    text = (resources.files("bench.scene") / "data" / "gl-materials.json").read_text()
+    table = {}
+    for entry in json.loads(text)["materials"]:
+        table[entry["name"]] = Material(
+            ambient=entry["ambient"],
+            diffuse=entry["diffuse"],
+            specular=entry["specular"],
+            shininess=entry["shininess"],
+            name=entry["name"],
+        )
+    return table
+
+
+_TOP_KEYS = {"name", "description", "camera", "light_model", "lights", "materials", "shapes"}
+_MATERIAL_KEYS = {f.name for f in dataclasses.fields(Material)} | {"base"}
+
+
+class _Reader:
+    """Checks one TOML table against a dataclass, naming file and key on errors."""
+
+    def __init__(self, path: Path | str):
+        self.path = path
+
+    def fail(self, key: str, message: str) -> SceneError:
+        return SceneError(f"{self.path}: {key}: {message}")
+
+    def table(self, value: Any, key: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table, got {type(value).__name__}")
+        return value
+
+    def build(self, cls: type, data: dict, key: str, allowed: set[str] | None = None, **extra: Any) -> Any:
+        """Construct ``cls`` from ``data``; unknown keys and wrong types name ``key.sub``."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        allowed = set(fields) if allowed is None else allowed
+        kwargs = {}
+        for name, value in data.items():
+            if name not in allowed:
+                raise self.fail(f"{key}.{name}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            if name in fields:
+                kwargs[name] = self._typed(value, fields[name], f"{key}.{name}")
+        kwargs.update(extra)
+        try:
+            return cls(**kwargs)
+        except SceneError as err:
+            # The dataclass names the field; prefix file and table.
+            raise SceneError(f"{self.path}: {key}.{err}") from None
+
+    def _typed(self, value: Any, f: dataclasses.Field, key: str) -> Any:
+        ann = str(f.type)
+        if ann == "bool":
+            if not isinstance(value, bool):
+                raise self.fail(key, f"expected true or false, got {value!r}")
+        elif ann == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self.fail(key, f"expected an integer, got {value!r}")
+        elif ann == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.fail(key, f"expected a number, got {value!r}")
+            value = float(value)
+        elif ann == "str":
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a string, got {value!r}")
+        elif ann.startswith("tuple") or ann == "Color":
+
+            def number(c: Any) -> bool:
+                return isinstance(c, (int, float)) and not isinstance(c, bool)
+
+            scalar_scale = f.name == "scale" and number(value)
+            if not scalar_scale and (not isinstance(value, list) or not all(number(c) for c in value)):
+                raise self.fail(key, f"expected a list of numbers, got {value!r}")
+        return value
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a TOML scene file.
+
+    Raises ``SceneError`` (one line, naming the file and the key) for a
+    missing or malformed file, unknown keys, wrong types and values outside
+    OpenGL's ranges.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise SceneError(f"{path}: cannot read: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{path}: malformed TOML: {err}") from None
+    return scene_from_dict(data, path)
+
+
+def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
+    """Build a ``Scene`` from already-parsed TOML data (see ``load_scene``)."""
+    r = _Reader(path)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise r.fail(key, f"unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    name = data.get("name", Path(path).stem)
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", f"expected a non-empty string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise r.fail("description", "expected a string")
+
+    camera = r.build(Camera, r.table(data.get("camera", {}), "camera"), "camera")
+    model = r.build(LightModel, r.table(data.get("light_model", {}), "light_model"), "light_model")
+
+    lights_data = data.get("lights", [])
+    if not isinstance(lights_data, list):
+        raise r.fail("lights", "expected an array of tables ([[lights]])")
+    lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
+    for i, light in enumerate(lights):
+        if light.position[3] not in (0.0, 1.0):
+            w = light.position[3]
+            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {w}")
+    if len(lights) > model.max_lights:
+        raise r.fail(
+            "lights",
+            f"{len(lights)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
+            "set light_model.max_lights to lift the limit",
+        )
+
+    named = dict(gl_materials())
+    for mname, mdata in r.table(data.get("materials", {}), "materials").items():
+        named[mname] = _material(r, mdata, f"materials.{mname}", named, mname)
+
+    shapes_data = data.get("shapes", [])
+    if not isinstance(shapes_data, list) or not shapes_data:
+        raise r.fail("shapes", "expected at least one [[shapes]] table")
+    shapes = []
+    for i, sdata in enumerate(shapes_data):
+        key = f"shapes[{i}]"
+        sdata = dict(r.table(sdata, key))
+        extra = {}
+        for mkey in ("material", "back_material"):
+            if mkey in sdata:
+                extra[mkey] = _material(r, sdata.pop(mkey), f"{key}.{mkey}", named, "")
+        if "type" not in sdata:
+            raise r.fail(f"{key}.type", f"missing (one of {', '.join(SHAPE_TYPES)})")
+        shape = r.build(Shape, sdata, key, **extra)
+        if shape.type == "mesh":
+            mesh_path = Path(shape.filename)
+            if not mesh_path.is_absolute():
+                mesh_path = Path(path).parent / mesh_path
+            if not mesh_path.is_file():
+                raise r.fail(f"{key}.filename", f"mesh file not found: {mesh_path}")
+        shapes.append(shape)
+    return Scene(
+        name=name,
+        camera=camera,
+        lights=lights,
+        light_model=model,
+        shapes=tuple(shapes),
+        description=description,
+        path=Path(path),
+    )
+
+
+def _material(r: _Reader, value: Any, key: str, named: dict[str, Material], name: str) -> Material:
+    """A material given by name (the GL table or [materials]) or inline, optionally based on a named one."""
+    if isinstance(value, str):
+        if value not in named:
+            raise r.fail(key, f"unknown material {value!r} (known: {', '.join(sorted(named))})")
+        return named[value]
+    data = dict(r.table(value, key))
+    base = Material()
+    if "base" in data:
+        base_name = data.pop("base")
+        if not isinstance(base_name, str) or base_name not in named:
+            raise r.fail(f"{key}.base", f"unknown material {base_name!r}")
+        base = named[base_name]
+    for k in data:
+        if k not in _MATERIAL_KEYS or k == "name":
+            raise r.fail(f"{key}.{k}", f"unknown key (allowed: {', '.join(sorted(_MATERIAL_KEYS - {'name'}))})")
+    merged = {f.name: getattr(base, f.name) for f in dataclasses.fields(Material)}
+    checked = r.build(Material, data, key, allowed=_MATERIAL_KEYS, name=name or base.name)
+    merged.update({k: getattr(checked, k) for k in data})
+    merged["name"] = name or base.name
+    return Material(**merged)
+
+
+def with_overrides(
+    scene: Scene,
+    *,
+    resolution: tuple[int, int] | None = None,
+    shading: str | None = None,
+    specular: str | None = None,
+) -> Scene:
+    """The scene with command-line overrides applied (validated like the file's values)."""
+    camera, model = scene.camera, scene.light_model
+    if resolution is not None:
+        camera = dataclasses.replace(camera, resolution=tuple(resolution))
+    if shading is not None:
+        model = dataclasses.replace(model, shading=shading)
+    if specular is not None:
+        model = dataclasses.replace(model, specular=specular)
+    return dataclasses.replace(scene, camera=camera, light_model=model)
+
+
+def scene_hash(scene: Scene) -> str:
+    """A digest of everything that determines the renders (not the file's comments)."""
+    text = json.dumps(to_plain(scene), sort_keys=True)
+    for shape in scene.shapes:
+        if shape.type == "mesh" and scene.path is not None:
+            mesh = Path(shape.filename)
+            mesh = mesh if mesh.is_absolute() else scene.path.parent / mesh
+            text += hashlib.sha256(mesh.read_bytes()).hexdigest()
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
