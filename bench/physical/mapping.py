@@ -68,8 +68,10 @@ class PhysicalOptions:
 
     spot: 'gl' (the exact cos^exponent profile, ``glspot``) or 'mitsuba'
     (Mitsuba's linear ramp, cutoff_angle = GL cutoff, beam_width = cutoff).
-    bsdf: 'modphong' (the physical lobe) or 'glexact' (GL's equation as a
-    BRDF, for the equivalence proof).  max_depth: path length of the total.
+    bsdf: 'modphong' (the physical lobe), 'glexact' (GL's equation as a
+    BRDF, for the equivalence proof) or 'diffuse' (Mitsuba's own Lambertian
+    of reflectance Kd: the benchmarks' baseline of built-in plugins).
+    max_depth: path length of the total.
     """
 
     spot: str = "gl"
@@ -79,8 +81,8 @@ class PhysicalOptions:
     def __post_init__(self) -> None:
         if self.spot not in ("gl", "mitsuba"):
             raise ValueError(f"spot: must be 'gl' or 'mitsuba', got {self.spot!r}")
-        if self.bsdf not in ("modphong", "glexact"):
-            raise ValueError(f"bsdf: must be 'modphong' or 'glexact', got {self.bsdf!r}")
+        if self.bsdf not in ("modphong", "glexact", "diffuse"):
+            raise ValueError(f"bsdf: must be 'modphong', 'glexact' or 'diffuse', got {self.bsdf!r}")
         if self.max_depth < 2:
             raise ValueError(f"max_depth: must be >= 2, got {self.max_depth}")
 
@@ -142,6 +144,8 @@ def physical_albedos(material: Material) -> tuple[list[float], list[float], bool
 
 def material_bsdf(material: Material, model: LightModel, part: str = "full", kind: str = "modphong") -> dict:
     """Mitsuba BSDF for a GL material: ``part`` 'full', 'diffuse' or 'specular'."""
+    if kind == "diffuse":
+        return {"type": "diffuse", "reflectance": {"type": "rgb", "value": _rgb(material.diffuse)}}
     if kind == "glexact":
         kd, ks = _rgb(material.diffuse), _rgb(material.specular)
         shininess = material.shininess
