@@ -1,4 +1,4 @@
-"""``run-bench``: the testbench's command line (thin: the work is in ``bench.pipeline``).
+"""``run-bench``: the testbench's command line. It parses, calls ``bench.pipeline`` and maps errors to exit codes.
 
 Exit status: 0 success; 1 a check failed (a render differs significantly from
 its reference, or the equivalence self-check failed); 2 bad input (a
@@ -10,10 +10,8 @@ line naming the file and key.  ``run-bench perf`` runs the benchmarks
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -141,182 +139,62 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
-def _console(args):
-    from rich.console import Console
-
-    # Not a terminal (a log, CI): rich would assume 80 columns and cut the summary table.
-    return Console(stderr=True, quiet=args.quiet, width=None if sys.stderr.isatty() else 132)
-
-
-def _check_equivalence(args, paths, scenes) -> int:
-    from rich.table import Table
-
+def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
+    from bench import console
     from bench.equivalence import check_equivalence
 
-    console = _console(args)
-    table = Table(title="Equivalence self-check: Mitsuba (exact-GL BSDF) vs the GL kernel")
-    for col in ("scene", "result", "details"):
-        table.add_column(col)
-    failed = 0
-    with console.status("checking") as status:
+    out = console.console(args.quiet)
+    checked = []
+    with out.status("checking") as status:
         for path, scene in zip(paths, scenes):
             status.update(f"checking {path.stem}")
-            result = check_equivalence(scene, seed=args.seed)
-            failed += not result.passed
-            table.add_row(path.stem, "ok" if result.passed else "FAILED", result.summary())
-    console.print(table)
-    return EXIT_FAILED if failed else EXIT_OK
+            checked.append((path.stem, check_equivalence(scene, seed=args.seed)))
+    out.print(console.equivalence_table(checked))
+    return EXIT_OK if all(result.passed for _, result in checked) else EXIT_FAILED
 
 
-def _run(args, paths, scenes) -> int:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from bench.files import replace_dir
-    from bench.io import references
-    from bench.io.exr import exr_layers, write_exr, write_png
+def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
+    import bench
+    from bench import console, pipeline
     from bench.physical import PhysicalOptions
-    from bench.pipeline import run_scene
-    from bench.results import build_results, dumps, write_json
+    from bench.results import build_results, dumps
 
-    console = _console(args)
+    out = console.console(args.quiet)
     spp = args.spp or (REFERENCE_SPP if args.update_references else 64)
     options = PhysicalOptions(spot=args.spot)
-    runs = []
     start = time.perf_counter()
-    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-               TimeElapsedColumn())  # fmt: skip
-    with Progress(*columns, console=console, transient=True) as progress:
-        task = progress.add_task("scenes", total=len(scenes))
+    runs = []
+    with console.scene_progress(out, len(scenes)) as step:
         for path, scene in zip(paths, scenes):
-
-            def step(what: str, stem=path.stem) -> None:
-                progress.update(task, description=f"{stem}: {what}")
-
-            t0 = time.perf_counter()
-            run = run_scene(
-                scene,
-                path.stem,
-                spp=spp,
-                seed=args.seed,
-                options=options,
-                progress=step,
-                allowance=args.compare_references,
-            )
-            run.result["seconds"] = time.perf_counter() - t0
-            runs.append(run)
-            progress.advance(task)
-
-    import bench
-
+            runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
+                                           progress=lambda what, stem=path.stem: step(stem, what),
+                                           allowance=args.compare_references))  # fmt: skip
+            step(path.stem, "done")
     settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
                 "specular": args.specular, "spot": args.spot, "variant": bench.variant()}  # fmt: skip
     results = build_results([r.result for r in runs], settings)
-    versions = {f"version_{k}": v for k, v in results["software"].items() if k != "variant"}
-    attrs = {
-        r.stem: {"scene_hash": r.result["scene_hash"], "spp": spp, "seed": args.seed, "variant": bench.variant(),
-                 **versions}
-        for r in runs
-    }  # fmt: skip
-
-    # Everything goes to a temporary folder first, then is renamed into place.
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".run-bench.", dir=out))
-    try:
-        for r in runs:
-            folder = tmp / r.stem
-            folder.mkdir()
-            write_exr(folder / "render.exr", exr_layers(r.gl, r.physical), attrs[r.stem])
-            write_png(folder / "gl.png", r.gl["total"])
-            write_png(folder / "physical.png", r.physical["total"].mean)
-        write_json(tmp / "results.json", results)
-        index = _write_report(results, {r.stem: r.images for r in runs}, tmp, out)
-        for entry in sorted(tmp.iterdir()):
-            target = out / entry.name
-            if entry.is_dir():
-                replace_dir(entry, target)
-            else:
-                os.replace(entry, target)
-    finally:
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
+    index = pipeline.write_outputs(runs, results, args.out)
 
     status = EXIT_OK
     if args.update_references:
-        manifest = references.update_references(
-            [(r.stem, exr_layers(r.gl, r.physical), attrs[r.stem]) for r in runs], REFERENCE_DIR
-        )
-        console.print(f"Updated {len(runs)} reference(s): {manifest}")
+        manifest = pipeline.update_references(runs, results, REFERENCE_DIR)
+        out.print(f"Updated {len(runs)} reference(s): {manifest}")
     if args.compare_references:
-        failures = []
-        for r in runs:
-            check = references.compare_with_reference(
-                r.stem,
-                exr_layers(r.gl, r.physical),
-                REFERENCE_DIR,
-                r.result["scene_hash"],
-                spp,
-                allowance=r.allowance,
-            )
-            failures += check.failures()
+        failures = pipeline.compare_references(runs, spp, REFERENCE_DIR)
         for line in failures:
-            console.print(f"[red]differs from reference[/red] {line}")
+            out.print(f"[red]differs from reference[/red] {line}")
         if failures:
             status = EXIT_FAILED
         else:
-            console.print(f"All {len(runs)} scene(s) match their references.")
-    if any(not r.result["equivalence"]["passed"] for r in runs):
+            out.print(f"All {len(runs)} scene(s) match their references.")
+    if not all(r.result.equivalence.passed for r in runs):
         status = EXIT_FAILED
 
-    _summary(console, runs, time.perf_counter() - start)
+    out.print(console.summary_table([r.result for r in runs], time.perf_counter() - start))
     if args.json:
         print(dumps(results))
-    if index is not None:
-        console.print(f"Report: {(out / index.name).resolve()}")
+    out.print(f"Report: {index.resolve()}")
     return status
-
-
-def _write_report(results: dict, images: dict, tmp: Path, out: Path) -> Path | None:
-    import json
-
-    from bench.report import write_report
-
-    perf_path = out / "perf.json"
-    perf = json.loads(perf_path.read_text()) if perf_path.is_file() else None
-    if perf is not None and (out / "perf.svg").is_file():
-        import shutil
-
-        shutil.copy(out / "perf.svg", tmp / "perf.svg")
-    return write_report(results, images, tmp, perf=perf)
-
-
-def _summary(console, runs, seconds: float) -> None:
-    from rich.table import Table
-
-    table = Table(title=f"GL vs path traced, total term ({seconds:.1f} s)")
-    for col in ("scene", "equiv.", "bias %", "RMSE", "ΔE00", "FLIP", "verdict", "s"):
-        table.add_column(col, no_wrap=col in ("scene", "verdict"))
-    for r in runs:
-        res = r.result
-        m = (res["metrics"] or {}).get("total")
-
-        def fmt(key, digits=3, m=m):
-            if not m or m[key]["value"] is None:
-                return "n/a"
-            return f"{m[key]['value']:.{digits}f}±{m[key]['stderr']:.{digits}f}"
-
-        table.add_row(
-            r.stem,
-            "ok" if res["equivalence"]["passed"] else "FAILED",
-            fmt("bias_percent", 1),
-            fmt("rmse"),
-            fmt("ciede2000_mean", 2),
-            fmt("flip_mean"),
-            m["significance"]["verdict"] if m else "withheld",
-            f"{res['seconds']:.1f}",
-        )
-    console.print(table)
 
 
 if __name__ == "__main__":

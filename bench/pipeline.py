@@ -1,27 +1,38 @@
-"""One scene through the whole testbench: G-buffer -> GL terms | physical terms -> comparison.
+"""The whole testbench, scene by scene: G-buffer -> GL terms | physical terms -> comparison -> files.
 
-``run_scene`` is what ``run-bench`` does per scene; it returns the numbers
-(a JSON-ready dict for ``results.json``), the images for the report, and
-the EXR layers.
+``run_scene`` is what ``run-bench`` does per scene: it returns the numbers
+(the scene's typed entry of ``results.json``), the images for the report and
+the EXR layers.  ``write_outputs`` writes a run's files, ``update_references``
+and ``compare_references`` its stored references.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+import shutil
+import tempfile
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from bench.compare import compare_terms
 from bench.compare.falloff import analyse_light, measured_exponent
 from bench.equivalence import check_equivalence
+from bench.files import replace_dir
 from bench.gl import GBuffer, render_gbuffer, shade_image
-from bench.io.exr import exr_layers
+from bench.io import references
+from bench.io.exr import exr_layers, write_exr, write_png
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
 from bench.physical import PhysicalOptions, mapping_notes, render_terms
-from bench.scene import Scene, scene_hash, to_plain
+from bench.report import write_report
+from bench.results import Results, SceneResult, parse_scene_result, write_json
+from bench.scene import Scene, scene_hash
 from bench.scene.mitsuba import scene_meshes
 from bench.terms import Estimate
 
@@ -32,16 +43,11 @@ class SceneRun:
 
     stem: str
     scene: Scene
-    result: dict  # this scene's entry of results.json
+    result: SceneResult  # this scene's entry of results.json
     images: dict[str, np.ndarray]  # report images: gl.<term>, phys.<term>[.stderr], signed.<term>, flip.total
     gl: dict[str, np.ndarray]
     physical: dict[str, Estimate]
     allowance: dict[str, np.ndarray] | None = None  # rounding_allowance, when asked for
-
-
-def scene_parameters(scene: Scene) -> dict:
-    """The scene as plain JSON (what the report shows as its parameters)."""
-    return {key: to_plain(getattr(scene, key)) for key in ("camera", "light_model", "lights", "shapes")}
 
 
 def measured_falloff(light, gb: GBuffer, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
@@ -70,9 +76,10 @@ def run_scene(
     """Render both sides of ``scene``, check the mapping, compare term by term, analyse falloff and the ladder.
 
     When the equivalence self-check fails the comparison is meaningless: the
-    metrics, falloff and ladder are withheld (``result['withheld']`` says why).
+    metrics, falloff and ladder are withheld (``result.withheld`` says why).
     ``allowance`` also computes ``rounding_allowance`` (for reference comparisons).
     """
+    started = time.perf_counter()
     options = options or PhysicalOptions()
     step = progress or (lambda _what: None)
     meshes = scene_meshes(scene)
@@ -85,44 +92,115 @@ def run_scene(
     step("equivalence check")
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)
 
-    result = {
-        "stem": stem,
-        "name": scene.name,
-        "description": scene.description,
-        "file": str(scene.path) if scene.path else None,
-        "scene_hash": scene_hash(scene),
-        "resolution": list(scene.camera.resolution),
-        "spp": spp,
-        "seed": seed,
-        "physical_options": dataclasses.asdict(options),
-        "parameters": scene_parameters(scene),
-        "mapping_notes": mapping_notes(scene),
-        "equivalence": {"passed": equivalence.passed, "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
-        "metrics": None,
-        "falloff": [],
-        "ladder": None,
-        "withheld": None,
-    }
     images = exr_layers(gl, physical)
     rounding = rounding_allowance(scene, meshes, gb, physical) if allowance else None
-    if not equivalence.passed:
-        result["withheld"] = "the equivalence self-check failed: " + equivalence.summary()
-        return SceneRun(stem, scene, result, images, gl, physical, rounding)
+    metrics, falloff, ladder, withheld = None, [], None, None
+    if equivalence.passed:
+        step("comparison")
+        comparison = compare_terms(gl, physical, gb.hit, seed)
+        metrics = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
+        for t, c in comparison.items():
+            images[f"signed.{t}"] = c.signed
+        images["flip.total"] = comparison["total"].flip
+        step("falloff")
+        hit = gb.hit
+        for i, light in enumerate(scene.lights):
+            analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
+            if analysis is not None:
+                if len(scene.lights) == 1:  # the diffuse images are this light's alone: measure the falloff too
+                    analysis["measured"] = measured_falloff(light, gb, gl["diffuse"], physical["diffuse"].mean)
+                falloff.append(analysis)
+        step("error ladder")
+        ladder = error_ladder(scene, gb, meshes, physical, options)
+    else:
+        withheld = "the equivalence self-check failed: " + equivalence.summary()
 
-    step("comparison")
-    comparison = compare_terms(gl, physical, gb.hit, seed)
-    result["metrics"] = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
-    for t, c in comparison.items():
-        images[f"signed.{t}"] = c.signed
-    images["flip.total"] = comparison["total"].flip
-    step("falloff")
-    hit = gb.hit
-    for i, light in enumerate(scene.lights):
-        analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
-        if analysis is not None:
-            if len(scene.lights) == 1:  # the diffuse images are this light's alone: measure the falloff too
-                analysis["measured"] = measured_falloff(light, gb, gl["diffuse"], physical["diffuse"].mean)
-            result["falloff"].append(analysis)
-    step("error ladder")
-    result["ladder"] = error_ladder(scene, gb, meshes, physical, options)
+    result = parse_scene_result(
+        {
+            "stem": stem,
+            "name": scene.name,
+            "description": scene.description,
+            "file": str(scene.path) if scene.path else None,
+            "scene_hash": scene_hash(scene),
+            "resolution": scene.camera.resolution,
+            "spp": spp,
+            "seed": seed,
+            "physical_options": dataclasses.asdict(options),
+            "parameters": {"camera": scene.camera, "light_model": scene.light_model, "lights": list(scene.lights),
+                           "shapes": list(scene.shapes)},
+            "mapping_notes": mapping_notes(scene),
+            "equivalence": {"passed": equivalence.passed,
+                            "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
+            "metrics": metrics,
+            "falloff": falloff,
+            "ladder": ladder,
+            "withheld": withheld,
+            "seconds": time.perf_counter() - started,
+        },
+        stem,
+    )  # fmt: skip
     return SceneRun(stem, scene, result, images, gl, physical, rounding)
+
+
+# ---------------------------------------------------------------------------
+# A run: several scenes, their files, their references
+
+
+def exr_attributes(run: SceneRun, spp: int, seed: int, variant: str, software: dict[str, str]) -> dict[str, str | int]:
+    """The provenance in a scene's EXR header: scene hash, spp, seed, variant and software versions."""
+    versions = {f"version_{k}": v for k, v in software.items() if k != "variant"}
+    return {"scene_hash": run.result.scene_hash, "spp": spp, "seed": seed, "variant": variant, **versions}
+
+
+def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
+    """Every file of a run under ``out``, through a temporary folder renamed into place; returns the report's index.
+
+    Per scene ``<stem>/render.exr``, ``gl.png`` and ``physical.png`` (and its
+    report page), then ``results.json`` and ``index.html``; the report shows
+    the benchmarks when ``out`` holds a ``perf.json`` (and ``perf.svg``).
+    """
+    spp, seed, variant = results.settings.spp, results.settings.seed, results.settings.variant
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".run-bench.", dir=out))
+    try:
+        for r in runs:
+            folder = tmp / r.stem
+            folder.mkdir()
+            write_exr(folder / "render.exr", exr_layers(r.gl, r.physical),
+                      exr_attributes(r, spp, seed, variant, results.software))  # fmt: skip
+            write_png(folder / "gl.png", r.gl["total"])
+            write_png(folder / "physical.png", r.physical["total"].mean)
+        write_json(tmp / "results.json", results)
+        perf_path = out / "perf.json"
+        perf = json.loads(perf_path.read_text()) if perf_path.is_file() else None
+        if perf is not None and (out / "perf.svg").is_file():
+            shutil.copy(out / "perf.svg", tmp / "perf.svg")
+        index = write_report(results, {r.stem: r.images for r in runs}, tmp, perf=perf)
+        for entry in sorted(tmp.iterdir()):
+            target = out / entry.name
+            if entry.is_dir():
+                replace_dir(entry, target)
+            else:
+                os.replace(entry, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out / index.name
+
+
+def update_references(runs: list[SceneRun], results: Results, ref_dir: Path) -> Path:
+    """Overwrite the runs' references in ``ref_dir`` and its manifest (only when asked for); returns the manifest."""
+    s = results.settings
+    entries = [(r.stem, exr_layers(r.gl, r.physical), exr_attributes(r, s.spp, s.seed, s.variant, results.software))
+               for r in runs]  # fmt: skip
+    return references.update_references(entries, ref_dir)
+
+
+def compare_references(runs: list[SceneRun], spp: int, ref_dir: Path) -> list[str]:
+    """Compare each run with its stored reference; one line per layer that differs significantly."""
+    failures = []
+    for r in runs:
+        check = references.compare_with_reference(
+            r.stem, exr_layers(r.gl, r.physical), ref_dir, r.result.scene_hash, spp, allowance=r.allowance
+        )
+        failures += check.failures()
+    return failures

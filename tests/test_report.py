@@ -27,6 +27,7 @@ from bench.report import write_report
 from bench.report.charts import Axis
 from bench.report.format import fmt_pm, script_json, slug
 from bench.report.images import apply_lut, png_bytes
+from bench.results import ResultsError
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
@@ -78,10 +79,11 @@ def synthetic_term_metrics(k: int) -> dict:
         "ciede2000_p95": _m(7.9, 0.3),
         "flip_mean": _m(0.081, 0.0012),
         "per_channel": {"rmse": [0.01, 0.02, 0.03], "bias_percent": [-1.0, 2.0, 3.5]},
+        "rmse_noise_floor": 0.004,
         "significance": {
             "verdict": "significant" if k % 2 == 0 else "within noise",
             "pixel_test": {"fraction_passed": 0.93, "threshold": 4.9, "passed": False},
-            "mean_test": {"z": 12.3, "passed": k % 2 == 1},
+            "mean_test": {"z": 12.3, "difference": 0.01, "stderr": 0.001, "passed": k % 2 == 1},
         },
     }
 
@@ -103,6 +105,7 @@ def synthetic_falloff(light: int, kc: float, kl: float, kq: float) -> dict:
         "kl": kl,
         "kq": kq,
         "distance_range": [2.1, 4.3],
+        "pixels": 1000,
         "curve": {
             "d": d.tolist(),
             "gl": gl.tolist(),
@@ -112,9 +115,20 @@ def synthetic_falloff(light: int, kc: float, kl: float, kq: float) -> dict:
         },
         "crossings": crossings,
         "within_10_percent": within,
-        "fit_keep_kc": {"kc": 1.0, "kl": 0.05, "kq": 0.2, "rms_rel_error": 0.12},
-        "fit_intensity": {"scale": 0.8, "rms_rel_error": 0.3},
+        "fit_keep_kc": {"kc": 1.0, "kl": 0.05, "kq": 0.2, "rms_rel_error": 0.12, "max_rel_error": 0.2},
+        "fit_intensity": {"scale": 0.8, "rms_rel_error": 0.3, "max_rel_error": 0.5},
+        "measured": None,
     }
+
+
+def synthetic_ladder(contributions: list[tuple[str, float, float]]) -> dict:
+    """Ladder steps from (name, contribution, stderr): the first is the starting value."""
+    steps, running = [], 0.0
+    for i, (name, amount, se) in enumerate(contributions):
+        running = amount if i == 0 else running + amount
+        steps.append({"name": name, "value": running, "contribution": 0.0 if i == 0 else amount, "stderr": se,
+                      "rmse_to_physical": 0.01})  # fmt: skip
+    return steps
 
 
 def synthetic_results() -> dict:
@@ -127,10 +141,11 @@ def synthetic_results() -> dict:
         "resolution": [W, H],
         "spp": 64,
         "seed": 0,
+        "physical_options": {"spot": "gl", "bsdf": "modphong", "max_depth": 16},
         "parameters": {
             "camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "fov": 40.0, "resolution": [W, H]},
-            "light_model": {"ambient": [0.2, 0.2, 0.2], "local_viewer": False, "specular": "blinn"},
-            "lights": [{"position": [2, 2, 3, 1], "diffuse": [1, 1, 1], "constant_attenuation": 1.0}],
+            "light_model": {"ambient": [0.2, 0.2, 0.2, 1.0], "local_viewer": False, "specular": "blinn"},
+            "lights": [{"position": [2, 2, 3, 1], "diffuse": [1, 1, 1, 1], "constant_attenuation": 1.0}],
             "shapes": [{"type": "sphere", "radius": 1.0, "material": {"shininess": 32.0}}],
         },
         "mapping_notes": ["lights[0]: point light, intensity = diffuse colour", "shapes[0]: modified Phong BSDF"],
@@ -144,35 +159,61 @@ def synthetic_results() -> dict:
         "metrics": {t: synthetic_term_metrics(k) for k, t in enumerate(("ambient", "diffuse", "specular", "total"))},
         "falloff": [synthetic_falloff(0, 1.0, 0.1, 0.02), synthetic_falloff(1, 6.0, 0.3, 0.0)],
         "ladder": {
-            "steps": [
-                {"name": "GL as configured", "value": 0.0, "stderr": 0.0},
-                {"name": "physical 1/d^2 falloff", "contribution": -0.03, "stderr": 0.001},
-                {"name": "energy-conserving specular", "contribution": 0.012, "stderr": 0.0008},
-                {"name": "no clamping", "contribution": 0.004, "stderr": 0.0005},
-                {"name": "shadows", "contribution": -0.021, "stderr": 0.0009},
-                {"name": "indirect light", "contribution": 0.009, "stderr": 0.0011},
-                {"name": "area of the light", "contribution": -0.024, "stderr": 0.001},
-            ],
+            "steps": synthetic_ladder(
+                [
+                    ("GL as configured", 0.0, 0.0),
+                    ("physical 1/d^2 falloff", -0.03, 0.001),
+                    ("energy-conserving specular", 0.012, 0.0008),
+                    ("no clamping", 0.004, 0.0005),
+                    ("shadows", -0.021, 0.0009),
+                    ("indirect light", 0.009, 0.0011),
+                    ("area of the light", -0.024, 0.001),
+                ]
+            ),
             "total_difference": {"value": -0.05, "stderr": 0.002},
             "metric": "mean radiance over the pixels that see a surface; contributions: rung - previous",
         },
+        "withheld": None,
+        "seconds": 1.5,
     }
+    # Numbers that do not exist are null, NaN or infinite; every text field carries markup that must stay text.
+    unknown = {name: {"value": None, "stderr": None} for name in ("relmse", "smape", "bias_percent", "flip_mean")}
     hostile = {
+        **full,
         "stem": "xss-scene",
         "name": XSS_NAME,
         "description": XSS_DESCRIPTION,
-        "parameters": {"lights": [{"name": "</script><b>x</b>", "position": [0, 0, 1, 0]}], "note": "<i>not html</i>"},
+        "parameters": {
+            **full["parameters"],
+            "shapes": [{"type": "sphere", "name": "</script><b>x</b>", "material": {"name": "<i>not html</i>"}}],
+        },
         "mapping_notes": ["</li><script>alert(4)</script>"],
-        "equivalence": None,
+        "equivalence": {"passed": True, "checks": []},
         "falloff": [],
-        "metrics": {"total": {"rmse": {"value": float("nan"), "stderr": None}, "psnr_db": {"value": float("inf")}}},
+        "ladder": None,
+        "metrics": {
+            "total": {
+                **synthetic_term_metrics(0),
+                **unknown,
+                "rmse": {"value": float("nan"), "stderr": None},
+                "psnr_db": {"value": float("inf"), "stderr": None},
+            }
+        },
     }
     return {
         "schema": "bench-results/1",
         "created": "2026-01-01T00:00:00+00:00",
         "software": {"bench": "0.1.0", "mitsuba": "3.9.1", "drjit": "1.5.0", "variant": "llvm_ad_rgb"},
-        "settings": {"spp": 64, "seed": 0, "resolution": None, "shading": None, "specular": None},
-        "conventions": {"exposure": 0, "tone_map": "none (clamp)", "relmse_epsilon": 0.01},
+        "settings": {
+            "spp": 64,
+            "seed": 0,
+            "resolution": None,
+            "shading": None,
+            "specular": None,
+            "spot": "gl",
+            "variant": "llvm_ad_rgb",
+        },
+        "conventions": {"exposure": "0", "tone_map": "none (clamp)", "relmse_epsilon": "0.01"},
         "scenes": [full, hostile],
     }
 
@@ -261,36 +302,45 @@ def test_index_has_cards_headline_numbers_and_performance(report):
     assert "total_seconds" in html and "scenes[0].gl_ms" in html and "scenes[0].ok" not in html
 
 
+def with_scenes(*scenes: dict) -> dict:
+    return {**synthetic_results(), "scenes": list(scenes)}
+
+
 def test_an_empty_result_still_writes_an_index(tmp_path):
-    index = write_report({}, {}, tmp_path)
+    index = write_report(with_scenes(), {}, tmp_path)
     assert "No scenes" in index.read_text()
-    write_report({"scenes": [{"stem": "../odd name"}, {}]}, {"../odd name": {"gl.total": np.zeros((4, 4))}}, tmp_path)
+    odd = [{**synthetic_results()["scenes"][1], "stem": stem} for stem in ("../odd name", "")]
+    write_report(with_scenes(*odd), {"../odd name": {"gl.total": np.zeros((4, 4))}}, tmp_path)
     assert (tmp_path / "odd-name" / "index.html").is_file() and (tmp_path / "scene" / "index.html").is_file()
 
 
-def test_malformed_results_and_images_still_render(tmp_path):
-    scene = {
-        "stem": "odd",
-        "name": 42,
-        "metrics": {"total": "x", "diffuse": {"rmse": "big", "per_channel": 3, "significance": []}},
-        "equivalence": {"passed": "yes", "checks": 5},
-        "falloff": [{"curve": {"d": 3, "gl": "x"}, "crossings": 7, "within_10_percent": [[None, "a"]]}, 5],
-        "ladder": {"steps": {"a": 1}, "total_difference": "x"},
-        "parameters": ["not", "a", "mapping"],
-        "mapping_notes": "one string",
-        "resolution": "big",
-    }
+def test_malformed_results_are_refused_naming_the_field(tmp_path):
+    # A typed document: a missing or mistyped field is an error that names it, and nothing is written.
+    scene = synthetic_results()["scenes"][0]
+    missing = {k: v for k, v in scene.items() if k != "equivalence"}
+    with pytest.raises(ResultsError, match=r"scenes\[0\]\.equivalence: Field required"):
+        write_report(with_scenes(missing), {}, tmp_path)
+    with pytest.raises(ResultsError, match=r"scenes\[0\]\.name: Input should be a valid string"):
+        write_report(with_scenes({**scene, "name": 42}), {}, tmp_path)
+    bad_metric = {**scene, "metrics": {"total": {**scene["metrics"]["total"], "rmse": "big"}}}
+    with pytest.raises(ResultsError, match=r"scenes\[0\]\.metrics\.total\.rmse"):
+        write_report(with_scenes(bad_metric), {}, tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_malformed_images_and_perf_still_render(tmp_path):
+    scene = {**synthetic_results()["scenes"][1], "stem": "odd"}
     images = {"odd": {"gl.total": "not an image", "phys.total": np.zeros((2, 3, 5)), "flip.total": [[0.5]]}}
-    write_report({"scenes": [scene, 7], "software": [1, 2], "settings": "x"}, images, tmp_path, perf=[1, {"a": 2}])
+    write_report(with_scenes(scene), images, tmp_path, perf=[1, {"a": 2}])
     html = (tmp_path / "odd" / "index.html").read_text()
-    assert "n/a" in html and "42" in html
+    assert "n/a" in html
     assert "[1].a" in (tmp_path / "index.html").read_text()
 
 
 def test_rewriting_replaces_the_pages_whole(tmp_path):
     write_report(synthetic_results(), synthetic_image_set(), tmp_path)
     first = (tmp_path / "index.html").stat().st_ino
-    write_report({"scenes": []}, {}, tmp_path)
+    write_report(with_scenes(), {}, tmp_path)
     assert (tmp_path / "index.html").stat().st_ino != first  # a new file renamed into place
     assert "No scenes" in (tmp_path / "index.html").read_text()
 

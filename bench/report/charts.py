@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
 
+import numpy as np
 from markupsafe import Markup, escape
 
-from bench.report.format import NA, _get, _list, _num, _value, fmt, fmt_pm
+from bench.compare.falloff import gl_attenuation
+from bench.report.format import NA, fmt, fmt_pm, number
+from bench.results.model import FalloffAnalysis, Ladder
 
 GL_COLOUR, PHYS_COLOUR, FIT_COLOUR, RATIO_COLOUR = "#1f5fa8", "#d0590c", "#6a51a3", "#333333"
 POS_COLOUR, NEG_COLOUR, START_COLOUR, TOTAL_COLOUR = "#2c7bb6", "#d7691c", "#1f5fa8", "#444444"
@@ -89,7 +92,7 @@ def _nice_step(lo: float, hi: float) -> float:
 
 def _extent(values: Iterable[Any], log: bool) -> tuple[float, float] | None:
     """Padded (lo, hi) of the finite values (positive ones on a log axis), or None if there are none."""
-    vals = [v for v in (_num(x) for x in values) if v is not None and math.isfinite(v) and (v > 0 or not log)]
+    vals = [v for v in (number(x) for x in values) if v is not None and math.isfinite(v) and (v > 0 or not log)]
     if not vals:
         return None
     lo, hi = min(vals), max(vals)
@@ -107,7 +110,7 @@ def _extent(values: Iterable[Any], log: bool) -> tuple[float, float] | None:
 def _polyline(xs: Sequence[Any], ys: Sequence[Any], x: Axis, y: Axis, colour: str, dash: str | None = None) -> str:
     """Lines through the points both axes can show, broken wherever a point cannot be shown."""
     runs: list[list[str]] = [[]]
-    for a, b in zip(map(_num, xs), map(_num, ys)):
+    for a, b in zip(map(number, xs), map(number, ys)):
         if x.shows(a) and y.shows(b):
             runs[-1].append(f"{x(a):.1f},{y(b):.1f}")  # type: ignore[arg-type]
         elif runs[-1]:
@@ -175,23 +178,19 @@ def _no_data_chart(width: int, height: int, title: str) -> Markup:
     )
 
 
-def falloff_charts(entry: Mapping[str, Any], width: int = 460, height: int = 320) -> tuple[Markup, Markup]:
+def falloff_charts(entry: FalloffAnalysis, width: int = 460, height: int = 320) -> tuple[Markup, Markup]:
     """Two charts for one positional light over the distances the scene's pixels see.
 
     Left: GL's attenuation 1/(kc + kl d + kq d²) and physical 1/d² on log-log axes, the fit that
     keeps kc dotted, and the share of pixels at each distance shaded underneath. Right: their ratio
     on log axes with the ±10 % band, where the curves cross, and where they agree within 10 %.
     """
-    curve = _get(entry, "curve", default={})
-    d, gl, phys, ratio, weight = (_list(_get(curve, k)) for k in ("d", "gl", "physical", "ratio", "weight"))
-    fit = [_num(_get(entry, "fit_keep_kc", k)) for k in ("kc", "kl", "kq")]
-    fit_curve = []
-    if None not in fit:
-        kc, kl, kq = fit
-        fit_curve = [1.0 / den if (dd := _num(dv)) is not None and (den := kc + kl * dd + kq * dd * dd) else None
-                     for dv in d]  # fmt: skip
+    curve = entry.curve
+    d, gl, phys, ratio, weight = curve.d, curve.gl, curve.physical, curve.ratio, curve.weight
+    fit = entry.fit_keep_kc
+    fit_curve = gl_attenuation(np.asarray(d), fit.kc, fit.kl, fit.kq).tolist() if d else []
 
-    xr = _extent(d + _list(_get(entry, "distance_range")), log=True)
+    xr = _extent(d + list(entry.distance_range), log=True)
     yr = _extent(gl + phys + fit_curve, log=True)
     rr = _extent(ratio + [0.85, 1.15], log=True)
     left, right, top, bottom = 62, 12, 26, 82  # margins: the legend goes under the x label
@@ -208,7 +207,7 @@ def falloff_charts(entry: Mapping[str, Any], width: int = 460, height: int = 320
         labels = ("Attenuation", "distance d to the light", "attenuation")
         attenuation = _chart((width, height), x, y, body, labels, _legend(legend, 30, y.start + 50, width - 8))
 
-    if xr is None or rr is None or not any(_num(r) is not None for r in ratio):
+    if xr is None or rr is None or not any(number(r) is not None for r in ratio):
         ratio_chart = _no_data_chart(width, height, "Ratio")
     else:
         x = Axis(*xr, left, width - right, log=True)
@@ -225,7 +224,9 @@ def falloff_charts(entry: Mapping[str, Any], width: int = 460, height: int = 320
 def _weight_bars(d: Sequence[Any], weight: Sequence[Any], x: Axis, y: Axis) -> str:
     """The distance histogram as grey bars in the lower third of the plot, bin edges halfway (in log d)."""
     pairs = [
-        (a, w) for a, w in zip(map(_num, d), map(_num, weight)) if a and a > 0 and w is not None and math.isfinite(w)
+        (a, w)
+        for a, w in zip(map(number, d), map(number, weight))
+        if a and a > 0 and w is not None and math.isfinite(w)
     ]
     top = max((w for _, w in pairs), default=0.0)
     if len(pairs) < 2 or top <= 0:
@@ -240,23 +241,22 @@ def _weight_bars(d: Sequence[Any], weight: Sequence[Any], x: Axis, y: Axis) -> s
     return "".join(bars)
 
 
-def _ratio_decorations(entry: Mapping[str, Any], x: Axis, y: Axis) -> str:
+def _ratio_decorations(entry: FalloffAnalysis, x: Axis, y: Axis) -> str:
     """The ±10 % band, the distances within 10 % shaded, the crossings as dashed lines, a line at 1."""
     parts = []
     lo, hi = max(0.9, y.lo), min(1.1, y.hi)
     if lo < hi:
         parts.append(_el("rect", x=float(x.start), y=y(hi), width=float(x.end - x.start), height=y(lo) - y(hi),
                          class_="band"))  # fmt: skip
-    for interval in _list(_get(entry, "within_10_percent")):
-        a, b = _num(_get(interval, 0)), _num(_get(interval, 1))
-        if a is not None and b is not None and a > 0 and b > 0 and max(a, x.lo) < min(b, x.hi):
+    for a, b in entry.within_10_percent:
+        if a > 0 and b > 0 and max(a, x.lo) < min(b, x.hi):
             a, b = max(a, x.lo), min(b, x.hi)
             parts.append(_el("rect", x=x(a), y=float(y.end), width=x(b) - x(a), height=float(y.start - y.end),
                              class_="within"))  # fmt: skip
     if y.lo < 1 < y.hi:
         parts.append(_el("line", x1=float(x.start), y1=y(1), x2=float(x.end), y2=y(1), class_="unity"))
-    for c in map(_num, _list(_get(entry, "crossings"))):
-        if c is not None and x.lo < c < x.hi:
+    for c in entry.crossings:
+        if x.lo < c < x.hi:
             parts.append(_el("line", x1=x(c), y1=float(y.end), x2=x(c), y2=float(y.start), class_="crossing"))
             parts.append(_text(x(c) + 3, y.end + 12, f"d = {fmt(c, 3)}", "start", "small"))
     return "".join(parts)
@@ -264,7 +264,7 @@ def _ratio_decorations(entry: Mapping[str, Any], x: Axis, y: Axis) -> str:
 
 def _ratio_label(gl: Sequence[Any], phys: Sequence[Any], ratio: Sequence[Any]) -> str:
     """Which way round the ratio is, read off the curves: "GL / physical", "physical / GL" or "GL vs physical"."""
-    triples = [(g, p, r) for g, p, r in zip(map(_num, gl), map(_num, phys), map(_num, ratio))]
+    triples = [(g, p, r) for g, p, r in zip(map(number, gl), map(number, phys), map(number, ratio))]
     triples = [(g, p, r) for g, p, r in triples if g and p and r and all(map(math.isfinite, (g, p, r)))]
     if triples and all(math.isclose(r, g / p, rel_tol=1e-3) for g, p, r in triples):
         return "GL / physical"
@@ -284,7 +284,7 @@ class _Bar:
     colour: str
 
 
-def ladder_chart(ladder: Mapping[str, Any], width: int = 820) -> tuple[Markup, list[dict[str, str]]]:
+def ladder_chart(ladder: Ladder, width: int = 820) -> tuple[Markup, list[dict[str, str]]]:
     """The error ladder as a horizontal waterfall, and its rows for the table under it.
 
     The first step is the starting value (GL as configured); each later step's bar runs from the
@@ -294,20 +294,17 @@ def ladder_chart(ladder: Mapping[str, Any], width: int = 820) -> tuple[Markup, l
     bars: list[_Bar] = []
     rows: list[dict[str, str]] = []
     running = 0.0
-    for i, step in enumerate(s for s in _list(_get(ladder, "steps")) if isinstance(s, Mapping)):
-        name = str(step.get("name", f"step {i}"))
-        key = "value" if i == 0 and _value(step.get("value"))[0] is not None else "contribution"
-        amount, se = _value(step.get(key))
-        se = se if se is not None else _num(step.get("stderr"))
-        if amount is None or not math.isfinite(amount):
-            rows.append({"name": name, "step": NA, "running": fmt(running)})
+    for i, step in enumerate(ladder.steps):
+        amount, se = (step.value if i == 0 else step.contribution), step.stderr
+        if not math.isfinite(amount):
+            rows.append({"name": step.name, "step": NA, "running": fmt(running)})
             continue
-        start = 0.0 if key == "value" else running
-        colour = START_COLOUR if key == "value" else POS_COLOUR if amount >= 0 else NEG_COLOUR
+        start = 0.0 if i == 0 else running
+        colour = START_COLOUR if i == 0 else POS_COLOUR if amount >= 0 else NEG_COLOUR
         running = start + amount
-        bars.append(_Bar(name, start, running, se, colour))
-        rows.append({"name": name, "step": fmt_pm(amount, se), "running": fmt(running)})
-    total, tse = _value(_get(ladder, "total_difference"))
+        bars.append(_Bar(step.name, start, running, se, colour))
+        rows.append({"name": step.name, "step": fmt_pm(amount, se), "running": fmt(running)})
+    total, tse = ladder.total_difference.value, ladder.total_difference.stderr
     if total is not None and math.isfinite(total):
         bars.append(_Bar("total difference", 0.0, total, tse, TOTAL_COLOUR))
         rows.append({"name": "total difference (measured)", "step": fmt_pm(total, tse), "running": ""})
@@ -339,6 +336,6 @@ def ladder_chart(ladder: Mapping[str, Any], width: int = 820) -> tuple[Markup, l
                 _el("line", x1=x(bar.end), y1=yy + row_h - 6, x2=x(bar.end), y2=yy + row_h + 2, class_="connector")
             )
         parts.append(_text(width - value_w + 8, yy + 13, value, "start") + "</g>")
-    metric = str(_get(ladder, "metric", default="difference"))
+    metric = ladder.metric or "difference"
     parts.append(_text((x.start + x.end) / 2, 16, metric, cls="chart-title"))
     return _svg(width, height, f"Error ladder: {metric}", "".join(parts)), rows

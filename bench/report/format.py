@@ -14,45 +14,16 @@ from markupsafe import Markup
 NA = "n/a"
 
 
-def _get(obj: Any, *path: str | int, default: Any = None) -> Any:
-    """``obj[path[0]][path[1]]...``, or ``default`` where any step is missing or of the wrong type."""
-    for key in path:
-        if (
-            isinstance(key, int)
-            and isinstance(obj, Sequence)
-            and not isinstance(obj, str)
-            and -len(obj) <= key < len(obj)
-        ):
-            obj = obj[key]
-        elif isinstance(key, str) and isinstance(obj, Mapping) and key in obj:
-            obj = obj[key]
-        else:
-            return default
-    return default if obj is None else obj
-
-
-def _list(x: Any) -> list[Any]:
-    """``x`` as a list if it is a list or tuple (a JSON array), else an empty list."""
-    return list(x) if isinstance(x, list | tuple) else []
-
-
-def _num(x: Any) -> float | None:
+def number(x: Any) -> float | None:
     """A real number (NaN and infinities included), or None for anything else (bools too)."""
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
         return None
     return float(x)
 
 
-def _value(entry: Any) -> tuple[float | None, float | None]:
-    """(value, standard error) of a metric entry ``{"value": v, "stderr": s}`` or a bare number."""
-    if isinstance(entry, Mapping):
-        return _num(entry.get("value")), _num(entry.get("stderr"))
-    return _num(entry), None
-
-
 def fmt(x: Any, digits: int = 4) -> str:
     """A number with ``digits`` significant digits; "n/a" for a non-number or NaN, "∞" for infinity."""
-    v = _num(x)
+    v = number(x)
     if v is None or math.isnan(v):
         return NA
     if math.isinf(v):
@@ -67,7 +38,7 @@ def fmt_pm(value: Any, stderr: Any = None) -> str:
     Small or large magnitudes share one exponent: ``(1.23 ± 0.05)e-05``. Without a usable error
     the value alone is shown with four significant digits.
     """
-    v, s = _num(value), _num(stderr)
+    v, s = number(value), number(stderr)
     if v is None or math.isnan(v) or math.isinf(v):
         return fmt(v)
     if s is None or not math.isfinite(s) or s <= 0:
@@ -83,39 +54,35 @@ def fmt_pm(value: Any, stderr: Any = None) -> str:
     return f"({v / 10**exp:.{decimals}f} ± {s / 10**exp:.{decimals}f})e{exp:+03d}"
 
 
-def _fmt_entry(entry: Any) -> str:
-    return fmt_pm(*_value(entry))
-
-
-def _compact(x: Any) -> str:
+def compact(x: Any) -> str:
     """A short text form of a parameter value: numbers with %g, flat lists in brackets, else JSON."""
     if x is None:
         return "none"
     if isinstance(x, bool):
         return "true" if x else "false"
-    if _num(x) is not None:
+    if number(x) is not None:
         return fmt(x, 6)
     if isinstance(x, str):
         return x
-    if isinstance(x, Sequence) and all(_num(e) is not None or isinstance(e, str | bool) for e in x):
-        return "[" + ", ".join(_compact(e) for e in x) + "]"
-    return json.dumps(_jsonable(x), ensure_ascii=False, separators=(", ", ": "))
+    if isinstance(x, Sequence) and all(number(e) is not None or isinstance(e, str | bool) for e in x):
+        return "[" + ", ".join(compact(e) for e in x) + "]"
+    return json.dumps(jsonable(x), ensure_ascii=False, separators=(", ", ": "))
 
 
-def _shown(x: Any) -> str:
-    """``_compact(x)``, or "n/a" where the value is missing (None or empty)."""
-    return NA if x is None or x == "" or x == [] else _compact(x)
+def shown(x: Any) -> str:
+    """``compact(x)``, or "n/a" where the value is missing (None or empty)."""
+    return NA if x is None or x == "" or x == [] else compact(x)
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
     """Plain JSON data: NaN and infinities become None, numpy scalars and arrays become Python ones."""
     if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple | np.ndarray):
-        return [_jsonable(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
+        return [jsonable(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
     if isinstance(x, bool | str) or x is None:
         return x
-    v = _num(x)
+    v = number(x)
     if v is not None:
         return v if math.isfinite(v) else None
     return str(x)
@@ -123,7 +90,7 @@ def _jsonable(x: Any) -> Any:
 
 def script_json(obj: Any) -> Markup:
     """JSON safe to place inside an inline ``<script>``: ``<``, ``>``, ``&``, U+2028/9 escaped as \\uXXXX."""
-    text = json.dumps(_jsonable(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    text = json.dumps(jsonable(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
     for ch in "<>&\u2028\u2029":
         text = text.replace(ch, f"\\u{ord(ch):04x}")
     return Markup(text)

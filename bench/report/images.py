@@ -170,7 +170,7 @@ def error_maps(signed: np.ndarray) -> tuple[ErrorMap, ErrorMap]:
     return signed_map, abs_map
 
 
-def flip_map(flip: np.ndarray) -> ErrorMap:
+def flip_error_map(flip: np.ndarray) -> ErrorMap:
     return ErrorMap(
         "FLIP",
         png_data_uri(apply_lut(flip, 0.0, 1.0, MAGMA)),

@@ -1,7 +1,7 @@
 """The self-contained HTML report: an index page with a card per scene, and one page per scene.
 
-``write_report(results, images, out_dir, perf)`` turns the comparison's results (the parsed
-``results.json``, schema "bench-results/1") and its images into::
+``write_report(results, images, out_dir, perf)`` turns a run's results (``bench.results.Results``,
+schema "bench-results/1") and its images into::
 
     out_dir/index.html           a card per scene, the software versions, the optional performance section
     out_dir/<stem>/index.html    per scene: the renders, error maps, metrics, falloff, ladder, parameters
@@ -10,14 +10,13 @@ The pages need no network. A scene page embeds its renders as float32 arrays (zl
 base64) that the page's inline script (``templates/viewer.js``) draws to canvases, with an
 exposure control, an sRGB toggle, an A/B flip, a wipe slider and the exact pixel values on hover;
 images that need none of that are PNG data URIs in plain ``<img>`` elements (thumbnails, error
-maps, colour bars). Charts are inline SVG drawn
-here. All HTML comes from Jinja templates in ``bench/templates`` with autoescaping on; data for
-the inline script is JSON with ``<``, ``>`` and ``&`` escaped, so no scene text can close a tag.
+maps, colour bars). Charts are inline SVG (``charts``). All HTML comes from Jinja templates in
+``templates/`` with autoescaping on; data for the inline script is JSON with ``<``, ``>`` and
+``&`` escaped, so no scene text can close a tag.
 
-Every key of ``results`` may be missing, and so may any image: what is missing shows as "n/a".
-The module is organised top-down in the order a page is built: small accessors and number
-formatting, images (PNG, colour maps, float arrays), SVG charts, the per-page view models
-handed to the templates, and writing the files.
+The results are typed: a document missing a field is refused (``bench.results.ResultsError``,
+naming the field) before anything is written. Numbers that do not exist (null, NaN) show as
+"n/a", and so do images a scene lacks.
 """
 
 from __future__ import annotations
@@ -30,12 +29,13 @@ import jinja2
 import numpy as np
 
 from bench.files import write_text
-from bench.report.format import _get, _list, slug
+from bench.report.format import slug
 from bench.report.views import card, perf_view, scene_page, software_view
+from bench.results import Results, parse_results
 
 
 def _environment() -> jinja2.Environment:
-    """Templates from ``bench/templates``, every ``{{ value }}`` HTML-escaped."""
+    """Templates from ``bench/report/templates``, every ``{{ value }}`` HTML-escaped."""
     return jinja2.Environment(
         loader=jinja2.PackageLoader("bench.report", "templates"),
         autoescape=True,
@@ -46,24 +46,26 @@ def _environment() -> jinja2.Environment:
 
 
 def write_report(
-    results: dict[str, Any], images: dict[str, dict[str, np.ndarray]], out_dir: Path, perf: dict[str, Any] | None = None
+    results: Results | Mapping[str, Any],
+    images: Mapping[str, Mapping[str, np.ndarray]],
+    out_dir: Path,
+    perf: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``out_dir/index.html`` and ``out_dir/<stem>/index.html`` per scene; return the index path.
 
-    ``results`` is the parsed results.json (schema "bench-results/1"), ``images[stem]`` maps names
+    ``results`` is a ``Results`` or its plain form (a parsed results.json), ``images[stem]`` maps names
     such as "gl.total", "phys.total", "phys.total.stderr", "signed.total" and "flip.total" to
     float arrays, and ``perf`` is the optional parsed perf.json. Scene pages are written first and
     the index last, each through a temporary file, so no page is ever half-written.
     """
+    results = parse_results(results)
     out_dir = Path(out_dir)
     env = _environment()
-    scenes = [s for s in _list(_get(results, "scenes")) if isinstance(s, Mapping)]
     taken = {"index.html"}  # no scene folder may take the index's name
     cards = []
-    for scene in scenes:
-        folder = slug(scene.get("stem"), taken)
-        imgs = images.get(str(scene.get("stem")), {}) if isinstance(images, Mapping) else {}
-        imgs = imgs if isinstance(imgs, Mapping) else {}
+    for scene in results.scenes:
+        folder = slug(scene.stem, taken)
+        imgs = images.get(scene.stem, {})
         page = scene_page(scene, results, imgs)
         write_text(out_dir / folder / "index.html", env.get_template("scene.html.j2").render(page=page))
         cards.append(card(scene, folder, imgs))

@@ -1,0 +1,75 @@
+"""What ``run-bench`` shows on the terminal: progress while scenes render, and the summary tables.
+
+Output goes to standard error (standard output is kept for ``--json``); in a
+log or CI, where rich cannot see a terminal, the width is fixed so that the
+summary table is not cut.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from bench.equivalence import EquivalenceResult
+from bench.results import SceneResult
+from bench.results.model import Measured
+
+
+def console(quiet: bool = False) -> Console:
+    """A console on standard error, 132 columns wide where it is not a terminal."""
+    return Console(stderr=True, quiet=quiet, width=None if sys.stderr.isatty() else 132)
+
+
+@contextmanager
+def scene_progress(out: Console, total: int) -> Iterator[Callable[[str, str], None]]:
+    """A progress bar over ``total`` scenes; yields ``step(stem, what)`` ("done" advances the bar)."""
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+               TimeElapsedColumn())  # fmt: skip
+    with Progress(*columns, console=out, transient=True) as progress:
+        task = progress.add_task("scenes", total=total)
+
+        def step(stem: str, what: str) -> None:
+            if what == "done":
+                progress.advance(task)
+            else:
+                progress.update(task, description=f"{stem}: {what}")
+
+        yield step
+
+
+def equivalence_table(checked: list[tuple[str, EquivalenceResult]]) -> Table:
+    """The self-check's verdict per scene."""
+    table = Table(title="Equivalence self-check: Mitsuba (exact-GL BSDF) vs the GL kernel")
+    for col in ("scene", "result", "details"):
+        table.add_column(col)
+    for stem, result in checked:
+        table.add_row(stem, "ok" if result.passed else "FAILED", result.summary())
+    return table
+
+
+def _pm(m: Measured, digits: int) -> str:
+    return "n/a" if m.value is None else f"{m.value:.{digits}f}±{(m.stderr or 0.0):.{digits}f}"
+
+
+def summary_table(results: list[SceneResult], seconds: float) -> Table:
+    """The total term per scene: bias, RMSE, CIEDE2000, FLIP (each ± its standard error), verdict, time."""
+    table = Table(title=f"GL vs path traced, total term ({seconds:.1f} s)")
+    for col in ("scene", "equiv.", "bias %", "RMSE", "ΔE00", "FLIP", "verdict", "s"):
+        table.add_column(col, no_wrap=col in ("scene", "verdict"))
+    for res in results:
+        m = (res.metrics or {}).get("total")
+        cells = [_pm(m.bias_percent, 1), _pm(m.rmse, 3), _pm(m.ciede2000_mean, 2), _pm(m.flip_mean, 3)] if m else \
+            ["n/a"] * 4  # fmt: skip
+        table.add_row(
+            res.stem,
+            "ok" if res.equivalence.passed else "FAILED",
+            *cells,
+            m.significance.verdict if m else "withheld",
+            f"{res.seconds:.1f}",
+        )
+    return table

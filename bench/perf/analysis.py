@@ -1,0 +1,124 @@
+"""What the lighting records mean: ratios, fraction of the arithmetic peak, growth with N, and the targets."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from bench.perf.config import Config
+
+
+def find_record(records: list[dict], impl: str, n: int, lights: int) -> dict | None:
+    """The lighting record of ``impl`` at ``n`` vertices and ``lights`` lights, or None if it was not measured."""
+    return next((r for r in records if (r["impl"], r["n"], r["lights"]) == (impl, n, lights)), None)
+
+
+def analyse(records: list[dict], flops: dict[int, dict], machine: dict, cfg: Config) -> dict[str, Any]:
+    """Ratios, fraction of the arithmetic peak, and the fitted growth with N and lights."""
+    kernel = [r for r in records if r["impl"] == "drjit" and r["n"] >= cfg.slope_from]
+    return {
+        "ratios": _ratios(records),
+        "peak": _peak(records, flops, machine),
+        "slope_vs_n": _slopes(kernel, cfg.light_counts),
+        "linear_fit": _linear_fit(kernel),
+    }
+
+
+def _ratios(records: list[dict]) -> list[dict]:
+    """The kernel's throughput over NumPy's and Mesa's, wherever both were measured on the same workload."""
+    ratios = []
+    for r in records:
+        if r["impl"] != "drjit":
+            continue
+        row = {"n": r["n"], "lights": r["lights"]}
+        for other in ("numpy", "mesa"):
+            o = find_record(records, other, r["n"], r["lights"])
+            if o:
+                row[f"over_{other}"] = r["mvl_per_s"] / o["mvl_per_s"]
+        if len(row) > 2:
+            ratios.append(row)
+    return ratios
+
+
+def _peak(records: list[dict], flops: dict[int, dict], machine: dict) -> list[dict]:
+    """The kernel's GFLOP/s (its IR flop count x throughput) and their fraction of the machine's peak."""
+    peak = []
+    for r in records:
+        if r["impl"] == "drjit" and r["lights"] in flops:
+            gflops = r["mvl_per_s"] * flops[r["lights"]]["per_vertex_light"] / 1e3
+            peak.append(
+                {"n": r["n"], "lights": r["lights"], "gflops": gflops, "fraction": gflops / machine["peak_gflops"]}
+            )
+    return peak
+
+
+def _slopes(kernel: list[dict], light_counts: tuple[int, ...]) -> dict[int, float]:
+    """Log-log slope of the kernel's time against N per light count: 1 where the cost is linear in N."""
+    slopes = {}
+    for n_lights in light_counts:
+        pts = sorted((r["n"], r["median_s"]) for r in kernel if r["lights"] == n_lights)
+        if len(pts) >= 2:
+            x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            slopes[n_lights] = float(np.polyfit(x, y, 1)[0])
+    return slopes
+
+
+def _linear_fit(kernel: list[dict]) -> dict[str, Any] | None:
+    """t = c + a N + b N L (c: per-call overhead), least squares relative to t; None with fewer than 4 points."""
+    if len(kernel) < 4:
+        return None
+    a = np.array([[1.0, r["n"], r["n"] * r["lights"]] for r in kernel], np.float64)
+    t = np.array([r["median_s"] for r in kernel])
+    coef, *_ = np.linalg.lstsq(a / t[:, None], np.ones_like(t), rcond=None)
+    residual = np.abs(a @ coef - t) / t
+    return {
+        "ms_per_call": coef[0] * 1e3,
+        "ns_per_vertex": coef[1] * 1e9,
+        "ns_per_vertex_light": coef[2] * 1e9,
+        "max_rel_residual": float(residual.max()),
+        "points": len(kernel),
+    }
+
+
+def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
+    """The performance targets, each with its measured value and whether it holds."""
+    ana = report["analysis"]
+    n, lights = cfg.headline_size, cfg.headline_lights
+    out = []
+
+    def add(name: str, value: float | None, goal: str, met: bool | None) -> None:
+        out.append({"target": name, "value": value, "goal": goal, "met": met})
+
+    ratio = next((r for r in ana["ratios"] if (r["n"], r["lights"]) == (n, lights)), {})
+    for other, goal in (("numpy", 50.0), ("mesa", 5.0)):
+        v = ratio.get(f"over_{other}")
+        add(
+            f"Dr.Jit / {other} ({n:.0e} vertices, {lights} lights)",
+            v,
+            f">= {goal:g}x",
+            None if v is None else v >= goal,
+        )
+    big = [p for p in ana["peak"] if p["n"] >= min(cfg.headline_size, max(cfg.sizes)) and p["lights"] == lights]
+    v = min((p["fraction"] for p in big), default=None)
+    add(
+        f"fraction of arithmetic peak ({lights} lights, N >= {n:.0e}, lowest)",
+        v,
+        ">= 25 %",
+        None if v is None else v >= 0.25,
+    )
+    for n_lights, slope in ana["slope_vs_n"].items():
+        add(
+            f"log-log slope of time vs N ({n_lights} lights, N >= {cfg.slope_from:.0e})",
+            slope,
+            "0.9 .. 1.1",
+            0.9 <= slope <= 1.1,
+        )
+    img = report["image"]
+    add(
+        f"{img['width']}x{img['height']} G-buffer, {img['lights']} lights (median)",
+        img["whole"]["median_s"],
+        "< 2 s",
+        img["whole"]["median_s"] < 2.0,
+    )
+    return out

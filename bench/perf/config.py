@@ -1,0 +1,50 @@
+"""What one ``run-bench perf`` run measures: sizes, light counts, repeats (the full run and ``--quick``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """What one run measures; every measurement module reads its sizes from here."""
+
+    sizes: tuple[int, ...] = (10_000, 30_000, 100_000, 300_000, 1_000_000, 3_000_000, 10_000_000)
+    light_counts: tuple[int, ...] = (1, 2, 4, 8, 32)
+    numpy_sizes: tuple[int, ...] = (10_000, 100_000, 1_000_000)
+    mesa_sizes: tuple[int, ...] = (10_000, 100_000, 1_000_000)
+    max_work: dict[str, float] = dataclasses.field(default_factory=lambda: {"numpy": 1.6e7, "mesa": 1e7})
+    runs: int = 5
+    image: tuple[int, int] = (4096, 4096)
+    image_chunk_rows: int = 512
+    image_lights: int = 8
+    headline_size: int = 1_000_000
+    headline_lights: int = 8
+    check_size: int = 100_000
+    slope_from: int = 100_000
+    scenes: tuple[str, ...] | None = None  # None: every scene in ./scenes
+    scene_resolution: tuple[int, int] | None = None
+    spp: int = 16
+    physical_runs: int = 5
+    cold_start: tuple[int, int] = (100_000, 8)
+
+    @classmethod
+    def quick(cls) -> Config:
+        """Small sizes and few repeats: a smoke test of every measurement in seconds."""
+        return cls(
+            sizes=(1_000, 10_000),
+            light_counts=(1, 8, 32),
+            numpy_sizes=(1_000, 10_000),
+            mesa_sizes=(1_000, 10_000),
+            runs=3,
+            image=(512, 512),
+            image_chunk_rows=128,
+            headline_size=10_000,
+            check_size=10_000,
+            slope_from=1_000,
+            scenes=("point-sphere",),
+            scene_resolution=(32, 32),
+            spp=4,
+            physical_runs=2,
+            cold_start=(1_000, 8),
+        )

@@ -1,0 +1,188 @@
+"""The console report of a run: one rich table per measurement, from the report dictionary (as in perf.json)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from bench.perf.analysis import find_record
+
+_IMPLS = (("drjit", "Dr.Jit kernel"), ("numpy", "NumPy float32"), ("mesa", "Mesa (whole call)"))
+
+
+def _fmt(v: float | None, spec: str = ".1f", none: str = "-") -> str:
+    return none if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
+
+
+def _table(title: str, columns: tuple[str, ...], justify: str = "right") -> Table:
+    t = Table(title=title)
+    for col in columns:
+        t.add_column(col, justify=justify)
+    return t
+
+
+def print_report(report: dict[str, Any], console: Console) -> None:
+    """The rich tables: throughput, ratios and peak, 4K image, JIT start-up, physical side, targets."""
+    console.print(_machine_line(report))
+    share = report["cpu_contention"]["other_share"]
+    if share > 0.05:
+        console.print(
+            f"[bold red]Warning:[/bold red] other processes used {100 * share:.0f} % of the machine's CPU time "
+            "during this run; the timings are disturbed"
+        )
+    for impl, title in _IMPLS:
+        if any(r["impl"] == impl for r in report["lighting"]):
+            console.print(throughput_table(report["lighting"], impl, title))
+    console.print(ratio_table(report))
+    for line in _kernel_lines(report):
+        console.print(line)
+    console.print(image_table(report["image"]))
+    console.print(cold_start_table(report["cold_start"]))
+    console.print(physical_table(report["physical"]))
+    console.print(targets_table(report))
+
+
+def _machine_line(report: dict[str, Any]) -> str:
+    """The machine, how its peak is counted, and how the timings were taken."""
+    m, cfg = report["machine"], report["settings"]
+    return (
+        f"[bold]{m['cpu']}[/bold]: {m['cores']} cores, {m['isa']} ({m['float32_lanes']} float32 lanes), "
+        f"{m['clock_mhz']:.0f} MHz, peak {m['peak_gflops']:.1f} GFLOP/s "
+        f"({m['cores']} x {m['float32_lanes']} x 2 FMA x {m['fma_units_per_core']} units x clock); "
+        f"variant {report['versions']['variant']}, medians of {cfg['runs']} runs after a first call"
+    )
+
+
+def throughput_table(rec: list[dict], impl: str, title: str) -> Table:
+    """One implementation's throughput (first call in brackets) per N and light count, and its peak memory."""
+    rows = [r for r in rec if r["impl"] == impl]
+    lights = sorted({r["lights"] for r in rows})
+    t = _table(f"{title}: M vertex-lights / s (first call in s)", ("N", *(f"{n} L" for n in lights), "peak MiB"))
+    for n in sorted({r["n"] for r in rows}):
+        cells = []
+        for n_lights in lights:
+            r = find_record(rec, impl, n, n_lights)
+            cells.append(f"{r['mvl_per_s']:.1f} ({r['first_s']:.3f})" if r else "-")
+        peak = [r["peak_mib"] for r in rows if r["n"] == n and r["peak_mib"] is not None]
+        t.add_row(f"{n:.0e}", *cells, _fmt(max(peak, default=None), ".0f"))
+    return t
+
+
+def ratio_table(report: dict[str, Any]) -> Table:
+    """At the headline light count: every implementation's throughput, the kernel's ratios and its share of peak."""
+    cfg, rec = report["settings"], report["lighting"]
+    lights = cfg["headline_lights"]
+    columns = ("N", "Dr.Jit", "Dr.Jit exec", "NumPy", "Mesa", "Mesa in-GL",
+               "Dr.Jit/NumPy", "Dr.Jit/Mesa", "Dr.Jit/Mesa in-GL", "GFLOP/s", "% peak")  # fmt: skip
+    t = _table(f"Ratios and peak at {lights} lights", columns)
+    for r in (r for r in rec if r["impl"] == "drjit" and r["lights"] == lights):
+        npy, mesa = find_record(rec, "numpy", r["n"], lights), find_record(rec, "mesa", r["n"], lights)
+        pk = next((p for p in report["analysis"]["peak"] if (p["n"], p["lights"]) == (r["n"], lights)), None)
+        gl = mesa.get("in_gl_mvl_per_s") if mesa else None
+        t.add_row(
+            f"{r['n']:.0e}",
+            f"{r['mvl_per_s']:.1f}",
+            f"{r['n'] * lights / r['exec_median_s'] / 1e6:.1f}",
+            _fmt(npy and npy["mvl_per_s"]),
+            _fmt(mesa and mesa["mvl_per_s"]),
+            _fmt(gl),
+            _fmt(npy and r["mvl_per_s"] / npy["mvl_per_s"]),
+            _fmt(mesa and r["mvl_per_s"] / mesa["mvl_per_s"]),
+            _fmt(gl and r["mvl_per_s"] / gl),
+            _fmt(pk and pk["gflops"]),
+            _fmt(pk and 100 * pk["fraction"]),
+        )
+    return t
+
+
+def _kernel_lines(report: dict[str, Any]) -> list[str]:
+    """The kernel's flop count per light count, its growth with N, and the fitted per-call and per-vertex costs."""
+    cfg, ana = report["settings"], report["analysis"]
+    flops = ", ".join(f"{k} L: {v['per_vertex_light']:.1f}" for k, v in report["flops"].items())
+    slopes = ", ".join(f"{k} L: {v:.3f}" for k, v in ana["slope_vs_n"].items())
+    lines = [
+        f"Flops per vertex-light in the compiled kernel (IR count, fma = 2): {flops}",
+        f"Log-log slope of time vs N (N >= {cfg['slope_from']:.0e}): {slopes}",
+    ]
+    if lf := ana["linear_fit"]:
+        lines.append(
+            f"Fit t = c + a N + b N L (N >= {cfg['slope_from']:.0e}): c = {lf['ms_per_call']:.2f} ms per call, "
+            f"a = {lf['ns_per_vertex']:.2f} ns/vertex, b = {lf['ns_per_vertex_light']:.3f} ns/vertex-light, "
+            f"worst residual {100 * lf['max_rel_residual']:.1f} %"
+        )
+    return lines
+
+
+def image_table(img: dict[str, Any]) -> Table:
+    """The synthetic G-buffer, shaded whole and in chunks of rows."""
+    title = f"Image: {img['width']}x{img['height']} synthetic G-buffer, {img['lights']} lights"
+    t = _table(title, ("mode", "first s", "median s", "M vertex-lights/s", "peak MiB"))
+    for mode in ("whole", "chunked"):
+        r = img[mode]
+        label = mode if mode == "whole" else f"chunks of {r['chunk_rows']} rows"
+        t.add_row(
+            label, f"{r['first_s']:.3f}", f"{r['median_s']:.3f}", f"{r['mvl_per_s']:.0f}", _fmt(r["peak_mib"], ".0f")
+        )
+    return t
+
+
+def cold_start_table(cs: dict[str, Any]) -> Table:
+    """JIT start-up in new processes, with an empty and with a warm on-disk kernel cache."""
+    title = f"JIT start-up: kernel, {cs['n']:.0e} vertices x {cs['lights']} lights, new processes"
+    columns = ("kernel cache", "first call s", "second call s", "steady s", "LLVM compile ms", "codegen ms")
+    t = _table(title, columns)
+    for name in ("empty_cache", "disk_cache"):
+        r = cs[name]
+        t.add_row(
+            name.replace("_", " "),
+            f"{r['first_s']:.3f}",
+            f"{r['second_s']:.4f}",
+            f"{r['steady_s']:.4f}",
+            _fmt(r["backend_ms"], ".1f"),
+            _fmt(r["codegen_ms"], ".2f"),
+        )
+    return t
+
+
+def physical_table(physical: list[dict]) -> Table:
+    """Path-traced samples per second per scene, the testbench's plugins against Mitsuba's own."""
+    columns = ("scene", "pixels x spp", "custom first s", "custom", "builtin first s", "builtin",
+               "custom/builtin", "peak MiB")  # fmt: skip
+    t = _table("Physical: full path-traced total (max_depth 16), M samples / s", columns)
+    for r in physical:
+        c, b = r["custom"], r["builtin"]
+        peak = max((v for v in (c["peak_mib"], b["peak_mib"]) if v is not None), default=None)
+        t.add_row(
+            r["scene"],
+            f"{r['pixels']} x {r['spp']}",
+            f"{c['first_s']:.2f}",
+            f"{c['msamples_per_s']:.2f}",
+            f"{b['first_s']:.2f}",
+            f"{b['msamples_per_s']:.2f}",
+            f"{r['custom_over_builtin']:.2f}",
+            _fmt(peak, ".0f"),
+        )
+    return t
+
+
+def targets_table(report: dict[str, Any]) -> Table:
+    """The checks against the kernel, the targets, the run's length and the CPU other processes took."""
+    t = _table("Checks and targets", ("what", "value", "goal", "met"), justify="left")
+    for name, c in report["checks"].items():
+        t.add_row(
+            f"{name} equals the kernel ({c['vertices']} vertices, {c['excluded_edge_vertices']} at edges left out)",
+            f"max |diff| {c['max_abs_diff']:.1e}",
+            f"rtol {c['rtol']:g}, atol {c['atol']:g}",
+            "yes" if c["passed"] else "NO",
+        )
+    for tg in report["targets"]:
+        v = tg["value"]
+        shown = "-" if v is None else f"{100 * v:.1f} %" if "peak" in tg["target"] else f"{v:.3g}"
+        t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
+    t.add_row("whole run", f"{report['elapsed_s']:.0f} s", "< 180 s", "yes" if report["elapsed_s"] < 180 else "NO")
+    cpu = report["cpu_contention"]
+    t.add_row("CPU time used by other processes during the run", f"{100 * cpu['other_share']:.0f} %", "~0 %", "-")
+    return t
