@@ -1,0 +1,114 @@
+"""The package is shaped like its data flow: each stage imports only the stages before it, and no import cycles.
+
+Stages, in the order the data flows (a module may import its own stage and earlier ones; imports inside
+functions count too):
+
+    base      bench (the variant), backend, files, terms, glmath
+    scene     bench.scene.*
+    sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
+    compare   bench.compare.*, bench.falloff  (no Mitsuba, no Dr.Jit: nothing here renders)
+    proofs    bench.equivalence, bench.ladder (both sides at once)
+    outputs   bench.io.*, bench.results.*
+    report    bench.report.*
+    run       bench.pipeline, bench.console
+    tools     bench.perf.*
+    cli       bench.cli
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent / "bench"
+STAGES = [
+    ("base", ("bench", "bench.backend", "bench.files", "bench.terms", "bench.glmath")),
+    ("scene", ("bench.scene",)),
+    ("sides", ("bench.gl", "bench.physical")),
+    ("compare", ("bench.compare", "bench.falloff")),
+    ("proofs", ("bench.equivalence", "bench.ladder")),
+    ("outputs", ("bench.io", "bench.results")),
+    ("report", ("bench.report",)),
+    ("run", ("bench.pipeline", "bench.console")),
+    ("tools", ("bench.perf",)),
+    ("cli", ("bench.cli",)),
+]
+SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}
+NO_RENDERING = ("bench.compare", "bench.falloff")  # may not import these third-party packages:
+RENDERERS = ("mitsuba", "drjit")
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def imports(name: str) -> set[str]:
+    """Every module ``name`` imports (``from package import submodule`` counts as the submodule)."""
+    found = set()
+    for node in ast.walk(ast.parse(MODULES[name].read_text())):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found |= {f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in MODULES}
+    return found
+
+
+def group(name: str) -> str:
+    """The stage group a module belongs to: the longest listed prefix."""
+    prefixes = [p for _, ps in STAGES for p in ps if name == p or name.startswith(p + ".")]
+    if not prefixes:
+        raise AssertionError(f"{name} belongs to no stage: add it to STAGES in {Path(__file__).name}")
+    return max(prefixes, key=len)
+
+
+def rank(name: str) -> int:
+    g = group(name)
+    return next(i for i, (_, ps) in enumerate(STAGES) if g in ps)
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_imports_only_earlier_stages(name):
+    for target in sorted(t for t in imports(name) if t.split(".")[0] == "bench"):
+        target = target if target in MODULES else target.rsplit(".", 1)[0]  # bench.x.y where y is a name
+        assert rank(target) <= rank(name), f"{name} ({STAGES[rank(name)][0]}) imports {target} (later stage)"
+        assert SIBLINGS.get(group(name)) != group(target), f"{name} imports its sibling {target}"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith(NO_RENDERING)))
+def test_the_comparison_renders_nothing(name):
+    assert not {t.split(".")[0] for t in imports(name)} & set(RENDERERS), f"{name} imports a renderer"
+
+
+def test_no_import_cycles():
+    graph = {n: {t if t in MODULES else t.rsplit(".", 1)[0] for t in imports(n) if t.split(".")[0] == "bench"}
+             for n in MODULES}  # fmt: skip
+    graph = {n: {t for t in ts if t in MODULES and t != n} for n, ts in graph.items()}
+    # A package's __init__ re-exports its modules: an edge from a module to its own package is how Python
+    # resolves ``from bench.compare import stats``; it is not a cycle of meaning, so those edges are left out.
+    graph = {n: {t for t in ts if not n.startswith(t + ".")} for n, ts in graph.items()}
+    state: dict[str, int] = {}
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = 1
+        for nxt in graph[node]:
+            if state.get(nxt) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*path[path.index(nxt) :], nxt]))
+            if nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = 2
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n, [n])
+
+
+def test_modules_stay_small():
+    big = {n: len(p.read_text().splitlines()) for n, p in MODULES.items()}
+    assert {n: lines for n, lines in big.items() if lines > 500} == {}
