@@ -1,7 +1,7 @@
 """The proof that both sides see the same lights: Mitsuba with GL's equation as a BSDF equals the GL kernel.
 
 With attenuation (0, 0, 1), a local viewer and the exact-GL BSDF
-(``bench.physical.bsdfs.GLExact``), the mapping of ``bench.physical.mapping``
+(``glexact``, ``bench.physical.bsdfs``), the mapping of ``bench.physical.mapping``
 makes Mitsuba's direct light equal GL's diffuse and specular terms pixel by
 pixel; a constant environment on a convex shape reproduces the global ambient
 term.  A scene that fails this check gets no comparison numbers.
@@ -10,7 +10,6 @@ term.  A scene that fails this check gets no comparison numbers.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +17,7 @@ import numpy as np
 from bench.compare import stats
 from bench.gl import light_visibility, render_gbuffer, shade_image
 from bench.gl.gbuffer import GBuffer
+from bench.glmath import spot_cosine, spot_cutoff_cosine
 from bench.physical import PhysicalOptions, build_scene, equivalent_gl_scene, path_integrator, render_direct_lights
 from bench.physical.render import render_pass
 from bench.scene.geometry import TriangleMesh
@@ -62,7 +62,8 @@ def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
     Left out: pixels near a light's terminator (geometric and shading normal
     disagree about facing the light, or either is within 1e-3 of grazing),
     near a shadow edge (visibility changes with the shadow-ray offset), and
-    near a spot cone's edge (float32 vs float64 cutoff test).
+    near a spot cone's edge (each side rounds -VP . s in float32 its own way,
+    eye space against world space).
     """
     hit = gb.hit
     p, ns, ng = gb.position[hit], gb.normal[hit], gb.geometric_normal[hit]
@@ -72,9 +73,7 @@ def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
         cs, cg = np.einsum("nk,nk->n", ns, l_dir), np.einsum("nk,nk->n", ng, l_dir)
         ok &= (np.sign(cs) == np.sign(cg)) & (np.abs(cs) > 1e-3) & (np.abs(cg) > 1e-3)
         if light.is_spot:
-            axis = np.asarray(light.spot_direction) / np.linalg.norm(light.spot_direction)
-            c = -l_dir @ axis
-            ok &= np.abs(c - math.cos(math.radians(light.spot_cutoff))) > 1e-5
+            ok &= np.abs(spot_cosine(l_dir, light.spot_direction) - spot_cutoff_cosine(light.spot_cutoff)) > 1e-5
     if scene.lights:
         near = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-5)
         far = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-3)
@@ -92,7 +91,7 @@ def check_equivalence(
     options: PhysicalOptions = PhysicalOptions(bsdf="glexact"),
     keep_attenuation: bool = False,
     meshes: list[TriangleMesh] | None = None,
-    gbuffer=None,
+    gbuffer: GBuffer | None = None,
 ) -> EquivalenceResult:
     """Prove the mapping: Mitsuba with the exact-GL BSDF equals the GL kernel (see the module docstring).
 
@@ -114,20 +113,21 @@ def check_equivalence(
     mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
     checks = []
     for term in ("diffuse", "specular"):
-        phys = render_direct_lights(gl_scene, meshes, term, term, options)
-        a, b = gl[term].astype(np.float64), phys.mean
-        scale = np.maximum(np.abs(a), np.abs(b))
-        err = np.abs(a - b)
+        gl_value = gl[term].astype(np.float64)
+        physical_value = render_direct_lights(gl_scene, meshes, term, term, options).mean
+        scale = np.maximum(np.abs(gl_value), np.abs(physical_value))
+        err = np.abs(gl_value - physical_value)
         rel = np.where(scale > 0, err / np.maximum(scale, 1e-30), 0.0)
         good = err <= REL_TOL * scale + 1e-7
-        sel = np.broadcast_to(mask[..., None], a.shape)
+        selected = np.broadcast_to(mask[..., None], gl_value.shape)
         lit = (scale.max(axis=-1) > 0) & gb.hit
+        above_floor = selected & (scale > 1e-3)
         checks.append(
             TermCheck(
                 term=term,
-                passed=bool(np.all(good[sel])) and int(mask.sum()) > 0,
+                passed=bool(np.all(good[selected])) and int(mask.sum()) > 0,
                 # over pixels above the absolute floor, where "relative" means something
-                max_rel_error=float(rel[sel & (scale > 1e-3)].max()) if (sel & (scale > 1e-3)).any() else 0.0,
+                max_rel_error=float(rel[above_floor].max()) if above_floor.any() else 0.0,
                 compared=int(mask.sum()),
                 excluded=int((lit & ~mask).sum()),
             )

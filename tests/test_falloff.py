@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -100,3 +102,17 @@ def test_measured_exponent_is_two_for_the_path_tracer_and_the_formula_for_gl():
     np.testing.assert_allclose(gl / (kd_ld * cos), gl_attenuation(d, 1.0, 0.05, 0.02), rtol=2e-5)
     p_gl, _ = measured_exponent(gl, d, cos)
     assert p_gl < 1.0  # GL's (1, 0.05, 0.02) falls off far slower than 1/d^2 over these distances
+
+
+def test_the_shared_formulas_need_neither_drjit_nor_mitsuba():
+    # bench.compare takes GL's attenuation and spot factor from bench.glmath; loaded on its own (without the
+    # package, whose import selects a Mitsuba variant) that module must import neither renderer.
+    script = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('glmath', {str(ROOT / 'bench' / 'glmath.py')!r})\n"
+        "spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"
+        "print(sorted({'drjit', 'mitsuba'} & set(sys.modules)))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

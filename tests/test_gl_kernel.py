@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from glref import light_vertices_ref
 
+from bench import glmath
 from bench.gl import TERMS, light_vertices
 from bench.scene import Light, LightModel, Material
 
@@ -279,3 +280,29 @@ def test_monotone_in_spot_angle():
     diffuse = out["diffuse"][:, 0]
     assert np.all(np.diff(diffuse) <= 0)
     assert np.all(diffuse[np.degrees(a) > 45.01] == 0) and np.all(diffuse[np.degrees(a) < 44.99] > 0)
+
+
+def test_equation_pieces_agree_on_floats_numpy_and_drjit():
+    # bench.glmath serves the kernel (Dr.Jit), the mapping (Python floats) and the analyses (NumPy) alike.
+    import drjit as dr
+    import mitsuba as mi
+
+    cos = [0.0, 0.3, 0.8, 0.95, -0.2]
+    cos_cutoff = glmath.spot_cutoff_cosine(30.0)
+    assert cos_cutoff == float(np.cos(np.float32(math.radians(30.0))))
+    for exponent in (0.0, 3.0):
+        expected = [max(c, 0.0) ** exponent if max(c, 0.0) >= cos_cutoff else 0.0 for c in cos]
+        floats = [glmath.spot_factor(c, cos_cutoff, exponent) for c in cos]
+        arrays = glmath.spot_factor(np.array(cos), cos_cutoff, exponent)
+        jit = glmath.spot_factor(mi.Float(cos), mi.Float(cos_cutoff), dr.opaque(mi.Float, exponent))
+        assert floats == expected
+        np.testing.assert_array_equal(arrays, expected)
+        np.testing.assert_allclose(jit.numpy(), expected, rtol=1e-6)
+    for power in (glmath.gl_power(0.0, 0.0), glmath.gl_power(np.zeros(2), 0.0)[0], glmath.gl_power(mi.Float(0.0), 0.0)):
+        assert power == 1.0  # 0^0 = 1, as GL
+    assert glmath.gl_power(mi.Float(0.0), dr.opaque(mi.Float, 0.0))[0] == 1.0
+    d = [0.5, 2.0, 7.0]
+    expected = [1.0 / (1.0 + 0.5 * x + 0.25 * x * x) for x in d]
+    assert [glmath.gl_attenuation(x, 1.0, 0.5, 0.25) for x in d] == expected
+    np.testing.assert_array_equal(glmath.gl_attenuation(np.array(d), 1.0, 0.5, 0.25), expected)
+    np.testing.assert_allclose(glmath.gl_attenuation(mi.Float(d), 1.0, 0.5, 0.25).numpy(), expected, rtol=1e-6)

@@ -151,3 +151,19 @@ def test_mesa_shininess_zero_bug_is_still_there():
     ours = light_vertices(p, n, [light], material, model)["specular"][0, 0]
     assert ours == pytest.approx(1.0, abs=1e-6)
     assert mesa == pytest.approx(c**c, abs=1e-5)
+
+
+def test_a_90_degree_spot_lights_the_half_space_in_front_as_mesa_does():
+    # cos(90 degrees) is -4.4e-8 in float32: compared with the clamped cosine, a spot of exponent 0 would light
+    # what lies behind it too. GL implementations store the cutoff cosine clamped to >= 0 and compare the unclamped
+    # cosine; the kernel, the physical glspot and the falloff analysis share that one spot factor (bench.glmath).
+    rng = np.random.default_rng(90)
+    p, n = random_vertices(rng, COUNT)
+    light = Light(position=(0.0, 0.0, -6.0, 1.0), spot_direction=(0.0, 1.0, 0.0), spot_cutoff=90.0)
+    material = Material(ambient=(0, 0, 0), specular=(0, 0, 0))
+    model = LightModel(ambient=(0, 0, 0))
+    want = mesa_light_vertices(p, n, [light], material, model)
+    got = light_vertices(p, n, [light], material, model)["total"]
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL)
+    behind = p[:, 1] < -0.01  # below the spot's plane y = 0
+    assert behind.sum() > 100 and want[behind].max() == 0.0 and want[~behind].max() > 0.1

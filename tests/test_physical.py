@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import drjit as dr
 import mitsuba as mi
@@ -246,3 +248,38 @@ def test_two_sided_back_material_on_the_physical_side():
         s = Scene("t", behind, (light,), LightModel(two_side=two_side), (card,))
         diffuse = render_terms(s, 2, 0)["diffuse"].mean[8, 8]
         assert np.argmax(diffuse) == channel and diffuse.max() > 0.05
+
+
+VARIANT_SWITCH = """
+import bench
+import mitsuba as mi
+
+mi.set_variant("scalar_rgb")
+import bench.physical  # registers the plugins for scalar_rgb only
+from bench.physical import PhysicalOptions, build_scene, render_direct_lights
+from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
+from bench.scene.mitsuba import scene_meshes
+
+bench.use_variant("llvm_ad_rgb")  # as run-bench --variant does, after the import
+spot = Light(position=(0, 2, 0, 1), spot_direction=(0, -1, 0), spot_cutoff=40, spot_exponent=4)
+floor = Shape(type="rectangle", rotate=(1, 0, 0, -90), material=Material(diffuse=(0.5,) * 3, specular=(0.3,) * 3))
+camera = Camera(eye=(0, 2, 3), target=(0, 0, 0), fov=40, resolution=(8, 8))
+scene = Scene("switch", camera, (spot,), LightModel(), (floor,))
+meshes = scene_meshes(scene)
+for bsdf in ("modphong", "glexact"):
+    built = build_scene(scene, meshes, lights=[(spot, spot.diffuse)], options=PhysicalOptions(bsdf=bsdf))
+    assert [type(e).__name__ for e in built.emitters()] == ["GLSpot"], built.emitters()
+    assert isinstance(built.emitters()[0], mi.Emitter) and isinstance(built.shapes()[0].bsdf(), mi.BSDF)
+    print(bsdf, built.shapes()[0].bsdf())
+    lit = render_direct_lights(scene, meshes, "full", "diffuse", PhysicalOptions(bsdf=bsdf)).mean
+    assert lit.max() > 0.01, lit.max()
+"""
+
+
+@pytest.mark.skipif("scalar_rgb" not in mi.variants(), reason="needs Mitsuba's scalar_rgb variant")
+def test_plugins_follow_a_variant_chosen_after_import():
+    # bench.physical imported under one variant, then another chosen: building a scene registers glspot, modphong
+    # and glexact for the variant now active.  In a fresh interpreter, so this process keeps its variant.
+    proc = subprocess.run([sys.executable, "-c", VARIANT_SWITCH], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "ModifiedPhong" in proc.stdout and "GLExact" in proc.stdout

@@ -29,14 +29,10 @@ import math
 
 import numpy as np
 
+from bench.glmath import attenuation_denominator, gl_attenuation, spot_cosine, spot_cutoff_cosine, spot_factor
 from bench.scene.model import Light
 
 TOLERANCE = 0.10  # "GL within 10 % of physical"
-
-
-def gl_attenuation(d: np.ndarray, kc: float, kl: float, kq: float) -> np.ndarray:
-    """GL's distance attenuation 1 / (kc + kl d + kq d^2) (GL 2.1 section 2.14.1); d in scene units."""
-    return 1.0 / (kc + kl * d + kq * d * d)
 
 
 def physical_falloff(d: np.ndarray) -> np.ndarray:
@@ -46,7 +42,7 @@ def physical_falloff(d: np.ndarray) -> np.ndarray:
 
 def ratio_gl_to_physical(d: np.ndarray, kc: float, kl: float, kq: float) -> np.ndarray:
     """GL / physical = d^2 / (kc + kl d + kq d^2)."""
-    return d * d / (kc + kl * d + kq * d * d)
+    return d * d / attenuation_denominator(d, kc, kl, kq)
 
 
 def crossings(kc: float, kl: float, kq: float) -> list[float]:
@@ -100,7 +96,7 @@ def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> dict:
 
 def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float) -> dict:
     """(b): scale s of the physical intensity (s pi Ld) best matching GL: min sum w (s u - 1)^2, u = q(d) / d^2."""
-    u = (kc + kl * d + kq * d * d) / (d * d)  # physical / GL for s = 1
+    u = attenuation_denominator(d, kc, kl, kq) / (d * d)  # physical / GL for s = 1
     s = float(np.sum(w * u) / np.sum(w * u * u))
     rel = s * u - 1.0
     return {
@@ -111,12 +107,12 @@ def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float)
 
 
 def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Distances (world units) from a positional light to the surface points it reaches (n . l > 0, inside its spot)."""
+    """Distances (world units) from a positional light to the surface points it lights (n . l > 0, spot factor > 0)."""
     l_dir, d = light.towards(position)
     lit = np.einsum("nk,nk->n", normal, l_dir) > 0
     if light.is_spot:
-        axis = np.asarray(light.spot_direction) / np.linalg.norm(light.spot_direction)
-        lit &= -l_dir @ axis >= math.cos(math.radians(light.spot_cutoff))
+        cos_spot = spot_cosine(l_dir, light.spot_direction)
+        lit &= spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent) > 0
     return d[lit & (d > 0)]
 
 

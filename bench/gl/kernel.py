@@ -29,7 +29,9 @@ are non-zero); light and material values enter as opaque Dr.Jit variables, so
 the compiled kernel is reused for any values with the same structure and the
 same light-model switches.  Colour products (a_cm a_cli, d_cm d_cli, s_cm s_cli,
 a_cm a_cs) are formed once on the host, in float64.  Float32 inputs in C order
-are mapped without copies.
+are mapped without copies.  The power, spot factor, cutoff cosine and
+attenuation are ``bench.glmath``'s, shared with the physical side and the
+analyses.
 """
 
 from __future__ import annotations
@@ -41,16 +43,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from bench.glmath import gl_attenuation, gl_power, spot_cutoff_cosine, spot_factor
 from bench.scene.model import Light, LightModel, Material
 from bench.terms import GL_TERMS
 
 TERMS = GL_TERMS
-
-
-def _pow_gl(x, e):
-    """x^e for x >= 0 with GL's convention 0^0 = 1 (exp2/log2 alone gives NaN)."""
-    powered = dr.select(x > 0, dr.exp2(e * dr.log2(dr.maximum(x, 1e-38))), 0.0)
-    return dr.select(e == 0, 1.0, powered)
 
 
 def _rgb(c) -> tuple[float, float, float]:
@@ -84,7 +81,7 @@ def _vector3(a: np.ndarray, what: str) -> mi.Vector3f:
     return dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
 
 
-def _sided(front, back, is_back):
+def _sided(front, back, is_back: mi.Bool | None):
     """A colour (an RGB tuple) or scalar per side as opaque Dr.Jit values, chosen per vertex where two-sided."""
     make = _opaque if isinstance(front, float) else _opaque_color
     value = make(front)
@@ -100,25 +97,25 @@ class _LightParams:
     zero on both sides is left out of the kernel (``None``).
     """
 
-    def __init__(self, light: Light, front: Material, back: Material, is_back):
+    def __init__(self, light: Light, front: Material, back: Material, is_back: mi.Bool | None):
         x, y, z, w = light.position
         self.positional = w != 0.0
         if self.positional:
             self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w])
-            k = (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
-            self.k0, self.k1, self.k2 = (_opaque(v) for v in k)
+            coefficients = (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
+            self.k0, self.k1, self.k2 = (_opaque(v) for v in coefficients)
         else:
             self.direction = dr.opaque(mi.Vector3f, _unit((x, y, z)))
         self.is_spot = light.is_spot
         if self.is_spot:
             self.spot_direction = dr.opaque(mi.Vector3f, _unit(light.spot_direction))
-            # cos computed in float32, as GL implementations store the cutoff's cosine
-            self.cos_cutoff = _opaque(float(np.cos(np.float32(math.radians(light.spot_cutoff)))))
+            self.cos_cutoff = _opaque(spot_cutoff_cosine(light.spot_cutoff))
             self.spot_exponent = _opaque(light.spot_exponent)
         for term in ("ambient", "diffuse", "specular"):
-            f = _product(getattr(front, term), getattr(light, term))
-            b = _product(getattr(back, term), getattr(light, term))
-            setattr(self, term, _sided(f, b, is_back) if any(f) or any(b) else None)
+            front_product = _product(getattr(front, term), getattr(light, term))
+            back_product = _product(getattr(back, term), getattr(light, term))
+            used = any(front_product) or any(back_product)
+            setattr(self, term, _sided(front_product, back_product, is_back) if used else None)
 
 
 def light_vertices(
@@ -180,38 +177,37 @@ def light_vertices(
     ambient = global_ambient + zero
     diffuse = specular = zero
     for i, light in enumerate(lights):
-        L = _LightParams(light, material, back, is_back)
+        params = _LightParams(light, material, back, is_back)
         scale = None  # attenuation times spot factor; None stands for 1
-        if L.positional:
-            to_light = L.position - p_eye
+        if params.positional:
+            to_light = params.position - p_eye
             dist2 = dr.squared_norm(to_light)
             inv_dist = dr.rsqrt(dist2)
             dist = dist2 * inv_dist
             wi = to_light * inv_dist
-            scale = dr.rcp(dr.fma(dr.fma(L.k2, dist, L.k1), dist, L.k0))
+            scale = gl_attenuation(dist, params.k0, params.k1, params.k2)
         else:
-            wi = L.direction
-        if L.is_spot:
-            cos_spot = dr.maximum(-dr.dot(wi, L.spot_direction), 0.0)
-            spot = dr.select(cos_spot >= L.cos_cutoff, _pow_gl(cos_spot, L.spot_exponent), 0.0)
+            wi = params.direction
+        if params.is_spot:
+            spot = spot_factor(-dr.dot(wi, params.spot_direction), params.cos_cutoff, params.spot_exponent)
             scale = spot if scale is None else scale * spot
         direct = scale
         if visibility is not None:
-            vis = mi.Float(np.ascontiguousarray(visibility[:, i]))
-            direct = vis if scale is None else scale * vis
-        if L.ambient is not None:
-            ambient = ambient + L.ambient if scale is None else dr.fma(L.ambient, scale, ambient)
+            visible = mi.Float(np.ascontiguousarray(visibility[:, i]))
+            direct = visible if scale is None else scale * visible
+        if params.ambient is not None:
+            ambient = ambient + params.ambient if scale is None else dr.fma(params.ambient, scale, ambient)
         n_dot_l = dr.dot(n, wi)
-        if L.diffuse is not None:
+        if params.diffuse is not None:
             lambert = dr.maximum(n_dot_l, 0.0)
-            diffuse = dr.fma(L.diffuse, lambert if direct is None else lambert * direct, diffuse)
-        if L.specular is not None:
+            diffuse = dr.fma(params.diffuse, lambert if direct is None else lambert * direct, diffuse)
+        if params.specular is not None:
             if model.specular == "blinn":
                 cos_spec = dr.dot(n, dr.normalize(wi + to_eye))
             else:
                 cos_spec = dr.dot(2.0 * n_dot_l * n - wi, to_eye)
-            spec = dr.select(n_dot_l > 0, _pow_gl(dr.maximum(cos_spec, 0.0), shininess), 0.0)
-            specular = dr.fma(L.specular, spec if direct is None else spec * direct, specular)
+            spec = dr.select(n_dot_l > 0, gl_power(dr.maximum(cos_spec, 0.0), shininess), 0.0)
+            specular = dr.fma(params.specular, spec if direct is None else spec * direct, specular)
 
     emission = emission + zero
     primary = emission + ambient + diffuse

@@ -4,10 +4,11 @@
 ``emitters`` the GL spot light, ``bsdfs`` the normalised modified Phong and
 GL's equation as a BSDF, ``integrators`` unshadowed direct light, ``render``
 the per-term renders with their standard errors (``render_terms``).
-Importing the package registers the plugins with Mitsuba.
+The plugins are registered for the variant active at import and, by
+``build_scene`` (``register_plugins``), for whichever is active when a scene
+is built.
 """
 
-from bench.physical import bsdfs, emitters, integrators
 from bench.physical.mapping import (
     PhysicalOptions,
     build_scene,
@@ -16,6 +17,7 @@ from bench.physical.mapping import (
     mapping_notes,
     material_bsdf,
     physical_albedos,
+    register_plugins,
 )
 from bench.physical.render import (
     MAX_LANES,
@@ -29,9 +31,7 @@ from bench.physical.render import (
 )
 from bench.terms import Estimate
 
-emitters.register()
-bsdfs.register()
-integrators.register()
+register_plugins()  # for code that loads a plugin by name before building any scene
 
 __all__ = [
     "MAX_LANES",
@@ -45,6 +45,7 @@ __all__ = [
     "material_bsdf",
     "path_integrator",
     "physical_albedos",
+    "register_plugins",
     "render_direct_lights",
     "render_pass",
     "render_samples",

@@ -27,12 +27,17 @@ n . wo > 0.  A point light of intensity pi * L at distance d then returns
 Kd L cos(theta_o) / d^2 + Ks L (n . h)^s / d^2: the GL terms with
 attenuation 1/d^2 and a local viewer.  It is neither reciprocal nor energy
 conserving, which is the point of the comparison.
+
+``register()`` registers both for the active variant, once per variant
+(``bench.physical.mapping.build_scene`` calls it).
 """
 
 from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
+
+from bench.glmath import gl_power
 
 
 def _rgb(props: mi.Properties, key: str, default: float) -> list[float]:
@@ -42,150 +47,172 @@ def _rgb(props: mi.Properties, key: str, default: float) -> list[float]:
     return [float(v[0]), float(v[1]), float(v[2])]
 
 
-def _pow0(x, e: float):
-    """x^e for x >= 0 with 0^0 = 1."""
-    if e == 0.0:
-        return dr.ones(mi.Float, dr.width(x))
-    return dr.select(x > 0, dr.exp2(e * dr.log2(dr.maximum(x, 1e-38))), 0.0)
+def _bsdf_classes() -> tuple[type, type]:
+    """(ModifiedPhong, GLExact) for the active variant (a Mitsuba class derives from one variant's base)."""
 
+    class _TwoLobes(mi.BSDF):
+        """What both BSDFs share: a diffuse and a specular albedo, exposed to ``mi.traverse``."""
 
-class _TwoLobes(mi.BSDF):
-    """What both BSDFs share: a diffuse and a specular albedo, exposed to ``mi.traverse``."""
+        kd: mi.Color3f
+        ks: mi.Color3f
 
-    kd: mi.Color3f
-    ks: mi.Color3f
+        def traverse(self, callback: mi.TraversalCallback) -> None:
+            callback.put("diffuse", self.kd, mi.ParamFlags.NonDifferentiable)
+            callback.put("specular", self.ks, mi.ParamFlags.NonDifferentiable)
 
-    def traverse(self, callback):
-        callback.put("diffuse", self.kd, mi.ParamFlags.NonDifferentiable)
-        callback.put("specular", self.ks, mi.ParamFlags.NonDifferentiable)
+        def parameters_changed(self, keys: list[str]) -> None:
+            pass
 
-    def parameters_changed(self, keys):
-        pass
+    class ModifiedPhong(_TwoLobes):
+        """Energy-normalised modified Phong: ``diffuse`` kd, ``specular`` ks, ``shininess`` s (>= 0)."""
 
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            kd, ks = _rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0)
+            self.kd, self.ks = mi.Color3f(*kd), mi.Color3f(*ks)
+            self.shininess = float(props.get("shininess", 1.0))
+            if self.shininess < 0:
+                raise ValueError(f"modphong: shininess must be >= 0, got {self.shininess}")
+            kd_mean, ks_mean = sum(kd) / 3.0, sum(ks) / 3.0
+            self.p_specular = ks_mean / (kd_mean + ks_mean) if kd_mean + ks_mean > 0 else 0.0
+            sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
+            self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
+            self.m_flags = self.m_components[0] | self.m_components[1]
 
-class ModifiedPhong(_TwoLobes):
-    """Energy-normalised modified Phong: ``diffuse`` kd, ``specular`` ks, ``shininess`` s (>= 0)."""
+        @staticmethod
+        def _frame_side(si: mi.SurfaceInteraction3f, wo: mi.Vector3f) -> tuple[mi.Vector3f, mi.Vector3f, mi.Bool]:
+            """Mirror the frame when the viewer is behind the surface (two-sided)."""
+            flip = si.wi.z < 0
+            wi = mi.Vector3f(si.wi.x, si.wi.y, dr.select(flip, -si.wi.z, si.wi.z))
+            wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
+            return wi, wo, flip
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        kd, ks = _rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0)
-        self.kd, self.ks = mi.Color3f(*kd), mi.Color3f(*ks)
-        self.shininess = float(props.get("shininess", 1.0))
-        if self.shininess < 0:
-            raise ValueError(f"modphong: shininess must be >= 0, got {self.shininess}")
-        kd_mean, ks_mean = sum(kd) / 3.0, sum(ks) / 3.0
-        self.p_specular = ks_mean / (kd_mean + ks_mean) if kd_mean + ks_mean > 0 else 0.0
-        sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
-        self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
-        self.m_flags = self.m_components[0] | self.m_components[1]
+        def _eval_pdf(self, wi: mi.Vector3f, wo: mi.Vector3f, active: mi.Bool | bool) -> tuple[mi.Spectrum, mi.Float]:
+            s = self.shininess
+            r = mi.Vector3f(-wi.x, -wi.y, wi.z)
+            cos_alpha = dr.maximum(dr.dot(r, wo), 0.0)
+            lobe = gl_power(cos_alpha, s)
+            valid = active & (wi.z > 0) & (wo.z > 0)
+            cos_o = dr.maximum(wo.z, 0.0)
+            f = self.kd * dr.inv_pi + self.ks * ((s + 2.0) * 0.5 * dr.inv_pi) * lobe
+            value = dr.select(valid, f * cos_o, 0.0)
+            pdf = (1.0 - self.p_specular) * cos_o * dr.inv_pi + self.p_specular * (s + 1.0) * 0.5 * dr.inv_pi * lobe
+            return value, dr.select(valid, pdf, 0.0)
 
-    @staticmethod
-    def _frame_side(si, wo):
-        """Mirror the frame when the viewer is behind the surface (two-sided)."""
-        flip = si.wi.z < 0
-        wi = mi.Vector3f(si.wi.x, si.wi.y, dr.select(flip, -si.wi.z, si.wi.z))
-        wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
-        return wi, wo, flip
+        def eval(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Spectrum:
+            wi, wo, _ = self._frame_side(si, wo)
+            return self._eval_pdf(wi, wo, active)[0]
 
-    def _eval_pdf(self, wi, wo, active):
-        s = self.shininess
-        r = mi.Vector3f(-wi.x, -wi.y, wi.z)
-        cos_alpha = dr.maximum(dr.dot(r, wo), 0.0)
-        lobe = _pow0(cos_alpha, s)
-        valid = active & (wi.z > 0) & (wo.z > 0)
-        cos_o = dr.maximum(wo.z, 0.0)
-        f = self.kd * dr.inv_pi + self.ks * ((s + 2.0) * 0.5 * dr.inv_pi) * lobe
-        value = dr.select(valid, f * cos_o, 0.0)
-        pdf = (1.0 - self.p_specular) * cos_o * dr.inv_pi + self.p_specular * (s + 1.0) * 0.5 * dr.inv_pi * lobe
-        return value, dr.select(valid, pdf, 0.0)
+        def pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Float:
+            wi, wo, _ = self._frame_side(si, wo)
+            return self._eval_pdf(wi, wo, active)[1]
 
-    def eval(self, ctx, si, wo, active=True):
-        wi, wo, _ = self._frame_side(si, wo)
-        return self._eval_pdf(wi, wo, active)[0]
+        def eval_pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> tuple[mi.Spectrum, mi.Float]:
+            wi, wo, _ = self._frame_side(si, wo)
+            return self._eval_pdf(wi, wo, active)
 
-    def pdf(self, ctx, si, wo, active=True):
-        wi, wo, _ = self._frame_side(si, wo)
-        return self._eval_pdf(wi, wo, active)[1]
+        def sample(
+            self,
+            ctx: mi.BSDFContext,
+            si: mi.SurfaceInteraction3f,
+            sample1: mi.Float,
+            sample2: mi.Point2f,
+            active: mi.Bool | bool = True,
+        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+            wi, _, flip = self._frame_side(si, mi.Vector3f(0.0, 0.0, 1.0))
+            s = self.shininess
+            pick_specular = sample1 < self.p_specular
+            wo_diffuse = mi.warp.square_to_cosine_hemisphere(sample2)
+            # Around the mirror direction r: cos(alpha) = u^(1/(s+1)), uniform azimuth.
+            cos_a = dr.power(dr.maximum(sample2.x, 1e-30), 1.0 / (s + 1.0))
+            sin_a = dr.safe_sqrt(1.0 - cos_a * cos_a)
+            phi = 2.0 * dr.pi * sample2.y
+            local = mi.Vector3f(sin_a * dr.cos(phi), sin_a * dr.sin(phi), cos_a)
+            wo_specular = mi.Frame3f(mi.Vector3f(-wi.x, -wi.y, wi.z)).to_world(local)
+            wo = dr.select(pick_specular, wo_specular, wo_diffuse)
+            value, pdf = self._eval_pdf(wi, wo, active)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_type = mi.UInt32(
+                dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
+            )
+            bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
+            ok = active & (pdf > 0)
+            return bs, mi.Spectrum(dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0))
 
-    def eval_pdf(self, ctx, si, wo, active=True):
-        wi, wo, _ = self._frame_side(si, wo)
-        return self._eval_pdf(wi, wo, active)
+        def to_string(self) -> str:
+            return f"ModifiedPhong[shininess={self.shininess}]"
 
-    def sample(self, ctx, si, sample1, sample2, active=True):
-        wi, _, flip = self._frame_side(si, mi.Vector3f(0.0, 0.0, 1.0))
-        s = self.shininess
-        pick_specular = sample1 < self.p_specular
-        wo_diffuse = mi.warp.square_to_cosine_hemisphere(sample2)
-        # Around the mirror direction r: cos(alpha) = u^(1/(s+1)), uniform azimuth.
-        cos_a = dr.power(dr.maximum(sample2.x, 1e-30), 1.0 / (s + 1.0))
-        sin_a = dr.safe_sqrt(1.0 - cos_a * cos_a)
-        phi = 2.0 * dr.pi * sample2.y
-        local = mi.Vector3f(sin_a * dr.cos(phi), sin_a * dr.sin(phi), cos_a)
-        wo_specular = mi.Frame3f(mi.Vector3f(-wi.x, -wi.y, wi.z)).to_world(local)
-        wo = dr.select(pick_specular, wo_specular, wo_diffuse)
-        value, pdf = self._eval_pdf(wi, wo, active)
-        bs = dr.zeros(mi.BSDFSample3f)
-        bs.wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
-        bs.pdf = pdf
-        bs.eta = 1.0
-        bs.sampled_type = mi.UInt32(
-            dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
-        )
-        bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
-        ok = active & (pdf > 0)
-        return bs, mi.Spectrum(dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0))
+    class GLExact(_TwoLobes):
+        """GL's lighting equation as a BRDF (see the module docstring); proof of equivalence only."""
 
-    def to_string(self):
-        return f"ModifiedPhong[shininess={self.shininess}]"
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            self.kd = mi.Color3f(*_rgb(props, "diffuse", 0.5))
+            self.ks = mi.Color3f(*_rgb(props, "specular", 0.0))
+            self.shininess = float(props.get("shininess", 0.0))
+            self.model = props.get("specular_model", "blinn")
+            if self.model not in ("blinn", "phong"):
+                raise ValueError(f"glexact: specular_model must be 'blinn' or 'phong', got {self.model!r}")
+            sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
+            self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
+            self.m_flags = self.m_components[0] | self.m_components[1]
 
+        def eval(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Spectrum:
+            wi = si.wi
+            n_dot_l = wo.z
+            if self.model == "blinn":
+                cos_spec = dr.normalize(wi + wo).z
+            else:
+                cos_spec = dr.dot(mi.Vector3f(-wo.x, -wo.y, wo.z), wi)
+            spec = gl_power(dr.maximum(cos_spec, 0.0), self.shininess)
+            lit = active & (n_dot_l > 0)  # GL's gate: no diffuse or highlight from behind
+            value = self.kd * (n_dot_l * dr.inv_pi) + self.ks * (spec * dr.inv_pi)
+            return dr.select(lit, value, 0.0)
 
-class GLExact(_TwoLobes):
-    """GL's lighting equation as a BRDF (see the module docstring); proof of equivalence only."""
+        def pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Float:
+            return dr.select(active & (wo.z > 0), wo.z * dr.inv_pi, 0.0)
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        self.kd = mi.Color3f(*_rgb(props, "diffuse", 0.5))
-        self.ks = mi.Color3f(*_rgb(props, "specular", 0.0))
-        self.shininess = float(props.get("shininess", 0.0))
-        self.model = props.get("specular_model", "blinn")
-        if self.model not in ("blinn", "phong"):
-            raise ValueError(f"glexact: specular_model must be 'blinn' or 'phong', got {self.model!r}")
-        sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
-        self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
-        self.m_flags = self.m_components[0] | self.m_components[1]
+        def eval_pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> tuple[mi.Spectrum, mi.Float]:
+            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
 
-    def eval(self, ctx, si, wo, active=True):
-        wi = si.wi
-        n_dot_l = wo.z
-        if self.model == "blinn":
-            cos_spec = dr.normalize(wi + wo).z
-        else:
-            cos_spec = dr.dot(mi.Vector3f(-wo.x, -wo.y, wo.z), wi)
-        spec = _pow0(dr.maximum(cos_spec, 0.0), self.shininess)
-        lit = active & (n_dot_l > 0)  # GL's gate: no diffuse or highlight from behind
-        value = self.kd * (n_dot_l * dr.inv_pi) + self.ks * (spec * dr.inv_pi)
-        return dr.select(lit, value, 0.0)
+        def sample(
+            self,
+            ctx: mi.BSDFContext,
+            si: mi.SurfaceInteraction3f,
+            sample1: mi.Float,
+            sample2: mi.Point2f,
+            active: mi.Bool | bool = True,
+        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+            wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            pdf = self.pdf(ctx, si, wo, active)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = wo
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_type = mi.UInt32(int(mi.BSDFFlags.DiffuseReflection))
+            bs.sampled_component = mi.UInt32(0)
+            ok = active & (pdf > 0)
+            return bs, mi.Spectrum(dr.select(ok, self.eval(ctx, si, wo, active) / dr.select(ok, pdf, 1.0), 0.0))
 
-    def pdf(self, ctx, si, wo, active=True):
-        return dr.select(active & (wo.z > 0), wo.z * dr.inv_pi, 0.0)
+        def to_string(self) -> str:
+            return f"GLExact[{self.model}, shininess={self.shininess}]"
 
-    def eval_pdf(self, ctx, si, wo, active=True):
-        return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
-
-    def sample(self, ctx, si, sample1, sample2, active=True):
-        wo = mi.warp.square_to_cosine_hemisphere(sample2)
-        pdf = self.pdf(ctx, si, wo, active)
-        bs = dr.zeros(mi.BSDFSample3f)
-        bs.wo = wo
-        bs.pdf = pdf
-        bs.eta = 1.0
-        bs.sampled_type = mi.UInt32(int(mi.BSDFFlags.DiffuseReflection))
-        bs.sampled_component = mi.UInt32(0)
-        ok = active & (pdf > 0)
-        return bs, mi.Spectrum(dr.select(ok, self.eval(ctx, si, wo, active) / dr.select(ok, pdf, 1.0), 0.0))
-
-    def to_string(self):
-        return f"GLExact[{self.model}, shininess={self.shininess}]"
+    return ModifiedPhong, GLExact
 
 
 def blinn_to_phong_exponent(shininess: float) -> float:
@@ -198,13 +225,13 @@ def blinn_to_phong_exponent(shininess: float) -> float:
     return shininess / 4.0
 
 
-_registered = False
+_registered_variants: set[str] = set()
 
 
 def register() -> None:
-    """Register ``modphong`` and ``glexact`` with Mitsuba (idempotent)."""
-    global _registered
-    if not _registered:
-        mi.register_bsdf("modphong", lambda props: ModifiedPhong(props))
-        mi.register_bsdf("glexact", lambda props: GLExact(props))
-        _registered = True
+    """Register ``modphong`` and ``glexact`` for the active Mitsuba variant (a no-op when done already for it)."""
+    if mi.variant() not in _registered_variants:
+        modified_phong, gl_exact = _bsdf_classes()
+        mi.register_bsdf("modphong", modified_phong)
+        mi.register_bsdf("glexact", gl_exact)
+        _registered_variants.add(mi.variant())

@@ -5,13 +5,16 @@ profile exactly (GL 2.1 section 2.14.1):
 
     I(w) = I0 * cos(a)^exponent   if cos(a) >= cos(cutoff),   0 otherwise,
 
-with a the angle between the emission direction w and the spot axis.  Its
-power is Phi = 2 pi I0 (1 - cos(cutoff)^(exponent + 1)) / (exponent + 1).
+with a the angle between the emission direction w and the spot axis and
+cos(cutoff) in float32, as GL stores it (``bench.glmath``).  Its power is
+Phi = 2 pi I0 (1 - cos(cutoff)^(exponent + 1)) / (exponent + 1).
 Mitsuba's built-in ``spot`` instead ramps linearly in angle from
 ``beam_width`` to ``cutoff_angle``; the two agree only for exponent 0 with
 beam_width = cutoff.
 
-Register once with ``register()`` (importing ``bench.physical`` does it).
+``register()`` registers it for the active variant, once per variant;
+``bench.physical.mapping.build_scene`` calls it, so a variant chosen after
+this module was imported gets the plugin too.
 """
 
 from __future__ import annotations
@@ -21,14 +24,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-
-def spot_profile(cos_angle, cos_cutoff: float, exponent: float):
-    """GL's spot factor for the cosine of the angle off the axis (0^0 = 1, hard cutoff)."""
-    c = dr.maximum(cos_angle, 0.0)
-    powered = dr.select(c > 0, dr.exp2(exponent * dr.log2(dr.maximum(c, 1e-38))), 0.0)
-    if exponent == 0:
-        powered = dr.ones(type(c), dr.width(c)) if dr.is_array_v(c) else 1.0
-    return dr.select(c >= cos_cutoff, powered, 0.0)
+from bench.glmath import spot_cutoff_cosine, spot_factor
 
 
 def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:
@@ -37,97 +33,117 @@ def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:
     return 2.0 * math.pi * intensity * (1.0 - c ** (exponent + 1.0)) / (exponent + 1.0)
 
 
-class GLSpot(mi.Emitter):
-    """Point light with GL's cos^exponent spot profile and hard cutoff.
+def _glspot_class() -> type:
+    """The ``glspot`` emitter class for the active variant (a Mitsuba class derives from one variant's base)."""
 
-    Properties: ``intensity`` (RGB peak radiant intensity, W/sr), ``to_world``
-    (position and axis: the light shines along local +z, as Mitsuba's spot),
-    ``cutoff_angle`` (degrees, (0, 90]), ``exponent`` (>= 0).
-    """
+    class GLSpot(mi.Emitter):
+        """Point light with GL's cos^exponent spot profile and hard cutoff.
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        self.m_flags = mi.EmitterFlags.DeltaPosition
-        intensity = props.get("intensity", [1.0, 1.0, 1.0])
-        self.intensity = mi.Color3f(float(intensity[0]), float(intensity[1]), float(intensity[2]))
-        to_world = props.get("to_world", mi.ScalarTransform4d())
-        # Apply the double-precision transform to double-precision points (a float vector would skip the translation).
-        p = to_world @ mi.ScalarPoint3d(0.0, 0.0, 0.0)
-        axis = dr.normalize(to_world @ mi.ScalarVector3d(0.0, 0.0, 1.0))
-        self.position = mi.Point3f(float(p[0]), float(p[1]), float(p[2]))
-        self.axis = mi.Vector3f(float(axis[0]), float(axis[1]), float(axis[2]))
-        self.cutoff_deg = float(props.get("cutoff_angle", 45.0))
-        self.exponent = float(props.get("exponent", 0.0))
-        if not 0.0 < self.cutoff_deg <= 90.0:
-            raise ValueError(f"glspot: cutoff_angle must be in (0, 90] degrees, got {self.cutoff_deg}")
-        if self.exponent < 0.0:
-            raise ValueError(f"glspot: exponent must be >= 0, got {self.exponent}")
-        self.cos_cutoff = math.cos(math.radians(self.cutoff_deg))  # once, at construction
+        Properties: ``intensity`` (RGB peak radiant intensity, W/sr), ``to_world``
+        (position and axis: the light shines along local +z, as Mitsuba's spot),
+        ``cutoff_angle`` (degrees, (0, 90]), ``exponent`` (>= 0).
+        """
 
-    def falloff(self, direction: mi.Vector3f) -> mi.Float:
-        """Spot factor for a unit emission direction (world space)."""
-        return spot_profile(dr.dot(direction, self.axis), self.cos_cutoff, self.exponent)
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            self.m_flags = mi.EmitterFlags.DeltaPosition
+            intensity = props.get("intensity", [1.0, 1.0, 1.0])
+            self.intensity = mi.Color3f(float(intensity[0]), float(intensity[1]), float(intensity[2]))
+            to_world = props.get("to_world", mi.ScalarTransform4d())
+            # Apply the double-precision transform to double-precision points
+            # (a float vector would skip the translation).
+            p = to_world @ mi.ScalarPoint3d(0.0, 0.0, 0.0)
+            axis = dr.normalize(to_world @ mi.ScalarVector3d(0.0, 0.0, 1.0))
+            self.position = mi.Point3f(float(p[0]), float(p[1]), float(p[2]))
+            self.axis = mi.Vector3f(float(axis[0]), float(axis[1]), float(axis[2]))
+            self.cutoff_deg = float(props.get("cutoff_angle", 45.0))
+            self.exponent = float(props.get("exponent", 0.0))
+            if not 0.0 < self.cutoff_deg <= 90.0:
+                raise ValueError(f"glspot: cutoff_angle must be in (0, 90] degrees, got {self.cutoff_deg}")
+            if self.exponent < 0.0:
+                raise ValueError(f"glspot: exponent must be >= 0, got {self.exponent}")
+            self.cos_cutoff = spot_cutoff_cosine(self.cutoff_deg)  # once, at construction
 
-    def sample_direction(self, it, sample, active=True):
-        to_light = self.position - it.p
-        dist2 = dr.squared_norm(to_light)
-        dist = dr.sqrt(dist2)
-        d = to_light / dist
-        ds = dr.zeros(mi.DirectionSample3f)
-        ds.p = self.position
-        ds.n = mi.Normal3f(0.0)
-        ds.uv = mi.Point2f(0.0)
-        ds.time = it.time
-        ds.pdf = mi.Float(1.0)
-        ds.delta = mi.Bool(True)
-        ds.emitter = mi.EmitterPtr(self)
-        ds.d = d
-        ds.dist = dist
-        weight = self.intensity * (self.falloff(-d) / dist2)
-        return ds, mi.Spectrum(dr.select(active, weight, 0.0))
+        def falloff(self, direction: mi.Vector3f) -> mi.Float:
+            """Spot factor for a unit emission direction (world space)."""
+            return spot_factor(dr.dot(direction, self.axis), self.cos_cutoff, self.exponent)
 
-    def pdf_direction(self, it, ds, active=True):
-        return mi.Float(0.0)
+        def sample_direction(
+            self, it: mi.Interaction3f, sample: mi.Point2f, active: mi.Bool | bool = True
+        ) -> tuple[mi.DirectionSample3f, mi.Spectrum]:
+            to_light = self.position - it.p
+            dist2 = dr.squared_norm(to_light)
+            dist = dr.sqrt(dist2)
+            d = to_light / dist
+            ds = dr.zeros(mi.DirectionSample3f)
+            ds.p = self.position
+            ds.n = mi.Normal3f(0.0)
+            ds.uv = mi.Point2f(0.0)
+            ds.time = it.time
+            ds.pdf = mi.Float(1.0)
+            ds.delta = mi.Bool(True)
+            ds.emitter = mi.EmitterPtr(self)
+            ds.d = d
+            ds.dist = dist
+            weight = self.intensity * (self.falloff(-d) / dist2)
+            return ds, mi.Spectrum(dr.select(active, weight, 0.0))
 
-    def eval_direction(self, it, ds, active=True):
-        return mi.Spectrum(dr.select(active, self.intensity * (self.falloff(-ds.d) / dr.square(ds.dist)), 0.0))
+        def pdf_direction(
+            self, it: mi.Interaction3f, ds: mi.DirectionSample3f, active: mi.Bool | bool = True
+        ) -> mi.Float:
+            return mi.Float(0.0)
 
-    def sample_position(self, time, sample, active=True):
-        ps = dr.zeros(mi.PositionSample3f)
-        ps.p = self.position
-        ps.time = time
-        ps.pdf = mi.Float(1.0)
-        ps.delta = mi.Bool(True)
-        return ps, mi.Float(1.0)
+        def eval_direction(
+            self, it: mi.Interaction3f, ds: mi.DirectionSample3f, active: mi.Bool | bool = True
+        ) -> mi.Spectrum:
+            return mi.Spectrum(dr.select(active, self.intensity * (self.falloff(-ds.d) / dr.square(ds.dist)), 0.0))
 
-    def pdf_position(self, ps, active=True):
-        return mi.Float(0.0)
+        def sample_position(
+            self, time: mi.Float, sample: mi.Point2f, active: mi.Bool | bool = True
+        ) -> tuple[mi.PositionSample3f, mi.Float]:
+            ps = dr.zeros(mi.PositionSample3f)
+            ps.p = self.position
+            ps.time = time
+            ps.pdf = mi.Float(1.0)
+            ps.delta = mi.Bool(True)
+            return ps, mi.Float(1.0)
 
-    def eval(self, si, active=True):
-        return mi.Spectrum(0.0)  # a delta light is never hit by a ray
+        def pdf_position(self, ps: mi.PositionSample3f, active: mi.Bool | bool = True) -> mi.Float:
+            return mi.Float(0.0)
 
-    def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        raise NotImplementedError("glspot: light tracing (sample_ray) is not supported; use the 'path' integrator")
+        def eval(self, si: mi.SurfaceInteraction3f, active: mi.Bool | bool = True) -> mi.Spectrum:
+            return mi.Spectrum(0.0)  # a delta light is never hit by a ray
 
-    def bbox(self):
-        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(dr.slice(self.position)))
+        def sample_ray(
+            self,
+            time: mi.Float,
+            sample1: mi.Float,
+            sample2: mi.Point2f,
+            sample3: mi.Point2f,
+            active: mi.Bool | bool = True,
+        ) -> tuple[mi.Ray3f, mi.Spectrum]:
+            raise NotImplementedError("glspot: light tracing (sample_ray) is not supported; use the 'path' integrator")
 
-    def traverse(self, callback):
-        callback.put("intensity", self.intensity, mi.ParamFlags.NonDifferentiable)
+        def bbox(self) -> mi.ScalarBoundingBox3f:
+            return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(dr.slice(self.position)))
 
-    def parameters_changed(self, keys):
-        pass
+        def traverse(self, callback: mi.TraversalCallback) -> None:
+            callback.put("intensity", self.intensity, mi.ParamFlags.NonDifferentiable)
 
-    def to_string(self):
-        return f"GLSpot[cutoff={self.cutoff_deg}, exponent={self.exponent}]"
+        def parameters_changed(self, keys: list[str]) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return f"GLSpot[cutoff={self.cutoff_deg}, exponent={self.exponent}]"
+
+    return GLSpot
 
 
-_registered = False
+_registered_variants: set[str] = set()
 
 
 def register() -> None:
-    """Register ``glspot`` with Mitsuba (for the active variant; idempotent)."""
-    global _registered
-    if not _registered:
-        mi.register_emitter("glspot", lambda props: GLSpot(props))
-        _registered = True
+    """Register ``glspot`` for the active Mitsuba variant (a no-op when done already for it)."""
+    if mi.variant() not in _registered_variants:
+        mi.register_emitter("glspot", _glspot_class())
+        _registered_variants.add(mi.variant())

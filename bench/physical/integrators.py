@@ -5,6 +5,9 @@ surface's BSDF, with or without the shadow test (``shadows``).  GL has no
 shadows, so the error ladder needs a physical render with everything but
 visibility; Mitsuba's ``path`` and ``direct`` always test it.  With a single
 delta light in the scene the result is exact at one sample per pixel.
+
+``register()`` registers it for the active variant, once per variant
+(``bench.physical.mapping.build_scene`` calls it).
 """
 
 from __future__ import annotations
@@ -13,34 +16,45 @@ import drjit as dr
 import mitsuba as mi
 
 
-class GLDirect(mi.SamplingIntegrator):
-    """Direct illumination from the scene's emitters, optionally unshadowed."""
+def _gldirect_class() -> type:
+    """The ``gldirect`` integrator class for the active variant (a Mitsuba class derives from one variant's base)."""
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        self.shadows = bool(props.get("shadows", True))
+    class GLDirect(mi.SamplingIntegrator):
+        """Direct illumination from the scene's emitters, optionally unshadowed."""
 
-    def sample(self, scene, sampler, ray, medium=None, active=True):
-        si = scene.ray_intersect(mi.Ray3f(ray), active)
-        valid = active & si.is_valid()
-        bsdf = si.bsdf(ray)
-        ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(valid), self.shadows, valid)
-        value = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), valid & (ds.pdf != 0)) * em_weight
-        return mi.Spectrum(dr.select(valid, value, 0.0)), valid, []
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            self.shadows = bool(props.get("shadows", True))
 
-    def aov_names(self):
-        return []
+        def sample(
+            self,
+            scene: mi.Scene,
+            sampler: mi.Sampler,
+            ray: mi.RayDifferential3f,
+            medium: mi.Medium | None = None,
+            active: mi.Bool | bool = True,
+        ) -> tuple[mi.Spectrum, mi.Bool, list[mi.Float]]:
+            si = scene.ray_intersect(mi.Ray3f(ray), active)
+            valid = active & si.is_valid()
+            bsdf = si.bsdf(ray)
+            ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(valid), self.shadows, valid)
+            value = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), valid & (ds.pdf != 0)) * em_weight
+            return mi.Spectrum(dr.select(valid, value, 0.0)), valid, []
 
-    def to_string(self):
-        return f"GLDirect[shadows={self.shadows}]"
+        def aov_names(self) -> list[str]:
+            return []
+
+        def to_string(self) -> str:
+            return f"GLDirect[shadows={self.shadows}]"
+
+    return GLDirect
 
 
-_registered = False
+_registered_variants: set[str] = set()
 
 
 def register() -> None:
-    """Register ``gldirect`` with Mitsuba (idempotent)."""
-    global _registered
-    if not _registered:
-        mi.register_integrator("gldirect", lambda props: GLDirect(props))
-        _registered = True
+    """Register ``gldirect`` for the active Mitsuba variant (a no-op when done already for it)."""
+    if mi.variant() not in _registered_variants:
+        mi.register_integrator("gldirect", _gldirect_class())
+        _registered_variants.add(mi.variant())

@@ -56,7 +56,8 @@ from dataclasses import dataclass
 import mitsuba as mi
 import numpy as np
 
-from bench.physical import bsdfs
+from bench.glmath import spot_cosine, spot_cutoff_cosine, spot_factor
+from bench.physical import bsdfs, emitters, integrators
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import mitsuba_mesh
 from bench.scene.model import Light, LightModel, Material, Scene
@@ -87,6 +88,17 @@ class PhysicalOptions:
             raise ValueError(f"max_depth: must be >= 2, got {self.max_depth}")
 
 
+def register_plugins() -> None:
+    """Register the testbench's Mitsuba plugins (glspot, modphong, glexact, gldirect) for the active variant.
+
+    Once per variant; ``build_scene`` calls it, so the variant active when a
+    scene is built has them whenever ``bench.physical`` was imported.
+    """
+    emitters.register()
+    bsdfs.register()
+    integrators.register()
+
+
 def _rgb(c: Sequence[float], scale: float = 1.0) -> list[float]:
     return [float(c[0]) * scale, float(c[1]) * scale, float(c[2]) * scale]
 
@@ -103,8 +115,8 @@ def light_emitter(light: Light, colour: Sequence[float], spot: str = "gl") -> di
         towards = np.array([x, y, z]) / np.linalg.norm([x, y, z])
         if light.is_spot:
             # GL applies the spot to directional lights too: a constant factor, as VP is the same everywhere.
-            c = max(float(np.dot(-towards, axis)), 0.0)
-            factor = c**light.spot_exponent if c >= math.cos(math.radians(light.spot_cutoff)) else 0.0
+            cos_spot = float(spot_cosine(towards, light.spot_direction))
+            factor = spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent)
             value = [v * factor for v in value]
             if factor == 0.0:
                 return None
@@ -192,7 +204,8 @@ def build_scene(
     options: PhysicalOptions = PhysicalOptions(),
 ) -> mi.Scene:
     """A Mitsuba scene of ``scene``'s meshes with the given emitters and BSDF part."""
-    d: dict = {"type": "scene"}
+    register_plugins()
+    scene_dict: dict = {"type": "scene"}
     for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
         bsdf = material_bsdf(shape.material, scene.light_model, part, options.bsdf)
         if shape.back_material is not None and scene.light_model.two_side and options.bsdf == "modphong":
@@ -200,18 +213,18 @@ def build_scene(
             back = material_bsdf(shape.back_material, scene.light_model, part, options.bsdf)
             bsdf = {"type": "twosided", "front": bsdf, "back": back}
         bsdf = mi.load_dict(bsdf)
-        emitter = None
-        e = _rgb(shape.material.emission)
-        if emission and max(e) > 0:
-            emitter = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": e}})
-        d[f"shape_{i:04d}"] = mitsuba_mesh(mesh, f"shape_{i:04d}", bsdf, emitter)
+        area = None
+        radiance = _rgb(shape.material.emission)
+        if emission and max(radiance) > 0:
+            area = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": radiance}})
+        scene_dict[f"shape_{i:04d}"] = mitsuba_mesh(mesh, f"shape_{i:04d}", bsdf, area)
     for i, (light, colour) in enumerate(lights):
-        em = light_emitter(light, colour, options.spot)
-        if em is not None:
-            d[f"light_{i:02d}"] = em
+        emitter = light_emitter(light, colour, options.spot)
+        if emitter is not None:
+            scene_dict[f"light_{i:02d}"] = emitter
     if environment is not None and max(_rgb(environment)) > 0:
-        d["environment"] = {"type": "constant", "radiance": {"type": "rgb", "value": _rgb(environment)}}
-    return mi.load_dict(d)
+        scene_dict["environment"] = {"type": "constant", "radiance": {"type": "rgb", "value": _rgb(environment)}}
+    return mi.load_dict(scene_dict)
 
 
 def equivalent_gl_scene(scene: Scene, keep_attenuation: bool = False) -> Scene:

@@ -27,7 +27,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from bench.physical.mapping import PhysicalOptions, build_scene
+from bench.physical.mapping import PhysicalOptions, build_scene, register_plugins
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import pixel_rays, scene_meshes
 from bench.scene.model import Scene
@@ -120,6 +120,7 @@ def render_direct_lights(
     Exact: one light at a time, one sample per pixel centre.  With shadows it is
     Mitsuba's ``path`` tracer at depth 2; without, ``gldirect`` (GL has no shadows).
     """
+    register_plugins()  # gldirect is loaded before the first build_scene below
     integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
     width, height = scene.camera.resolution
     mean = np.zeros((height, width, 3))
