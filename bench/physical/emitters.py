@@ -28,8 +28,8 @@ from bench.glmath import spot_cutoff_cosine, spot_factor
 
 
 def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:
-    """Closed-form power [W] of a GL spot of peak intensity ``intensity`` [W/sr]."""
-    c = math.cos(math.radians(cutoff_deg))
+    """Closed-form power [W] of a GL spot of peak intensity ``intensity`` [W/sr] (the cutoff cosine as glspot's)."""
+    c = spot_cutoff_cosine(cutoff_deg)
     return 2.0 * math.pi * intensity * (1.0 - c ** (exponent + 1.0)) / (exponent + 1.0)
 
 
