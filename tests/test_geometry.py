@@ -312,17 +312,17 @@ def test_teapot_handle_touching_body_does_not_share_normal(teapot):
 
 def test_teapot_detects_a_patch_with_reversed_parametrisation(monkeypatch, teapot):
     # Swapping u and v of one patch reverses its Su x Sv: the orientation check must flip it back.
-    original = teapot_patches._teapot_control_points()
+    original = teapot_patches.control_points()
     swapped = original.copy()
     swapped[5] = original[5].transpose(1, 0, 2)
     swapped[17] = original[17].transpose(1, 0, 2)
-    monkeypatch.setattr(teapot_patches, "_teapot_control_points", lambda: swapped)
-    teapot_patches._teapot_patch_flips.cache_clear()
+    monkeypatch.setattr(teapot_patches, "control_points", lambda: swapped)
+    teapot_patches.patch_flips.cache_clear()
     try:
-        flips = teapot_patches._teapot_patch_flips()
+        flips = teapot_patches.patch_flips()
         mesh = tessellate(Shape("teapot"))
     finally:
-        teapot_patches._teapot_patch_flips.cache_clear()
+        teapot_patches.patch_flips.cache_clear()
     assert not flips[5] and not flips[17] and flips.sum() == 30
     assert_consistently_oriented(mesh.faces, closed=False)
     assert signed_volume(mesh, (0, 2.4, 0)) == pytest.approx(signed_volume(teapot, (0, 2.4, 0)), rel=1e-9)

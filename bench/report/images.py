@@ -39,7 +39,7 @@ def png_data_uri(rgb: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(png_bytes(rgb)).decode("ascii")
 
 
-def _as_rgb(arr: Any) -> np.ndarray | None:
+def as_rgb(arr: Any) -> np.ndarray | None:
     """An (H, W, 3) float32 array from (H, W), (H, W, 1) or (H, W, >=3) data; None if it is none of these."""
     try:
         a = np.asarray(arr, dtype=np.float32)
@@ -57,7 +57,7 @@ def framebuffer_bytes(rgb: np.ndarray) -> np.ndarray:
     return np.round(np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def _shrink(rgb: np.ndarray, largest: int) -> np.ndarray:
+def shrink(rgb: np.ndarray, largest: int) -> np.ndarray:
     """Box-filter an image down by an integer factor so that its larger side is at most ``largest``."""
     k = math.ceil(max(rgb.shape[:2]) / largest)
     if k <= 1:

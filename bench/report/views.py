@@ -11,13 +11,13 @@ from urllib.parse import quote
 from bench.report.charts import falloff_charts, ladder_chart
 from bench.report.format import NA, compact, fmt, fmt_pm, number, script_json, shown
 from bench.report.images import (
-    _as_rgb,
-    _shrink,
+    as_rgb,
     error_maps,
     flip_error_map,
     framebuffer_bytes,
     pack_floats,
     png_data_uri,
+    shrink,
 )
 from bench.results import Results, SceneResult
 from bench.results.model import EquivalenceResult, FalloffAnalysis, Measured, SceneParameters, TermMetrics
@@ -182,14 +182,14 @@ def parameter_tables(params: SceneParameters) -> list[dict[str, Any]]:
 
 def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per term: which panels to show and their error maps; and the float data for the page's script."""
-    flip = _as_rgb(imgs.get("flip.total"))  # (H, W) data comes back as three equal channels
+    flip = as_rgb(imgs.get("flip.total"))  # (H, W) data comes back as three equal channels
     flip_arr = None if flip is None else flip[..., 0]
     views, data = [], {"terms": {}, "flip": pack_floats(flip_arr) if flip_arr is not None else None}
     for term in _image_terms(imgs):
-        gl, phys = _as_rgb(imgs.get(f"gl.{term}")), _as_rgb(imgs.get(f"phys.{term}"))
-        stderr = _as_rgb(imgs.get(f"phys.{term}.stderr"))
+        gl, phys = as_rgb(imgs.get(f"gl.{term}")), as_rgb(imgs.get(f"phys.{term}"))
+        stderr = as_rgb(imgs.get(f"phys.{term}.stderr"))
         same = gl is not None and phys is not None and gl.shape == phys.shape
-        signed = _as_rgb(imgs.get(f"signed.{term}"))
+        signed = as_rgb(imgs.get(f"signed.{term}"))
         if signed is None and same:
             signed = gl - phys
         maps = list(error_maps(signed)) if signed is not None else []
@@ -228,8 +228,8 @@ def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, 
     """One scene's card on the index page."""
     thumbs = {}
     for side in ("gl", "phys"):
-        rgb = _as_rgb(imgs.get(f"{side}.total"))
-        thumbs[side] = png_data_uri(framebuffer_bytes(_shrink(rgb, THUMB_PX))) if rgb is not None else None
+        rgb = as_rgb(imgs.get(f"{side}.total"))
+        thumbs[side] = png_data_uri(framebuffer_bytes(shrink(rgb, THUMB_PX))) if rgb is not None else None
     return {
         "href": quote(folder) + "/index.html",
         "stem": scene.stem,

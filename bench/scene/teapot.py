@@ -17,7 +17,7 @@ from bench.scene.mesh import AREA_EPSILON, degenerate, face_normals, size, split
 
 
 @cache
-def _teapot_control_points() -> np.ndarray:
+def control_points() -> np.ndarray:
     """The 32 patches' 4x4 control points (32, 4, 4, 3), already turned y up."""
     text = (resources.files("bench.scene") / "data" / "teapot.json").read_text(encoding="utf-8")
     data = json.loads(text)
@@ -43,7 +43,7 @@ def _patch_grids(n: int, flip: np.ndarray | None = None) -> tuple[np.ndarray, np
     A grid triangle (i, j), (i+1, j), (i+1, j+1) winds around Su x Sv; the
     patches in ``flip`` get the opposite winding and negated normals.
     """
-    control = _teapot_control_points()
+    control = control_points()
     count = len(control)
     basis, deriv = _bernstein(np.linspace(0.0, 1.0, n + 1))
     points = np.einsum("ui,vj,pijk->puvk", basis, basis, control)
@@ -62,7 +62,7 @@ def _patch_grids(n: int, flip: np.ndarray | None = None) -> tuple[np.ndarray, np
 
 def teapot(subdivisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The welded teapot: positions, outward faces and analytic normals (NaN where singular)."""
-    points, normals, grid_faces = _patch_grids(subdivisions, _teapot_patch_flips())
+    points, normals, grid_faces = _patch_grids(subdivisions, patch_flips())
     grid_faces = grid_faces.reshape(-1, 3)
     positions, faces, _ = weld(points, grid_faces)
     keep = ~degenerate(positions, faces)  # the collapsed rows at the knob top and the bottom centre
@@ -84,7 +84,7 @@ def teapot(subdivisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @cache
-def _teapot_patch_flips() -> np.ndarray:
+def patch_flips() -> np.ndarray:
     """Which teapot patches must have their winding reversed so that all face outwards.
 
     Found in ``data/teapot.json``: with a grid triangle winding around Su x Sv
