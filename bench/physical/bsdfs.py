@@ -28,8 +28,8 @@ Kd L cos(theta_o) / d^2 + Ks L (n . h)^s / d^2: the GL terms with
 attenuation 1/d^2 and a local viewer.  It is neither reciprocal nor energy
 conserving, which is the point of the comparison.
 
-``register()`` registers both for the active variant, once per variant
-(``bench.physical.mapping.build_scene`` calls it).
+``bsdf_classes()`` makes both for the active variant;
+``bench.physical.mapping.register_plugins`` registers them.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def _rgb(props: mi.Properties, key: str, default: float) -> list[float]:
     return [float(v[0]), float(v[1]), float(v[2])]
 
 
-def _bsdf_classes() -> tuple[type, type]:
+def bsdf_classes() -> tuple[type, type]:
     """(ModifiedPhong, GLExact) for the active variant (a Mitsuba class derives from one variant's base)."""
 
     class _TwoLobes(mi.BSDF):
@@ -223,15 +223,3 @@ def blinn_to_phong_exponent(shininess: float) -> float:
     second order, so (n . h)^s ~ (r . v)^(s / 4).
     """
     return shininess / 4.0
-
-
-_registered_variants: set[str] = set()
-
-
-def register() -> None:
-    """Register ``modphong`` and ``glexact`` for the active Mitsuba variant (a no-op when done already for it)."""
-    if mi.variant() not in _registered_variants:
-        modified_phong, gl_exact = _bsdf_classes()
-        mi.register_bsdf("modphong", modified_phong)
-        mi.register_bsdf("glexact", gl_exact)
-        _registered_variants.add(mi.variant())

@@ -12,9 +12,8 @@ Mitsuba's built-in ``spot`` instead ramps linearly in angle from
 ``beam_width`` to ``cutoff_angle``; the two agree only for exponent 0 with
 beam_width = cutoff.
 
-``register()`` registers it for the active variant, once per variant;
-``bench.physical.mapping.build_scene`` calls it, so a variant chosen after
-this module was imported gets the plugin too.
+``glspot_class()`` makes it for the active variant;
+``bench.physical.mapping.register_plugins`` registers it.
 """
 
 from __future__ import annotations
@@ -33,7 +32,7 @@ def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:
     return 2.0 * math.pi * intensity * (1.0 - c ** (exponent + 1.0)) / (exponent + 1.0)
 
 
-def _glspot_class() -> type:
+def glspot_class() -> type:
     """The ``glspot`` emitter class for the active variant (a Mitsuba class derives from one variant's base)."""
 
     class GLSpot(mi.Emitter):
@@ -137,13 +136,3 @@ def _glspot_class() -> type:
             return f"GLSpot[cutoff={self.cutoff_deg}, exponent={self.exponent}]"
 
     return GLSpot
-
-
-_registered_variants: set[str] = set()
-
-
-def register() -> None:
-    """Register ``glspot`` for the active Mitsuba variant (a no-op when done already for it)."""
-    if mi.variant() not in _registered_variants:
-        mi.register_emitter("glspot", _glspot_class())
-        _registered_variants.add(mi.variant())

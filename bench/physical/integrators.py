@@ -6,8 +6,8 @@ shadows, so the error ladder needs a physical render with everything but
 visibility; Mitsuba's ``path`` and ``direct`` always test it.  With a single
 delta light in the scene the result is exact at one sample per pixel.
 
-``register()`` registers it for the active variant, once per variant
-(``bench.physical.mapping.build_scene`` calls it).
+``gldirect_class()`` makes it for the active variant;
+``bench.physical.mapping.register_plugins`` registers it.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import drjit as dr
 import mitsuba as mi
 
 
-def _gldirect_class() -> type:
+def gldirect_class() -> type:
     """The ``gldirect`` integrator class for the active variant (a Mitsuba class derives from one variant's base)."""
 
     class GLDirect(mi.SamplingIntegrator):
@@ -48,13 +48,3 @@ def _gldirect_class() -> type:
             return f"GLDirect[shadows={self.shadows}]"
 
     return GLDirect
-
-
-_registered_variants: set[str] = set()
-
-
-def register() -> None:
-    """Register ``gldirect`` for the active Mitsuba variant (a no-op when done already for it)."""
-    if mi.variant() not in _registered_variants:
-        mi.register_integrator("gldirect", _gldirect_class())
-        _registered_variants.add(mi.variant())

@@ -88,15 +88,25 @@ class PhysicalOptions:
             raise ValueError(f"max_depth: must be >= 2, got {self.max_depth}")
 
 
+_registered_variants: set[str] = set()
+
+
 def register_plugins() -> None:
     """Register the testbench's Mitsuba plugins (glspot, modphong, glexact, gldirect) for the active variant.
 
-    Once per variant; ``build_scene`` calls it, so the variant active when a
-    scene is built has them whenever ``bench.physical`` was imported.
+    A plugin class derives from one variant's base classes, so each variant
+    gets its own, once; ``build_scene`` calls this, so the variant active when
+    a scene is built has them, whenever ``bench.physical`` was imported.
     """
-    emitters.register()
-    bsdfs.register()
-    integrators.register()
+    variant = mi.variant()
+    if variant in _registered_variants:
+        return
+    mi.register_emitter("glspot", emitters.glspot_class())
+    modified_phong, gl_exact = bsdfs.bsdf_classes()
+    mi.register_bsdf("modphong", modified_phong)
+    mi.register_bsdf("glexact", gl_exact)
+    mi.register_integrator("gldirect", integrators.gldirect_class())
+    _registered_variants.add(variant)
 
 
 def _rgb(c: Sequence[float], scale: float = 1.0) -> list[float]:
