@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
 
         if args.variant:
-            bench.use_variant(args.variant)  # before any module that defines Mitsuba plugins is imported
+            bench.use_variant(args.variant)  # before anything renders (plugins register per variant)
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
         print(f"run-bench: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

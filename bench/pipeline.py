@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from bench.compare import compare_terms
-from bench.compare.falloff import analyse_light, measured_exponent
+from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.files import replace_dir
-from bench.gl import GBuffer, render_gbuffer, shade_image
+from bench.gl import render_gbuffer, shade_image
 from bench.io import references
 from bench.io.exr import exr_layers, write_exr, write_png
 from bench.io.references import rounding_allowance
@@ -48,19 +48,6 @@ class SceneRun:
     gl: dict[str, np.ndarray]
     physical: dict[str, Estimate]
     allowance: dict[str, np.ndarray] | None = None  # rounding_allowance, when asked for
-
-
-def measured_falloff(light, gb: GBuffer, gl_diffuse: np.ndarray, phys_diffuse: np.ndarray) -> dict | None:
-    """Falloff exponents fitted to the rendered diffuse images (log-log, cosine from the G-buffer divided out)."""
-    hit = gb.hit
-    l_dir, d = light.towards(gb.position[hit])
-    cos = np.einsum("nk,nk->n", gb.normal[hit], l_dir)
-    try:
-        p_phys, se_phys = measured_exponent(phys_diffuse[hit].mean(axis=1), d, cos)
-        p_gl, se_gl = measured_exponent(gl_diffuse[hit].mean(axis=1), d, cos)
-    except ValueError:
-        return None
-    return {"physical_exponent": p_phys, "physical_stderr": se_phys, "gl_exponent": p_gl, "gl_stderr": se_gl}
 
 
 def run_scene(
@@ -108,7 +95,9 @@ def run_scene(
             analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
             if analysis is not None:
                 if len(scene.lights) == 1:  # the diffuse images are this light's alone: measure the falloff too
-                    analysis["measured"] = measured_falloff(light, gb, gl["diffuse"], physical["diffuse"].mean)
+                    analysis["measured"] = measured_falloff(
+                        light, gb.position[hit], gb.normal[hit], gl["diffuse"][hit], physical["diffuse"].mean[hit]
+                    )
                 falloff.append(analysis)
         step("error ladder")
         ladder = error_ladder(scene, gb, meshes, physical, options)

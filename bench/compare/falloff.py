@@ -166,3 +166,21 @@ def measured_exponent(radiance: np.ndarray, distance: np.ndarray, cos_theta: np.
     sigma2 = float(resid @ resid) / (x.size - 2)
     se = math.sqrt(sigma2 / float(np.sum((x - x.mean()) ** 2)))
     return float(-coef[1]), se
+
+
+def measured_falloff(
+    light: Light, position: np.ndarray, normal: np.ndarray, gl_diffuse: np.ndarray, physical_diffuse: np.ndarray
+) -> dict | None:
+    """Falloff exponents of one light's rendered diffuse images, GL's and the path tracer's (None if too few pixels).
+
+    ``position``, ``normal``: (N, 3) surface points (world space) the images
+    show at those N pixels, (N, 3) RGB; the cosine to the light is divided out.
+    """
+    l_dir, d = light.towards(position)
+    cos = np.einsum("nk,nk->n", normal, l_dir)
+    try:
+        p_phys, se_phys = measured_exponent(physical_diffuse.mean(axis=1), d, cos)
+        p_gl, se_gl = measured_exponent(gl_diffuse.mean(axis=1), d, cos)
+    except ValueError:
+        return None
+    return {"physical_exponent": p_phys, "physical_stderr": se_phys, "gl_exponent": p_gl, "gl_stderr": se_gl}
