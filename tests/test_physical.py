@@ -276,10 +276,10 @@ for bsdf in ("modphong", "glexact"):
 """
 
 
-@pytest.mark.skipif("scalar_rgb" not in mi.variants(), reason="needs Mitsuba's scalar_rgb variant")
 def test_plugins_follow_a_variant_chosen_after_import():
     # bench.physical imported under one variant, then another chosen: building a scene registers glspot, modphong
     # and glexact for the variant now active.  In a fresh interpreter, so this process keeps its variant.
+    assert "scalar_rgb" in mi.variants()  # every Mitsuba wheel ships it
     proc = subprocess.run([sys.executable, "-c", VARIANT_SWITCH], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "ModifiedPhong" in proc.stdout and "GLExact" in proc.stdout
