@@ -106,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Benchmark the GL kernel against NumPy and Mesa, and the Mitsuba renders; "
         "write perf.json and perf.svg.",
     )
-    p.add_argument("--quick", action="store_true", help="small sizes and few repeats (a smoke test, ~20 s)")
+    p.add_argument("--quick", action="store_true", help="small sizes and few repeats (a smoke test, a few seconds)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout (tables go to stderr)")
     p.add_argument("--cold-start-child", nargs=2, type=int, metavar=("N", "LIGHTS"), help=argparse.SUPPRESS)

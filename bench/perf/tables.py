@@ -151,7 +151,8 @@ def physical_table(physical: list[dict]) -> Table:
     """Path-traced samples per second per scene, the testbench's plugins against Mitsuba's own."""
     columns = ("scene", "pixels x spp", "custom first s", "custom", "builtin first s", "builtin",
                "custom/builtin", "peak MiB")  # fmt: skip
-    t = _table("Physical: full path-traced total (max_depth 16), M samples / s", columns)
+    depths = sorted({r["max_depth"] for r in physical})
+    t = _table(f"Physical: full path-traced total (max_depth {', '.join(map(str, depths))}), M samples / s", columns)
     for r in physical:
         c, b = r["custom"], r["builtin"]
         peak = max((v for v in (c["peak_mib"], b["peak_mib"]) if v is not None), default=None)
