@@ -80,7 +80,7 @@ def run_scene(
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)
 
     images = exr_layers(gl, physical)
-    rounding = rounding_allowance(scene, meshes, gb, physical) if allowance else None
+    rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
     metrics, falloff, ladder, withheld = None, [], None, None
     if equivalence.passed:
         step("comparison")
@@ -135,10 +135,11 @@ def run_scene(
 # A run: several scenes, their files, their references
 
 
-def exr_attributes(run: SceneRun, spp: int, seed: int, variant: str, software: dict[str, str]) -> dict[str, str | int]:
+def exr_attributes(run: SceneRun, results: Results) -> dict[str, str | int]:
     """The provenance in a scene's EXR header: scene hash, spp, seed, variant and software versions."""
-    versions = {f"version_{k}": v for k, v in software.items() if k != "variant"}
-    return {"scene_hash": run.result.scene_hash, "spp": spp, "seed": seed, "variant": variant, **versions}
+    s = results.settings
+    versions = {f"version_{k}": v for k, v in results.software.items() if k != "variant"}
+    return {"scene_hash": run.result.scene_hash, "spp": s.spp, "seed": s.seed, "variant": s.variant, **versions}
 
 
 def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
@@ -148,15 +149,13 @@ def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
     report page), then ``results.json`` and ``index.html``; the report shows
     the benchmarks when ``out`` holds a ``perf.json`` (and ``perf.svg``).
     """
-    spp, seed, variant = results.settings.spp, results.settings.seed, results.settings.variant
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".run-bench.", dir=out))
     try:
         for r in runs:
             folder = tmp / r.stem
             folder.mkdir()
-            write_exr(folder / "render.exr", exr_layers(r.gl, r.physical),
-                      exr_attributes(r, spp, seed, variant, results.software))  # fmt: skip
+            write_exr(folder / "render.exr", exr_layers(r.gl, r.physical), exr_attributes(r, results))
             write_png(folder / "gl.png", r.gl["total"])
             write_png(folder / "physical.png", r.physical["total"].mean)
         write_json(tmp / "results.json", results)
@@ -178,9 +177,7 @@ def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
 
 def update_references(runs: list[SceneRun], results: Results, ref_dir: Path) -> Path:
     """Overwrite the runs' references in ``ref_dir`` and its manifest (only when asked for); returns the manifest."""
-    s = results.settings
-    entries = [(r.stem, exr_layers(r.gl, r.physical), exr_attributes(r, s.spp, s.seed, s.variant, results.software))
-               for r in runs]  # fmt: skip
+    entries = [(r.stem, exr_layers(r.gl, r.physical), exr_attributes(r, results)) for r in runs]
     return references.update_references(entries, ref_dir)
 
 

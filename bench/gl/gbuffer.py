@@ -171,15 +171,11 @@ def rounding_variants(gb: GBuffer, meshes: list[TriangleMesh]) -> tuple[list[GBu
             bary = gb.barycentric.copy()
             bary[hit] = moved
             variants.append(dataclasses.replace(gb, barycentric=bary, position=position, normal=normal))
-    edge = np.zeros(hit.shape, dtype=bool)
-    idx = gb.shape_index
-    for axis in (0, 1):
-        differ = np.diff(idx, axis=axis) != 0
-        lo = [slice(None)] * 2
-        hi = [slice(None)] * 2
-        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
-        edge[tuple(lo)] |= differ
-        edge[tuple(hi)] |= differ
+    # a pixel at a coverage edge: a 4-neighbour sees another shape or the background
+    padded = np.pad(gb.shape_index, 1, mode="edge")
+    centre = padded[1:-1, 1:-1]
+    edge = (padded[:-2, 1:-1] != centre) | (padded[2:, 1:-1] != centre)
+    edge |= (padded[1:-1, :-2] != centre) | (padded[1:-1, 2:] != centre)
     off = np.zeros(hit.shape, dtype=bool)
     off[hit] = leaves
     return variants, off & edge

@@ -200,30 +200,38 @@ def compare_with_reference(
 
 
 def rounding_allowance(
-    scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, physical: dict[str, Estimate]
+    scene: Scene,
+    meshes: list[TriangleMesh],
+    gb: GBuffer,
+    physical: dict[str, Estimate],
+    gl: dict[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per deterministic EXR layer, how far another CPU's render may differ through float32 hit points alone.
 
     The GL terms are shaded again on ``rounding_variants`` of the G-buffer (hits
     moved by the float32 intersection error bound); a pixel's allowance is the
-    largest change.  The physical emission, diffuse and specular passes are
-    Mitsuba's own renders of the same hits: they take the relative change of
-    GL's shadowed terms (shadow edges move with the hit) times their value.
-    Pixels whose hit may move onto another shape or the background get an
-    infinite allowance: their value is not comparable between CPUs.
+    largest change.  The physical diffuse and specular passes are Mitsuba's own
+    renders of the same hits: they take the relative change of GL's shadowed
+    terms (shadow edges move with the hit) times their value; physical emission
+    is GL's.  Pixels whose hit may move onto another shape or the background
+    get an infinite allowance: their value is not comparable between CPUs.
+    ``gl`` is the scene's GL images (``shade_image`` of ``gb``), when already made.
     """
     variants, off = rounding_variants(gb, meshes)
-    base = shade_image(scene, gb, meshes=meshes)
+    base = shade_image(scene, gb, meshes=meshes) if gl is None else gl
     base_shadowed = shade_image(scene, gb, meshes=meshes, shadows=True)
+    lit = ("diffuse", "specular")  # the terms shadows change
     change = {t: np.zeros(base[t].shape) for t in GL_TERMS}
-    change_shadowed = {t: np.zeros(base[t].shape) for t in GL_TERMS}
+    change_shadowed = {t: np.zeros(base[t].shape) for t in lit}
     for v in variants:
         moved, moved_shadowed = shade_image(scene, v, meshes=meshes), shade_image(scene, v, meshes=meshes, shadows=True)
         for t in GL_TERMS:
             change[t] = np.maximum(change[t], np.abs(moved[t].astype(np.float64) - base[t]))
+        for t in lit:
             change_shadowed[t] = np.maximum(change_shadowed[t], np.abs(moved_shadowed[t] - base_shadowed[t]))
     allowance = {f"gl.{t}": change[t] for t in GL_TERMS}
-    for t in ("emission", "diffuse", "specular"):
+    allowance["phys.emission"] = change["emission"].copy()
+    for t in lit:
         relative = change_shadowed[t] / np.maximum(np.abs(base_shadowed[t]), 1e-6)
         allowance[f"phys.{t}"] = relative * np.abs(physical[t].mean)
     for a in allowance.values():
