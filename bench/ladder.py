@@ -1,27 +1,45 @@
-"""The error ladder: from GL to physical light one change at a time.
+"""The error ladder: from GL to physical light one change at a time, conventions apart from physics.
 
 Each rung is an image of the whole scene (emission + ambient + direct light
 [+ indirect]); the measured quantity is its mean over the pixels that see a
 surface (all channels), so the rungs' contributions (each rung's mean minus
-the previous one's) add up exactly to physical total - GL total.
+the previous one's) add up exactly to physical total - GL total.  Each rung
+is of one kind:
 
+GL pipeline (what GL's own settings do)
  1. GL as configured: the kernel, clamped and shaded as the scene says;
     a. unclamped colours (physical radiance has no ceiling);
     b. per-fragment shading (the path tracer shades every pixel);
     c. local viewer (the camera is a real point);
- 2. physical 1/d^2 falloff: attenuation (0, 0, 1) on every positional light;
+conventions of the mapping (``bench.physical.conventions``), still GL's equation
+    d. one colour per light: Ls = Ld (the physical total lights with pi Ld);
+    e. no per-light ambient;
+    f. energy rescale: Kd, Ks scaled so that kd + ks <= 1;
+    g. ambient reflectance: a_cm = kd + ks, the albedo that reflects the
+       environment;
+    h. light units: each positional light's colours times u_i, the multiple
+       of its GL image that best matches the same light with attenuation
+       (0, 0, 1) (``light_scales``; u = 1 for directional lights); this takes
+       out the scale that "pi Ld at one unit" and kc, kl fix, and leaves the
+       shape of the falloff to the next rung;
+physics
+ 2. physical 1/d^2 falloff: attenuation (0, 0, 1) at the colour Ld;
  3. physical spot profile: Mitsuba renders GL's equation (``glexact``) with the
     physical side's spot (``glspot`` reproduces GL's profile, so this rung is
     0 unless ``PhysicalOptions.spot = 'mitsuba'``), unshadowed;
- 4. cos(theta_i) and the normalised specular lobe: the physical BSDF, and one
-    colour per light (pi Ld), unshadowed;
+ 4. cos(theta_i) and the normalised specular lobe: the physical BSDF lit by
+    the lights (unshadowed) and by the unoccluded environment (whose lobe
+    reflects less than ks away from normal incidence);
  5. shadows;
- 6. environment occlusion instead of flat ambient: GL's ambient term replaced
-    by the path-traced environment light (occluded, physical albedo);
+ 6. environment occlusion: the path-traced environment light instead of the
+    unoccluded one;
  7. indirect light: the full path-traced image.
 
-Rungs 1 to 5 are deterministic (standard error 0); 6 and 7 carry the Monte
-Carlo error of the ambient and total renders.
+Rungs up to 3 and rung 5 are deterministic (standard error 0, judged
+against float32 rounding); 4, 6 and 7 carry the Monte Carlo error of the
+environment and total renders.  Each rung has its verdict: "significant" when
+|contribution| > 2.576 standard errors (two-sided, alpha 0.01) plus the
+rounding allowance, "within noise" otherwise.
 """
 
 from __future__ import annotations
@@ -30,12 +48,16 @@ import dataclasses
 
 import numpy as np
 
-from bench.gl import shade_image
+from bench.compare.calibration import light_scales
+from bench.gl import light_images, shade_image
 from bench.physical import (
+    SCENE_CONVENTIONS,
     Estimate,
     PhysicalOptions,
-    equivalent_gl_scene,
+    inverse_square,
     render_direct_lights,
+    render_unoccluded_environment,
+    with_light_scales,
 )
 from bench.scene import Scene
 
@@ -44,13 +66,33 @@ STEPS = (
     "unclamped colours",
     "per-fragment shading",
     "local viewer",
+    "one colour per light",
+    "no per-light ambient",
+    "energy rescale",
+    "ambient reflectance",
+    "light units",
     "physical 1/d^2 falloff",
     "physical spot profile",
     "cos theta_i and the normalised specular lobe",
     "shadows",
-    "environment occlusion instead of flat ambient",
-    "indirect light (full path-traced image)",
+    "environment occlusion",
+    "indirect light",
 )
+KINDS = dict.fromkeys(STEPS[:4], "gl") | dict.fromkeys(STEPS[4:9], "convention") | dict.fromkeys(STEPS[9:], "physics")
+Z_CRITICAL = 2.576  # two-sided, alpha = 0.01
+ROUNDING = (1e-5, 1e-7)  # float32 allowance on a deterministic rung: relative, absolute
+
+
+def unit_scales(scene: Scene, gbuffer, meshes) -> np.ndarray:
+    """Per light u_i: the multiple of its GL image that best matches it with attenuation (0, 0, 1) (1: directional)."""
+    as_set = light_images(scene, gbuffer, meshes=meshes)
+    physical = light_images(inverse_square(scene), gbuffer, meshes=meshes)
+    hit = gbuffer.hit
+    scales = [
+        1.0 if light.is_directional else float(light_scales([q], p, hit).scale[0])
+        for light, q, p in zip(scene.lights, as_set, physical)
+    ]
+    return np.asarray(scales)
 
 
 def error_ladder(
@@ -59,39 +101,53 @@ def error_ladder(
     meshes,
     physical: dict[str, Estimate],
     options: PhysicalOptions | None = None,
+    *,
+    spp: int = 64,
+    seed: int = 0,
 ) -> dict:
-    """The ladder's rungs for ``scene``: names, image means, contributions and standard errors."""
+    """The ladder's rungs for ``scene``: names, kinds, image means, contributions, errors and verdicts.
+
+    ``spp`` and ``seed`` are those of the unoccluded-environment render (rung 4).
+    """
     options = options or PhysicalOptions()
     hit = gbuffer.hit
-    model = scene.light_model
 
-    def gl(**changes) -> dict[str, np.ndarray]:
-        s = dataclasses.replace(scene, light_model=dataclasses.replace(model, **changes))
+    def gl(s: Scene) -> dict[str, np.ndarray]:
         return shade_image(s, gbuffer, meshes=meshes)
 
     def parts(images: dict[str, np.ndarray]) -> np.ndarray:
         return images["emission"] + images["ambient"] + images["diffuse"] + images["specular"]
 
-    configured = shade_image(scene, gbuffer, meshes=meshes)["total"]
-    unclamped = parts(gl(clamp=False))
-    fragment = parts(gl(clamp=False, shading="fragment"))
-    local = parts(gl(clamp=False, shading="fragment", local_viewer=True))
-    eq = equivalent_gl_scene(scene)
-    physical_falloff = shade_image(eq, gbuffer, meshes=meshes)
-    flat = physical_falloff["emission"] + physical_falloff["ambient"]  # GL's emission and flat ambient
-    falloff = flat + physical_falloff["diffuse"] + physical_falloff["specular"]
+    def model(s: Scene, **changes) -> Scene:
+        return dataclasses.replace(s, light_model=dataclasses.replace(s.light_model, **changes))
 
-    def direct(part: str, colour: str, bsdf: str, shadows: bool) -> np.ndarray:
+    def direct(s: Scene, bsdf: str, shadows: bool) -> np.ndarray:
         opts = dataclasses.replace(options, bsdf=bsdf)
-        return render_direct_lights(eq, meshes, part, colour, opts, shadows=shadows).mean
+        return render_direct_lights(s, meshes, "full", "diffuse", opts, shadows=shadows).mean
 
-    spot = flat + direct("diffuse", "diffuse", "glexact", False) + direct("specular", "specular", "glexact", False)
-    lobe = flat + direct("full", "diffuse", "modphong", False)
-    shadows = flat + direct("full", "diffuse", "modphong", True)
-    environment = shadows - physical_falloff["ambient"] + physical["ambient"].mean
-    total = physical["total"].mean
+    scenes = [scene, model(scene, clamp=False)]
+    scenes.append(model(scenes[-1], shading="fragment"))
+    scenes.append(model(scenes[-1], local_viewer=True))
+    for change in SCENE_CONVENTIONS.values():
+        scenes.append(change(scenes[-1]))
+    conventional = scenes[-1]
+    units = unit_scales(conventional, gbuffer, meshes)
+    scenes.append(with_light_scales(conventional, units))
+    falloff_scene = inverse_square(conventional)
+    gl_images = [gl(s) for s in scenes] + [gl(falloff_scene)]
+    rungs = [gl_images[0]["total"]] + [parts(img) for img in gl_images[1:]]
 
-    rungs = [configured, unclamped, fragment, local, falloff, spot, lobe, shadows, environment, total]
+    flat = gl_images[-1]["emission"]  # GL's emission: the physical side's emitters seen directly
+    unoccluded = render_unoccluded_environment(falloff_scene, meshes, spp, seed, options)
+    shadowed = flat + physical["ambient"].mean + direct(falloff_scene, "modphong", True)
+    rungs += [
+        flat + gl_images[-1]["ambient"] + direct(falloff_scene, "glexact", False),  # spot profile
+        flat + unoccluded.mean + direct(falloff_scene, "modphong", False),  # the lobe
+        shadowed - physical["ambient"].mean + unoccluded.mean,  # shadows
+        shadowed,  # environment occlusion
+        physical["total"].mean,  # indirect light
+    ]
+    total = rungs[-1]
     n = max(int(hit.sum()) * 3, 1)
 
     def mean(img: np.ndarray) -> float:
@@ -102,22 +158,35 @@ def error_ladder(
         per_pixel = est.stderr[hit].mean(axis=-1)
         return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
 
-    se_env, se_total = mean_se(physical["ambient"]), mean_se(physical["total"])
-    errors = [0.0] * 8 + [se_env, float(np.hypot(se_env, se_total))]
+    se_unoccluded, se_ambient, se_total = mean_se(unoccluded), mean_se(physical["ambient"]), mean_se(physical["total"])
+    errors = dict.fromkeys(STEPS, 0.0)
+    errors["cos theta_i and the normalised specular lobe"] = se_unoccluded
+    errors["environment occlusion"] = float(np.hypot(se_unoccluded, se_ambient))
+    errors["indirect light"] = float(np.hypot(se_ambient, se_total))
+    physical_mean = mean(total)
     steps = []
-    for i, (name, img) in enumerate(zip(STEPS, rungs)):
+    for i, (name, img) in enumerate(zip(STEPS, rungs, strict=True)):
         value = mean(img)
+        previous = mean(rungs[i - 1]) if i else value
+        contribution = value - previous
+        se = errors[name]
+        allowance = ROUNDING[0] * max(abs(value), abs(previous)) + ROUNDING[1]
         steps.append(
             {
                 "name": name,
+                "kind": KINDS[name],
                 "value": value,
-                "contribution": 0.0 if i == 0 else value - mean(rungs[i - 1]),
-                "stderr": errors[i],
+                "contribution": contribution,
+                "stderr": se,
+                "z": contribution / se if se > 0 else None,
+                "verdict": "significant" if abs(contribution) > Z_CRITICAL * se + allowance else "within noise",
+                "percent_of_physical": 100.0 * contribution / physical_mean if physical_mean else None,
                 "rmse_to_physical": float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None,
             }
         )
     return {
         "metric": "mean radiance over the pixels that see a surface (all channels); contributions: rung - previous",
         "steps": steps,
-        "total_difference": {"value": mean(total) - mean(configured), "stderr": se_total},
+        "total_difference": {"value": physical_mean - mean(rungs[0]), "stderr": se_total},
+        "light_units": [float(u) for u in units],
     }

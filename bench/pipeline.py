@@ -20,20 +20,23 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.calibrated import METHOD as CALIBRATION_METHOD
+from bench.calibrated import calibrate
 from bench.compare import compare_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.files import replace_dir
-from bench.gl import render_gbuffer, shade_image
+from bench.gl import light_images, render_gbuffer, shade_image
 from bench.io import references
 from bench.io.exr import exr_layers, write_exr, write_png
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
-from bench.physical import PhysicalOptions, mapping_notes, render_terms
+from bench.physical import PhysicalOptions, mapping_notes, render_light_images, render_terms
 from bench.report import write_report
 from bench.results import Results, SceneResult, parse_scene_result, write_json
 from bench.scene import Scene, scene_hash
 from bench.scene.mitsuba import scene_meshes
+from bench.story import what_dominates
 from bench.terms import Estimate
 
 
@@ -81,7 +84,7 @@ def run_scene(
 
     images = exr_layers(gl, physical)
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
-    metrics, falloff, ladder, withheld = None, [], None, None
+    metrics, falloff, ladder, calibration, summary, withheld = None, [], None, None, None, None
     if equivalence.passed:
         step("comparison")
         comparison = compare_terms(gl, physical, gb.hit, seed)
@@ -89,18 +92,31 @@ def run_scene(
         for t, c in comparison.items():
             images[f"signed.{t}"] = c.signed
         images["flip.total"] = comparison["total"].flip
+        step("calibration")
+        calibrated = calibrate(scene, gb, meshes, physical)
+        calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False)
+        images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
+        images["phys.calibrated"] = physical["total"].mean
+        images["signed.calibrated"] = calibrated_comparison["total"].signed
+        calibration = {
+            "method": CALIBRATION_METHOD,
+            "lights": calibrated.lights(),
+            "ambient": calibrated.ambient(),
+            "residual_rms": calibrated.residual_rms,
+            "metrics": {t: {**c.metrics, "significance": c.significance} for t, c in calibrated_comparison.items()},
+        }
         step("falloff")
-        hit = gb.hit
-        for i, light in enumerate(scene.lights):
-            analysis = analyse_light(light, i, gb.position[hit], gb.normal[hit])
-            if analysis is not None:
-                if len(scene.lights) == 1:  # the diffuse images are this light's alone: measure the falloff too
-                    analysis["measured"] = measured_falloff(
-                        light, gb.position[hit], gb.normal[hit], gl["diffuse"][hit], physical["diffuse"].mean[hit]
-                    )
-                falloff.append(analysis)
+        falloff = falloff_analyses(scene, gb, meshes, options)
         step("error ladder")
-        ladder = error_ladder(scene, gb, meshes, physical, options)
+        ladder = error_ladder(scene, gb, meshes, physical, options, spp=spp, seed=seed)
+        summary = what_dominates(
+            scene,
+            metrics["total"]["bias_percent"]["value"],
+            calibration["metrics"]["total"]["bias_percent"]["value"],
+            ladder,
+            [float(g) for g, used in zip(calibrated.scales, calibrated.used) if used],
+            calibrated.ambient_scale if max(scene.light_model.ambient[:3]) > 0 else None,
+        )
     else:
         withheld = "the equivalence self-check failed: " + equivalence.summary()
 
@@ -117,18 +133,55 @@ def run_scene(
             "physical_options": dataclasses.asdict(options),
             "parameters": {"camera": scene.camera, "light_model": scene.light_model, "lights": list(scene.lights),
                            "shapes": list(scene.shapes)},
-            "mapping_notes": mapping_notes(scene),
+            "mapping_notes": mapping_notes(scene, options),
             "equivalence": {"passed": equivalence.passed,
                             "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
             "metrics": metrics,
             "falloff": falloff,
             "ladder": ladder,
+            "calibration": calibration,
+            "summary": summary,
             "withheld": withheld,
             "seconds": time.perf_counter() - started,
         },
         stem,
     )  # fmt: skip
     return SceneRun(stem, scene, result, images, gl, physical, rounding)
+
+
+def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list[dict]:
+    """``analyse_light`` for each positional light that lights something, with its exponent measured on renders.
+
+    The exponent is fitted to the light's own diffuse images (GL's per
+    fragment and unclamped; the path tracer's, shadowed) over the pixels it
+    lights, one constant per material and side (``measured_falloff``).
+    """
+    hit = gb.hit
+    front = gb.front_facing[hit]
+    normal = np.where(front[:, None], gb.normal[hit], -gb.normal[hit])  # the side the camera sees
+    group = gb.shape_index[hit] * 2 + (~front)
+    analyses = [(i, analyse_light(light, i, gb.position[hit], normal)) for i, light in enumerate(scene.lights)]
+    analyses = [(i, a) for i, a in analyses if a is not None]
+    if not analyses:
+        return []
+    model = dataclasses.replace(scene.light_model, clamp=False, shading="fragment")
+    gl_scene = dataclasses.replace(scene, light_model=model)
+    gl_images = light_images(gl_scene, gb, meshes=meshes, terms=("diffuse",))
+    physical_images = render_light_images(scene, meshes, "diffuse", "diffuse", options)
+    out = []
+    for i, analysis in analyses:
+        light = scene.lights[i]
+        measured = measured_falloff(light, gb.position[hit], normal, group, gl_images[i][hit], physical_images[i][hit])
+        note = None
+        if measured is None:
+            black = not np.any(physical_images[i][hit] > 0)
+            note = (
+                "its diffuse image is black (no colour in common with the material)"
+                if black
+                else ("fewer lit pixels at different distances than the fit needs")
+            )
+        out.append({**analysis, "measured": measured, "measured_note": note})
+    return out
 
 
 # ---------------------------------------------------------------------------

@@ -28,7 +28,7 @@ STAGES = [
     ("scene", ("bench.scene",)),
     ("sides", ("bench.gl", "bench.physical")),
     ("compare", ("bench.compare", "bench.falloff")),
-    ("proofs", ("bench.equivalence", "bench.ladder")),
+    ("proofs", ("bench.equivalence", "bench.ladder", "bench.calibrated", "bench.story")),
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
     ("run", ("bench.pipeline", "bench.console")),

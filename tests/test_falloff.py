@@ -95,12 +95,12 @@ def test_measured_exponent_is_two_for_the_path_tracer_and_the_formula_for_gl():
     d = np.linalg.norm(to_light, axis=1)
     cos = np.einsum("nk,nk->n", gb.normal[hit], to_light / d[:, None])
     physical = render_terms(scene, 8, 0)["total"].mean[hit].mean(axis=1)
-    p, se = measured_exponent(physical, d, cos)
+    p, se, _ = measured_exponent(physical, d, cos)
     assert abs(p - 2.0) <= 3 * se + 1e-6, (p, se)
     gl = shade_image(scene, gb)["diffuse"][hit].mean(axis=1)
     kd_ld = 0.8  # material diffuse x light diffuse
     np.testing.assert_allclose(gl / (kd_ld * cos), gl_attenuation(d, 1.0, 0.05, 0.02), rtol=2e-5)
-    p_gl, _ = measured_exponent(gl, d, cos)
+    p_gl, _, _ = measured_exponent(gl, d, cos)
     assert p_gl < 1.0  # GL's (1, 0.05, 0.02) falls off far slower than 1/d^2 over these distances
 
 

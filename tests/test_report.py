@@ -78,6 +78,8 @@ def synthetic_term_metrics(k: int) -> dict:
         "ciede2000_mean": _m(2.31 + k, 0.042),
         "ciede2000_p95": _m(7.9, 0.3),
         "flip_mean": _m(0.081, 0.0012),
+        "mse_noise_corrected": _m(1e-4 * (k + 1), 2e-6),
+        "relmse_noise_corrected": _m(1e-5 * (k + 1), 2e-7),
         "per_channel": {"rmse": [0.01, 0.02, 0.03], "bias_percent": [-1.0, 2.0, 3.5]},
         "rmse_noise_floor": 0.004,
         "significance": {
@@ -117,7 +119,10 @@ def synthetic_falloff(light: int, kc: float, kl: float, kq: float) -> dict:
         "within_10_percent": within,
         "fit_keep_kc": {"kc": 1.0, "kl": 0.05, "kq": 0.2, "rms_rel_error": 0.12, "max_rel_error": 0.2},
         "fit_intensity": {"scale": 0.8, "rms_rel_error": 0.3, "max_rel_error": 0.5},
-        "measured": None,
+        "measured": {"physical_exponent": 2.0000004, "physical_stderr": 2e-6, "gl_exponent": 0.61,
+                     "gl_stderr": 1e-4, "gl_predicted_exponent": 0.6100001, "gl_local_exponent": [0.4, 0.8],
+                     "pixels": 1000, "materials": 2} if light == 0 else None,
+        "measured_note": None if light == 0 else "fewer lit pixels at different distances than the fit needs",
     }
 
 
@@ -126,8 +131,11 @@ def synthetic_ladder(contributions: list[tuple[str, float, float]]) -> dict:
     steps, running = [], 0.0
     for i, (name, amount, se) in enumerate(contributions):
         running = amount if i == 0 else running + amount
-        steps.append({"name": name, "value": running, "contribution": 0.0 if i == 0 else amount, "stderr": se,
-                      "rmse_to_physical": 0.01})  # fmt: skip
+        contribution = 0.0 if i == 0 else amount
+        steps.append({"name": name, "kind": ("gl", "convention", "physics")[min(i, 2)], "value": running,
+                      "contribution": contribution, "stderr": se, "z": contribution / se if se else None,
+                      "verdict": "significant" if abs(contribution) > 2.576 * se else "within noise",
+                      "percent_of_physical": 100 * contribution / 0.2, "rmse_to_physical": 0.01})  # fmt: skip
     return steps
 
 
@@ -172,7 +180,20 @@ def synthetic_results() -> dict:
             ),
             "total_difference": {"value": -0.05, "stderr": 0.002},
             "metric": "mean radiance over the pixels that see a surface; contributions: rung - previous",
+            "light_units": [0.5],
         },
+        "calibration": {
+            "method": "GL light colours x g_i, NNLS",
+            "lights": [{"light": 0, "scale": 0.25, "stderr": 0.001, "lights_anything": True,
+                        "gl_diffuse": [0.25, 0.25, 0.25], "gl_specular": [0.25, 0.25, 0.25],
+                        "physical_intensity": [12.566, 12.566, 12.566]}],
+            "ambient": {"scale": 3.5, "stderr": 0.01, "gl_ambient": [0.7, 0.7, 0.7],
+                        "environment_radiance": [0.057, 0.057, 0.057]},
+            "residual_rms": 0.01,
+            "metrics": {t: {**synthetic_term_metrics(k), "flip_mean": _m(None, None)}
+                        for k, t in enumerate(("ambient", "diffuse", "specular", "total"))},
+        },
+        "summary": "GL is 38.2 % brighter than the path tracer, mostly from the light units.",
         "withheld": None,
         "seconds": 1.5,
     }
@@ -191,6 +212,8 @@ def synthetic_results() -> dict:
         "equivalence": {"passed": True, "checks": []},
         "falloff": [],
         "ladder": None,
+        "calibration": None,
+        "summary": "<script>alert(5)</script>",
         "metrics": {
             "total": {
                 **synthetic_term_metrics(0),
@@ -201,7 +224,7 @@ def synthetic_results() -> dict:
         },
     }
     return {
-        "schema": "bench-results/1",
+        "schema": "bench-results/2",
         "created": "2026-01-01T00:00:00+00:00",
         "software": {"bench": "0.1.0", "mitsuba": "3.9.1", "drjit": "1.5.0", "variant": "llvm_ad_rgb"},
         "settings": {

@@ -25,7 +25,7 @@ SETTINGS = {"spp": 4, "seed": 0, "resolution": [24, 24], "shading": None, "specu
 @pytest.fixture(scope="module")
 def results():
     runs = []
-    for stem in ("point-sphere", "eight-lights"):  # one light (with a measured exponent) and eight
+    for stem in ("point-sphere", "eight-lights"):  # one light and eight
         scene = with_overrides(load_scene(ROOT / "scenes" / f"{stem}.toml"), resolution=(24, 24))
         runs.append(run_scene(scene, stem, spp=4, seed=0).result)
     return build_results(runs, SETTINGS)
@@ -39,8 +39,12 @@ def test_the_committed_schema_is_the_models():
 def test_a_run_validates_against_the_committed_schema(results):
     document = json.loads(dumps(results))
     jsonschema.Draft202012Validator(json.loads(SCHEMA_FILE.read_text())).validate(document)
-    assert document["scenes"][0]["falloff"][0]["measured"]["physical_exponent"] == pytest.approx(2.0, abs=1e-3)
-    assert all(f["measured"] is None for f in document["scenes"][1]["falloff"])  # present, null: not missing
+    for scene in document["scenes"]:  # every positional light's exponent, measured on its own images
+        for f in scene["falloff"]:
+            assert (f["measured"] is None) == (f["measured_note"] is not None)  # present, null: not missing
+            if f["measured"] is not None:
+                assert f["measured"]["physical_exponent"] == pytest.approx(2.0, abs=1e-3)
+    assert document["scenes"][0]["falloff"][0]["measured"] is not None
 
 
 def test_the_schema_refuses_what_the_model_refuses(results):

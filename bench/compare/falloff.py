@@ -18,9 +18,10 @@ curves, their crossings, where GL is within 10 % of physical, and two fits:
     least squares in error relative to GL, so a GL scene can be turned into
     a physical one.
 
-``measured_exponent`` fits the falloff exponent p in L ~ cos(theta) / d^p to
-a rendered image (log-log regression after dividing out the cosine known
-from the G-buffer): a path-traced plane lit by a point light gives p = 2.
+``measured_exponent`` fits the falloff exponent p in L ~ C cos(theta) spot / d^p
+to one light's own rendered diffuse image (log-log regression after dividing
+out the cosine and the spot factor known from the G-buffer, one constant C
+per material): the path tracer gives p = 2, GL the slope of ln q(d).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from bench.glmath import attenuation_denominator, gl_attenuation, spot_cosine, s
 from bench.scene.model import Light
 
 TOLERANCE = 0.10  # "GL within 10 % of physical"
+ROUNDING = 2.0**-20  # 16 float32 ulps: the relative error a rendered radiance may carry
 
 
 def physical_falloff(d: np.ndarray) -> np.ndarray:
@@ -153,34 +155,81 @@ def analyse_light(light: Light, index: int, position: np.ndarray, normal: np.nda
     }
 
 
-def measured_exponent(radiance: np.ndarray, distance: np.ndarray, cos_theta: np.ndarray) -> tuple[float, float]:
-    """Falloff exponent p (and its standard error) of L = C cos(theta) / d^p, by log-log least squares."""
-    ok = (radiance > 0) & (cos_theta > 1e-3) & (distance > 0)
+def measured_exponent(
+    radiance: np.ndarray, distance: np.ndarray, known: np.ndarray, group: np.ndarray | None = None
+) -> tuple[float, float, int]:
+    """Falloff exponent p of L = C_g known / d^p, by least squares in logs: (p, its uncertainty, pixels used).
+
+    ``known`` is every factor the image has besides the falloff and a
+    constant per ``group`` (cos(theta_i), the spot factor); each group (a
+    material and side) gets its own intercept ln C_g, so the materials'
+    albedos drop out without being known.  The uncertainty is the
+    regression's standard error and a float32 rounding bound (``ROUNDING``).
+    """
+    group = np.zeros(distance.shape, dtype=np.int64) if group is None else np.asarray(group)
+    ok = (radiance > 0) & (known > 1e-3) & (distance > 0)
     x = np.log(distance[ok])
-    y = np.log(radiance[ok] / cos_theta[ok])
-    if x.size < 3 or np.ptp(x) == 0:
+    y = np.log(radiance[ok] / known[ok])
+    labels, g = np.unique(group[ok], return_inverse=True)
+    if x.size < labels.size + 2 or np.ptp(x) == 0:
         raise ValueError("measured_exponent: need at least 3 lit pixels at different distances")
-    A = np.stack([np.ones_like(x), x], axis=1)
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    resid = y - A @ coef
-    sigma2 = float(resid @ resid) / (x.size - 2)
-    se = math.sqrt(sigma2 / float(np.sum((x - x.mean()) ** 2)))
-    return float(-coef[1]), se
+    a = np.zeros((x.size, labels.size + 1))
+    a[np.arange(x.size), g] = 1.0
+    a[:, -1] = x
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    resid = y - a @ coef
+    dof = max(x.size - a.shape[1], 1)
+    cov = np.linalg.pinv(a.T @ a) * float(resid @ resid) / dof
+    # float32 renders: a relative error up to ROUNDING that varies with d tilts the line by up to 2 ROUNDING / ptp(ln d)
+    rounding = 2.0 * ROUNDING / float(np.ptp(x))
+    return float(-coef[-1]), math.hypot(math.sqrt(max(float(cov[-1, -1]), 0.0)), rounding), int(x.size)
 
 
 def measured_falloff(
-    light: Light, position: np.ndarray, normal: np.ndarray, gl_diffuse: np.ndarray, physical_diffuse: np.ndarray
+    light: Light,
+    position: np.ndarray,
+    normal: np.ndarray,
+    group: np.ndarray,
+    gl_diffuse: np.ndarray,
+    physical_diffuse: np.ndarray,
 ) -> dict | None:
-    """Falloff exponents of one light's rendered diffuse images, GL's and the path tracer's (None if too few pixels).
+    """Falloff exponents of one light's own diffuse images, GL's and the path tracer's (None: too few pixels).
 
-    ``position``, ``normal``: (N, 3) surface points (world space) the images
-    show at those N pixels, (N, 3) RGB; the cosine to the light is divided out.
+    ``position``, ``normal``: (N, 3) surface points (world space) that the
+    images show at those N pixels, (N, 3) RGB, each lit by this light alone;
+    ``group``: (N,) the material (shape and side) at each pixel.  The cosine
+    to the light and the spot factor are divided out, each material gets its
+    own constant.  GL's exponent is compared with the same regression of
+    ln q(d), q = kc + kl d + kq d^2, over the same pixels, and with the local
+    exponent d ln q / d ln d = (kl d + 2 kq d^2) / q at the nearest and
+    farthest of them.
     """
     l_dir, d = light.towards(position)
-    cos = np.einsum("nk,nk->n", normal, l_dir)
+    known = np.einsum("nk,nk->n", normal, l_dir)
+    if light.is_spot:
+        cos_spot = spot_cosine(l_dir, light.spot_direction)
+        known = known * spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent)
+    kc, kl, kq = light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation
     try:
-        p_phys, se_phys = measured_exponent(physical_diffuse.mean(axis=1), d, cos)
-        p_gl, se_gl = measured_exponent(gl_diffuse.mean(axis=1), d, cos)
+        p_phys, se_phys, n_phys = measured_exponent(physical_diffuse.mean(axis=1), d, known, group)
+        p_gl, se_gl, _ = measured_exponent(gl_diffuse.mean(axis=1), d, known, group)
+        lit = (gl_diffuse.mean(axis=1) > 0) & (known > 1e-3)
+        p_pred, _, _ = measured_exponent(gl_attenuation(d, kc, kl, kq) * np.where(lit, 1.0, 0.0), d, np.ones_like(d),
+                                         group)  # fmt: skip
     except ValueError:
         return None
-    return {"physical_exponent": p_phys, "physical_stderr": se_phys, "gl_exponent": p_gl, "gl_stderr": se_gl}
+    near, far = float(d[lit].min()), float(d[lit].max())
+
+    def local(x: float) -> float:
+        return (kl * x + 2.0 * kq * x * x) / float(attenuation_denominator(x, kc, kl, kq))
+
+    return {
+        "physical_exponent": p_phys,
+        "physical_stderr": se_phys,
+        "gl_exponent": p_gl,
+        "gl_stderr": se_gl,
+        "gl_predicted_exponent": p_pred,
+        "gl_local_exponent": [local(near), local(far)],
+        "pixels": n_phys,
+        "materials": int(np.unique(group[lit]).size),
+    }

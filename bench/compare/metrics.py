@@ -22,8 +22,14 @@ Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
 error s.  Each metric's standard error is the spread of the metric over
 ``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
 bootstrap); deterministic references (s = 0) give 0.  Squared-error metrics
-are biased upward by the noise itself: ``rmse`` carries its noise floor
-sqrt(mean s^2) alongside.
+are biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2):
+``rmse`` carries its noise floor sqrt(mean s^2) alongside, and
+``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected``
+= mean ((t - r)^2 - s^2) / (r^2 + 0.01) remove it (unbiased for the first,
+to first order for the second, whose denominator is noisy too).  Their
+standard errors are the delta-method ones: Var((t - r)^2) = 4 (t - mu)^2 s^2
++ 2 s^4 for Gaussian r, summed over a pixel's channels as fully correlated
+(they share their light paths, as in ``stats``), pixels independent.
 
 Significance: a per-pixel two-sided z-test of t against r with Sidak
 correction (at least 99.75 % of the pixels must pass at family-wise
@@ -59,7 +65,10 @@ CONVENTIONS = {
     "colour_normalisation": "both images / the reference's 99th-percentile luminance (Rec. 709 Y), clipped >= 0",
     "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65), colour.delta_E method 'CIE 2000'; mean and 95th percentile",
     "flip": "HDR-FLIP (flip-evaluator) on the normalised images; " + repr(FLIP_PARAMETERS),
-    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1)",
+    "mse_noise_corrected": "mean ((t - r)^2 - s^2), s the reference's per-pixel standard error",
+    "relmse_noise_corrected": "mean ((t - r)^2 - s^2) / (r^2 + 0.01)",
+    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1); "
+    "noise-corrected MSEs: delta method",
     "significance": "per-pixel z-test, Sidak-corrected at alpha 0.01 (>= 99.75 % must pass) and image-mean z-test",
     "rounding_allowance": "1e-5 relative + 1e-7 absolute added to the standard error",
 }
@@ -180,8 +189,23 @@ def _json_number(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0) -> TermComparison:
-    """Compare one GL term image with its physical estimate (see the module docstring)."""
+def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.ndarray | None = None) -> dict:
+    """mean w ((t - r)^2 - s^2) over (P, 3) pixels and its delta-method standard error (module docstring)."""
+    if len(t) == 0:
+        return {"value": None, "stderr": None}
+    w = np.ones_like(r) if weight is None else weight
+    e2 = (t - r) ** 2
+    value = float(np.mean(w * (e2 - s * s)))
+    sd = w * np.sqrt(4.0 * e2 * s * s + 2.0 * s**4)  # per pixel and channel, plug-in (t - r) for (t - mu)
+    stderr = float(np.sqrt(np.sum(sd.sum(axis=-1) ** 2)) / r.size)
+    return {"value": _json_number(value), "stderr": _json_number(stderr)}
+
+
+def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0, flip: bool = True) -> TermComparison:
+    """Compare one GL term image with its physical estimate (see the module docstring).
+
+    ``flip`` False skips HDR-FLIP, the costly metric (its value is then null).
+    """
     gl = np.asarray(gl, dtype=np.float64)
     ref, se = phys.mean, phys.stderr
     t, r, s = gl[mask], ref[mask], se[mask]
@@ -194,10 +218,12 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
         value = fn(t, r) if len(t) else math.nan
         spread = float(np.std([fn(t, rr) for rr in replicas], ddof=1)) if replicas else 0.0
         metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
-    fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32))
-    flip_value = float(fmap[mask].mean()) if mask.any() else math.nan
-    flip_spread = 0.0
-    if replicas:
+    metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
+    metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + 0.01))
+    fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32)) if flip else np.zeros(mask.shape)
+    flip_value = float(fmap[mask].mean()) if mask.any() and flip else math.nan
+    flip_spread = math.nan if not flip else 0.0
+    if replicas and flip:
         vals = []
         for rr in replicas[:8]:  # FLIP is the costly metric: 8 replicas
             full = ref.copy()
@@ -233,6 +259,8 @@ def physical_counterpart(phys: dict[str, Estimate], term: str) -> Estimate:
     return out
 
 
-def compare_terms(gl: dict[str, np.ndarray], phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0) -> dict:
+def compare_terms(
+    gl: dict[str, np.ndarray], phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0, flip: bool = True
+) -> dict:
     """``compare_term`` for every GL term and its physical counterpart."""
-    return {term: compare_term(gl[term], physical_counterpart(phys, term), mask, seed) for term in TERM_PAIRS}
+    return {term: compare_term(gl[term], physical_counterpart(phys, term), mask, seed, flip) for term in TERM_PAIRS}

@@ -7,12 +7,13 @@ pixel centre sees, ``shading`` a scene's per-term images (``shade_image``),
 
 from bench.gl.gbuffer import GBuffer, light_visibility, render_gbuffer, rounding_variants
 from bench.gl.kernel import TERMS, light_vertices
-from bench.gl.shading import eye_space_lights, shade_image
+from bench.gl.shading import eye_space_lights, light_images, shade_image
 
 __all__ = [
     "TERMS",
     "GBuffer",
     "eye_space_lights",
+    "light_images",
     "light_vertices",
     "light_visibility",
     "render_gbuffer",

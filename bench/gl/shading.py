@@ -100,3 +100,28 @@ def shade_image(
                 for term in TERMS:
                     images[term][pix[sel]] = (w[sel] * lit[term][tri[sel]]).sum(axis=1)
     return {term: img.reshape(height, width, 3) for term, img in images.items()}
+
+
+def light_images(
+    scene: Scene,
+    gbuffer: GBuffer,
+    *,
+    meshes: list[TriangleMesh] | None = None,
+    terms: Sequence[str] = ("ambient", "diffuse", "specular"),
+) -> list[np.ndarray]:
+    """Each light's own (H, W, 3) contribution to GL's unclamped colour: a_cli ambient + diffuse + specular.
+
+    ``terms`` picks which of the three are summed.
+
+    GL's colour is linear in each light's colours before clamping, so the
+    unclamped total is the scene's emission and global ambient plus the sum
+    of these images; scaling a light's colours by g scales its image by g.
+    """
+    meshes = scene_meshes(scene) if meshes is None else meshes
+    model = dataclasses.replace(scene.light_model, clamp=False, ambient=(0.0, 0.0, 0.0, 1.0))
+    out = []
+    for light in scene.lights:
+        alone = dataclasses.replace(scene, lights=(light,), light_model=model)
+        img = shade_image(alone, gbuffer, meshes=meshes)
+        out.append(sum((img[t] for t in terms), np.zeros_like(img["total"])))
+    return out

@@ -9,12 +9,13 @@ The plugins are registered for the variant active at import and, by
 is built.
 """
 
+from bench.physical.conventions import CONVENTIONS, SCENE_CONVENTIONS, mapping_notes, with_light_scales
 from bench.physical.mapping import (
     PhysicalOptions,
     build_scene,
     equivalent_gl_scene,
+    inverse_square,
     light_emitter,
-    mapping_notes,
     material_bsdf,
     physical_albedos,
     register_plugins,
@@ -24,9 +25,11 @@ from bench.physical.render import (
     TERMS,
     path_integrator,
     render_direct_lights,
+    render_light_images,
     render_pass,
     render_samples,
     render_terms,
+    render_unoccluded_environment,
     sample_radiance,
 )
 from bench.terms import Estimate
@@ -34,12 +37,15 @@ from bench.terms import Estimate
 register_plugins()  # for code that loads a plugin by name before building any scene
 
 __all__ = [
+    "CONVENTIONS",
     "MAX_LANES",
+    "SCENE_CONVENTIONS",
     "TERMS",
     "Estimate",
     "PhysicalOptions",
     "build_scene",
     "equivalent_gl_scene",
+    "inverse_square",
     "light_emitter",
     "mapping_notes",
     "material_bsdf",
@@ -47,8 +53,11 @@ __all__ = [
     "physical_albedos",
     "register_plugins",
     "render_direct_lights",
+    "render_light_images",
     "render_pass",
     "render_samples",
     "render_terms",
+    "render_unoccluded_environment",
     "sample_radiance",
+    "with_light_scales",
 ]

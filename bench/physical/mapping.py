@@ -186,23 +186,6 @@ def material_bsdf(material: Material, model: LightModel, part: str = "full", kin
     return bsdf
 
 
-def mapping_notes(scene: Scene) -> list[str]:
-    """What the physical side cannot reproduce for this scene, one line each."""
-    notes = []
-    for i, light in enumerate(scene.lights):
-        if tuple(light.specular[:3]) != tuple(light.diffuse[:3]) and max(light.specular[:3]) > 0:
-            notes.append(
-                f"lights[{i}]: specular colour {light.specular[:3]} differs from diffuse {light.diffuse[:3]}; "
-                "a physical light has one colour (the total uses the diffuse colour)"
-            )
-        if max(light.ambient[:3]) > 0:
-            notes.append(f"lights[{i}]: per-light ambient {light.ambient[:3]} has no physical counterpart")
-    for i, shape in enumerate(scene.shapes):
-        if physical_albedos(shape.material)[2]:
-            notes.append(f"shapes[{i}]: diffuse + specular > 1; scaled to conserve energy on the physical side")
-    return notes
-
-
 def build_scene(
     scene: Scene,
     meshes: list[TriangleMesh],
@@ -218,9 +201,12 @@ def build_scene(
     scene_dict: dict = {"type": "scene"}
     for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
         bsdf = material_bsdf(shape.material, scene.light_model, part, options.bsdf)
-        if shape.back_material is not None and scene.light_model.two_side and options.bsdf == "modphong":
-            # A sheet with a different material on each side: Mitsuba's twosided picks by the side hit.
-            back = material_bsdf(shape.back_material, scene.light_model, part, options.bsdf)
+        two_side = scene.light_model.two_side and options.bsdf != "diffuse"
+        if two_side and (shape.back_material is not None or options.bsdf == "glexact"):
+            # Mitsuba's twosided picks the side hit and shows it its front: GL's two-sided lighting (the back
+            # material, the flipped normal).  modphong is two-sided itself, so it needs this only for a back material.
+            back_material = shape.back_material or shape.material
+            back = material_bsdf(back_material, scene.light_model, part, options.bsdf)
             bsdf = {"type": "twosided", "front": bsdf, "back": back}
         bsdf = mi.load_dict(bsdf)
         area = None
@@ -237,17 +223,23 @@ def build_scene(
     return mi.load_dict(scene_dict)
 
 
+def inverse_square(scene: Scene) -> Scene:
+    """``scene`` with attenuation (0, 0, 1) on every positional light: the physical point light's falloff."""
+    lights = tuple(
+        light
+        if light.is_directional
+        else dataclasses.replace(light, constant_attenuation=0.0, linear_attenuation=0.0, quadratic_attenuation=1.0)
+        for light in scene.lights
+    )
+    return dataclasses.replace(scene, lights=lights)
+
+
 def equivalent_gl_scene(scene: Scene, keep_attenuation: bool = False) -> Scene:
     """The GL scene that the physical mapping reproduces exactly.
 
     Attenuation (0, 0, 1) for positional lights, a local viewer (the camera is
     a real point), no clamping, one-sided lighting, per-fragment shading.
     """
-    lights = tuple(
-        light
-        if light.is_directional or keep_attenuation
-        else dataclasses.replace(light, constant_attenuation=0.0, linear_attenuation=0.0, quadratic_attenuation=1.0)
-        for light in scene.lights
-    )
+    lights = scene.lights if keep_attenuation else inverse_square(scene).lights
     model = dataclasses.replace(scene.light_model, local_viewer=True, clamp=False, two_side=False, shading="fragment")
     return dataclasses.replace(scene, lights=lights, light_model=model)

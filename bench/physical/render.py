@@ -107,6 +107,28 @@ def _exact(scene: Scene, mi_scene: mi.Scene, max_depth: int, hide_emitters: bool
     return Estimate(mean, np.zeros_like(mean))
 
 
+def render_light_images(
+    scene: Scene,
+    meshes: list[TriangleMesh],
+    part: str,
+    colour: str,
+    options: PhysicalOptions = PhysicalOptions(),
+    shadows: bool = True,
+) -> list[np.ndarray]:
+    """Direct light from each GL light alone (emitting pi x its ``colour``) through one BSDF part: one image each.
+
+    Exact: one sample per pixel centre.  With shadows it is Mitsuba's ``path``
+    tracer at depth 2; without, ``gldirect`` (GL has no shadows).
+    """
+    register_plugins()  # gldirect is loaded before the first build_scene below
+    integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
+    images = []
+    for light in scene.lights:
+        mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
+        images.append(render_pass(scene, mi_scene, integrator, 1, 0).mean)
+    return images
+
+
 def render_direct_lights(
     scene: Scene,
     meshes: list[TriangleMesh],
@@ -115,19 +137,45 @@ def render_direct_lights(
     options: PhysicalOptions = PhysicalOptions(),
     shadows: bool = True,
 ) -> Estimate:
-    """Direct light from each GL light (emitting pi x its ``colour``) through one BSDF part, summed.
-
-    Exact: one light at a time, one sample per pixel centre.  With shadows it is
-    Mitsuba's ``path`` tracer at depth 2; without, ``gldirect`` (GL has no shadows).
-    """
-    register_plugins()  # gldirect is loaded before the first build_scene below
-    integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
+    """Direct light from all GL lights through one BSDF part: the sum of ``render_light_images`` (exact)."""
     width, height = scene.camera.resolution
     mean = np.zeros((height, width, 3))
-    for light in scene.lights:
-        mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
-        mean += render_pass(scene, mi_scene, integrator, 1, 0).mean
+    for image in render_light_images(scene, meshes, part, colour, options, shadows):
+        mean += image
     return Estimate(mean, np.zeros_like(mean))
+
+
+def render_unoccluded_environment(
+    scene: Scene,
+    meshes: list[TriangleMesh],
+    spp: int,
+    seed: int,
+    options: PhysicalOptions = PhysicalOptions(),
+) -> Estimate:
+    """The global ambient's environment as each visible surface would reflect it with nothing in the way.
+
+    A constant environment of radiance A, unoccluded, gives A times the BSDF's
+    directional albedo at the viewing direction: estimated by sampling the
+    BSDF (the mean of its sample weights), with no ray traced after the first
+    hit.  The difference to the ``ambient`` term is the occlusion of the
+    environment alone.
+    """
+    ambient = [float(c) for c in scene.light_model.ambient[:3]]
+    width, height = scene.camera.resolution
+    if max(ambient) <= 0:
+        return Estimate(np.zeros((height, width, 3)), np.zeros((height, width, 3)))
+    mi_scene = build_scene(scene, meshes, options=options)
+    radiance = mi.Color3f(*ambient)
+
+    def albedo_pass(ray: mi.RayDifferential3f, s: int, n: int) -> mi.Color3f:
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(s ^ 0xA1BED0, n)
+        si = mi_scene.ray_intersect(ray)
+        hit = si.is_valid()
+        _, weight = si.bsdf(ray).sample(mi.BSDFContext(), si, sampler.next_1d(hit), sampler.next_2d(hit), hit)
+        return mi.Color3f(dr.select(hit, mi.Color3f(weight) * radiance, 0.0))
+
+    return render_samples(scene, {"v": albedo_pass}, spp, seed)["v"]
 
 
 def render_terms(

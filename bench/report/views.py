@@ -24,9 +24,10 @@ from bench.results.model import EquivalenceResult, FalloffAnalysis, Measured, Sc
 from bench.scene.model import to_plain
 
 # Terms in the order they are shown: the total first, then its parts, then physical-only ones.
-SHOWN_TERMS = ("total", "emission", "ambient", "diffuse", "specular", "indirect")
+SHOWN_TERMS = ("total", "calibrated", "emission", "ambient", "diffuse", "specular", "indirect")
 TERM_LABELS = {
     "total": "Total",
+    "calibrated": "Total, GL calibrated (light colours scaled) against the physical total",
     "emission": "Emission",
     "ambient": "Ambient",
     "diffuse": "Diffuse",
@@ -73,9 +74,12 @@ def _pm(m: Measured | None) -> str:
 
 
 def headline(scene: SceneResult) -> dict[str, Any]:
-    """The numbers on a scene's card and page head: the total term's mean CIEDE2000, mean FLIP, bias."""
+    """The numbers on a scene's card and page head: the total's calibrated and as-configured bias, CIEDE2000, FLIP."""
     total = (scene.metrics or {}).get("total")
+    calibrated = scene.calibration.metrics.get("total") if scene.calibration else None
     return {
+        "calibrated_bias": _pm(calibrated and calibrated.bias_percent),
+        "summary": scene.summary,
         "ciede2000": _pm(total and total.ciede2000_mean),
         "flip": _pm(total and total.flip_mean),
         "bias": _pm(total and total.bias_percent),
@@ -103,6 +107,9 @@ def metrics_table(metrics: dict[str, TermMetrics] | None) -> dict[str, Any]:
     for key, label in METRICS:
         rows.append({"label": label, "cells": [_pm(getattr(c, key)) for c in cols]})
     rows.append({"label": "rmse_noise_floor", "cells": [fmt_pm(c.rmse_noise_floor) for c in cols]})
+    for key, label in (("mse_noise_corrected", "MSE, noise-corrected"),
+                       ("relmse_noise_corrected", "relMSE, noise-corrected")):  # fmt: skip
+        rows.append({"label": label, "cells": [_pm(getattr(c, key)) for c in cols]})
     for key, label in (("rmse", "RMSE per channel (R, G, B)"), ("bias_percent", "bias % per channel (R, G, B)")):
         rows.append({"label": label, "cells": [", ".join(fmt(v, 3) for v in getattr(c.per_channel, key))
                                                for c in cols]})  # fmt: skip
@@ -159,11 +166,57 @@ def falloff_views(falloff: list[FalloffAnalysis]) -> list[dict[str, Any]]:
         ]
         if entry.measured is not None:
             m = entry.measured
-            for p, se, label in ((m.physical_exponent, m.physical_stderr, "path traced"),
-                                 (m.gl_exponent, m.gl_stderr, "GL")):  # fmt: skip
-                rows.append((f"measured exponent p in L ~ cos / d^p, {label}", f"{fmt(p, 4)} ± {fmt(se, 2)}"))
+            what = "measured exponent p in L ~ C cos spot / d^p"
+            rows.append((f"{what}, path traced", f"{fmt(m.physical_exponent, 6)} ± {fmt(m.physical_stderr, 2)}"))
+            rows.append((f"{what}, GL", f"{fmt(m.gl_exponent, 6)} ± {fmt(m.gl_stderr, 2)}"))
+            local = f"{fmt(m.gl_local_exponent[0], 4)} – {fmt(m.gl_local_exponent[1], 4)}"
+            rows.append(("GL's own attenuation over the same pixels",
+                         f"regression {fmt(m.gl_predicted_exponent, 6)}; d ln q / d ln d from {local}"))  # fmt: skip
+            rows.append(("fitted", f"{m.pixels} pixels, {m.materials} material(s), one constant each"))
+        elif entry.measured_note:
+            rows.append(("measured exponent", f"not measured: {entry.measured_note}"))
         views.append({"title": f"Light {entry.light}", "attenuation": attenuation, "ratio": ratio, "rows": rows})
     return views
+
+
+def calibration_view(scene: SceneResult) -> dict[str, Any] | None:
+    """The calibrated figures: the fitted scales, what they mean as GL colours and physical intensities, metrics."""
+    cal = scene.calibration
+    if cal is None:
+        return None
+
+    def colour(c: Sequence[float | None]) -> str:
+        return "(" + ", ".join(fmt(v, 4) for v in c) + ")"
+
+    rows = [
+        {
+            "what": f"light {light.light}" + ("" if light.lights_anything else " (lights nothing visible)"),
+            "scale": fmt_pm(light.scale, light.stderr),
+            "gl": f"diffuse {colour(light.gl_diffuse)}, specular {colour(light.gl_specular)}",
+            "physical": f"intensity {colour(light.physical_intensity)}",
+        }
+        for light in cal.lights
+    ]
+    a = cal.ambient
+    rows.append({"what": "global ambient", "scale": fmt_pm(a.scale, a.stderr), "gl": f"ambient {colour(a.gl_ambient)}",
+                 "physical": f"environment radiance {colour(a.environment_radiance)}"})  # fmt: skip
+    return {"method": cal.method, "rows": rows, "metrics": metrics_table(cal.metrics)}
+
+
+def ladder_rows(ladder: Any) -> list[dict[str, Any]]:
+    """The ladder's table: kind, contribution ± error, share of the physical mean, verdict, per rung."""
+    rows, running = [], 0.0
+    for i, step in enumerate(ladder.steps):
+        running = step.value if i == 0 else running + step.contribution
+        amount = step.value if i == 0 else step.contribution
+        verdict = {"text": step.verdict, "cls": "warn" if step.verdict == "significant" else "ok"}
+        rows.append({"name": step.name, "kind": step.kind, "step": fmt_pm(amount, step.stderr),
+                     "percent": fmt(step.percent_of_physical, 3) if i else "", "running": fmt(running),
+                     "verdict": verdict if i else {"text": "", "cls": "na"}})  # fmt: skip
+    total = ladder.total_difference
+    rows.append({"name": "total difference (measured)", "kind": "", "step": fmt_pm(total.value, total.stderr),
+                 "percent": "", "running": "", "verdict": {"text": "", "cls": "na"}})  # fmt: skip
+    return rows
 
 
 def parameter_tables(params: SceneParameters) -> list[dict[str, Any]]:
@@ -244,7 +297,7 @@ def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, 
 def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) -> dict[str, Any]:
     """Everything on one scene's page."""
     views, data = image_views(imgs)
-    ladder_svg, ladder_rows = ladder_chart(scene.ladder) if scene.ladder is not None else (None, [])
+    ladder_svg = ladder_chart(scene.ladder)[0] if scene.ladder is not None else None
     width, height = scene.resolution
     facts = [
         ("scene file", shown(scene.file)),
@@ -263,7 +316,13 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         "metrics": metrics_table(scene.metrics),
         "equivalence": equivalence_view(scene.equivalence),
         "falloff": falloff_views(scene.falloff),
-        "ladder": {"svg": ladder_svg, "rows": ladder_rows, "metric": scene.ladder.metric if scene.ladder else ""},
+        "ladder": {
+            "svg": ladder_svg,
+            "rows": ladder_rows(scene.ladder) if scene.ladder else [],
+            "metric": scene.ladder.metric if scene.ladder else "",
+        },
+        "calibration": calibration_view(scene),
+        "summary": scene.summary,
         "parameters": parameter_tables(scene.parameters),
         "mapping_notes": list(scene.mapping_notes),
         "panel_px": PANEL_PX,

@@ -1,4 +1,4 @@
-"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/1``).
+"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/2``).
 
 The pipeline fills it, ``results.json`` serialises it and the report reads it:
 one definition, from which ``docs/results.schema.json`` is generated
@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from bench.scene.model import Camera, Light, LightModel, Shape
 
-SCHEMA = "bench-results/1"
+SCHEMA = "bench-results/2"
 
 
 class _Model(BaseModel):
@@ -70,7 +70,9 @@ class TermMetrics(_Model):
     psnr_db: Measured
     ciede2000_mean: Measured
     ciede2000_p95: Measured
-    flip_mean: Measured
+    flip_mean: Measured = Field(description="null where not computed (the calibrated figures)")
+    mse_noise_corrected: Measured = Field(description="mean ((t - r)^2 - s^2): the MSE without the reference's noise")
+    relmse_noise_corrected: Measured = Field(description="mean ((t - r)^2 - s^2) / (r^2 + 0.01)")
     rmse_noise_floor: float | None = Field(description="the RMSE that the reference's noise alone gives")
     per_channel: PerChannel
     significance: Significance
@@ -125,12 +127,16 @@ class IntensityFit(_Model):
 
 
 class MeasuredExponent(_Model):
-    """The exponent p of L ~ cos(theta) / d^p fitted to the rendered diffuse images."""
+    """The exponent p of L ~ C cos(theta) spot / d^p fitted to the light's own rendered diffuse images."""
 
-    physical_exponent: float
+    physical_exponent: float = Field(description="the path tracer's: 2 for a point light")
     physical_stderr: float
     gl_exponent: float
     gl_stderr: float
+    gl_predicted_exponent: float = Field(description="the same regression of ln q(d) over the same pixels")
+    gl_local_exponent: tuple[float, float] = Field(description="d ln q / d ln d at the nearest and farthest pixel")
+    pixels: int = Field(description="pixels fitted")
+    materials: int = Field(description="materials (shape and side), each with its own constant")
 
 
 class FalloffAnalysis(_Model):
@@ -145,7 +151,8 @@ class FalloffAnalysis(_Model):
     within_10_percent: list[tuple[float, float]]
     fit_keep_kc: KeepConstantFit
     fit_intensity: IntensityFit
-    measured: MeasuredExponent | None = Field(default=None, description="single-light scenes only")
+    measured: MeasuredExponent | None = Field(description="null when too few pixels (``measured_note`` says why)")
+    measured_note: str | None = Field(description="why the exponent was not measured, or null")
 
 
 # ------------------------------------------------------------------ the error ladder (bench.ladder)
@@ -153,9 +160,13 @@ class FalloffAnalysis(_Model):
 
 class LadderStep(_Model):
     name: str
+    kind: Literal["gl", "convention", "physics"] = Field(description="GL's settings, the mapping's convention, physics")
     value: float = Field(description="the rung's mean")
     contribution: float = Field(description="value - previous value")
-    stderr: float
+    stderr: float = Field(description="of the contribution (0: deterministic)")
+    z: float | None = Field(description="contribution / stderr, null when deterministic")
+    verdict: Literal["significant", "within noise"]
+    percent_of_physical: float | None = Field(description="100 contribution / the physical total's mean")
     rmse_to_physical: float | None
 
 
@@ -163,6 +174,39 @@ class Ladder(_Model):
     metric: str
     steps: list[LadderStep]
     total_difference: Measured = Field(description="physical total - GL total, which the contributions add up to")
+    light_units: list[float] = Field(description="per light, the scale u_i of the light-units rung")
+
+
+# ------------------------------------------------------------------ calibrated figures (bench.calibrated)
+
+
+class CalibratedLight(_Model):
+    light: int = Field(description="index into parameters.lights")
+    scale: float = Field(description="g_i, the factor on the light's GL colours")
+    stderr: float
+    lights_anything: bool = Field(description="false when its GL image is black everywhere (the scale stays 1)")
+    gl_diffuse: tuple[float, float, float] = Field(description="the calibrated GL diffuse colour, g_i Ld")
+    gl_specular: tuple[float, float, float] = Field(description="the calibrated GL specular colour, g_i Ls")
+    physical_intensity: tuple[float | None, float | None, float | None] = Field(
+        description="pi Ld / g_i: the physical intensity that GL's light as configured matches"
+    )
+
+
+class CalibratedAmbient(_Model):
+    scale: float = Field(description="g_A, the factor on the global ambient colour (1 when it is black)")
+    stderr: float
+    gl_ambient: tuple[float, float, float] = Field(description="the calibrated global ambient, g_A a_cs")
+    environment_radiance: tuple[float | None, float | None, float | None] = Field(
+        description="a_cs / g_A: the environment radiance that GL's ambient as configured matches"
+    )
+
+
+class Calibration(_Model):
+    method: str
+    lights: list[CalibratedLight]
+    ambient: CalibratedAmbient
+    residual_rms: float | None
+    metrics: dict[str, TermMetrics] = Field(description="per GL term, GL calibrated against physical (no FLIP)")
 
 
 # ------------------------------------------------------------------ a scene, a run
@@ -199,6 +243,8 @@ class SceneResult(_Model):
     metrics: dict[str, TermMetrics] | None = Field(description="per GL term; null when withheld")
     falloff: list[FalloffAnalysis] = Field(description="per positional light that lights something")
     ladder: Ladder | None = Field(description="null when withheld")
+    calibration: Calibration | None = Field(description="null when withheld")
+    summary: str | None = Field(description="what dominates the difference, from the numbers; null when withheld")
     withheld: str | None = Field(description="why metrics, falloff and ladder are absent, or null")
     seconds: float = Field(description="wall time of the scene")
 
@@ -220,7 +266,7 @@ class Results(_Model):
 
     model_config = ConfigDict(title="bench-results", populate_by_name=True)
 
-    schema_: Literal["bench-results/1"] = Field(alias="schema")
+    schema_: Literal["bench-results/2"] = Field(alias="schema")
     created: str = Field(description="ISO 8601 UTC time of the run")
     software: dict[str, str] = Field(description="versions of everything that shapes the numbers, and the variant")
     settings: Settings
