@@ -11,7 +11,6 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest
-from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
 
 from bench.compare import stats
 from bench.equivalence import check_equivalence
@@ -110,78 +109,6 @@ def test_spot_energy_matches_closed_form_power(cutoff, exponent):
     _, weight = spot.sample_direction(it, mi.Point2f(0.5, 0.5))
     power = np.asarray(weight[0]).sum() * 4 * math.pi / n
     assert power == pytest.approx(spot_power(math.pi, cutoff, exponent), rel=2e-3)
-
-
-def _bsdf(shininess, kd=0.0, ks=1.0):
-    return mi.load_dict({"type": "modphong", "diffuse": [kd] * 3, "specular": [ks] * 3, "shininess": shininess})
-
-
-def _wi(theta_deg):
-    t = math.radians(theta_deg)
-    return [math.sin(t), 0.0, math.cos(t)]
-
-
-def _albedo(bsdf, wi, n=400_000, seed=1):
-    si = dr.zeros(mi.SurfaceInteraction3f, n)
-    si.wi = mi.Vector3f(*wi)
-    rng = np.random.default_rng(seed)
-    u = rng.random((3, n)).astype(np.float32)
-    _, weight = bsdf.sample(mi.BSDFContext(), si, mi.Float(u[0]), mi.Point2f(mi.Float(u[1]), mi.Float(u[2])))
-    w = np.asarray(weight[0], dtype=np.float64)
-    return w.mean(), w.std() / math.sqrt(n)
-
-
-@pytest.mark.parametrize("shininess", [0.0, 1.0, 10.0, 50.0, 128.0, 1000.0])
-@pytest.mark.parametrize("theta", [0.0, 30.0, 60.0, 85.0])
-def test_modified_phong_white_furnace(shininess, theta):
-    # kd + ks = 1: reflectance never exceeds 1; at normal incidence the lobe's albedo is exactly ks.
-    albedo, se = _albedo(_bsdf(shininess, kd=0.4, ks=0.6), _wi(theta))
-    assert albedo <= 1.0 + 4 * se
-    if theta == 0.0:
-        assert albedo == pytest.approx(1.0, abs=4 * se + 1e-4)
-    lobe_only, se = _albedo(_bsdf(shininess), _wi(theta))
-    assert lobe_only <= 1.0 + 4 * se
-
-
-def test_modified_phong_is_reciprocal_and_matches_its_formula():
-    rng = np.random.default_rng(0)
-    n = 2000
-    a = rng.normal(size=(n, 3))
-    b = rng.normal(size=(n, 3))
-    a[:, 2], b[:, 2] = np.abs(a[:, 2]), np.abs(b[:, 2])
-    a /= np.linalg.norm(a, axis=1, keepdims=True)
-    b /= np.linalg.norm(b, axis=1, keepdims=True)
-    s, kd, ks = 20.0, 0.3, 0.5
-    bsdf = _bsdf(s, kd, ks)
-
-    def f(wi, wo):
-        si = dr.zeros(mi.SurfaceInteraction3f, n)
-        si.wi = mi.Vector3f(*(mi.Float(c) for c in wi.T))
-        value = bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*(mi.Float(c) for c in wo.T)))
-        return np.asarray(value[0], dtype=np.float64) / wo[:, 2]
-
-    np.testing.assert_allclose(f(a, b), f(b, a), rtol=2e-4, atol=1e-6)
-    r = a * [-1, -1, 1]
-    expected = kd / math.pi + ks * (s + 2) / (2 * math.pi) * np.maximum(np.sum(r * b, axis=1), 0) ** s
-    np.testing.assert_allclose(f(a, b), expected, rtol=2e-4, atol=1e-6)
-
-
-@pytest.mark.parametrize(("shininess", "theta"), [(1.0, 0.0), (10.0, 40.0), (128.0, 20.0), (32.0, 70.0)])
-def test_modified_phong_sampling_matches_its_pdf(shininess, theta):
-    sample, pdf = BSDFAdapter("modphong", {"type": "modphong", "diffuse": [0.3] * 3, "specular": [0.6] * 3,
-                                           "shininess": shininess}, wi=_wi(theta))  # fmt: skip
-    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf, sample_dim=3, seed=3)
-    assert chi2.run(), chi2.messages
-
-
-def test_glexact_bsdf_is_the_gl_equation():
-    bsdf = mi.load_dict({"type": "glexact", "diffuse": [0.5] * 3, "specular": [0.4] * 3, "shininess": 16.0})
-    si = dr.zeros(mi.SurfaceInteraction3f, 1)
-    si.wi = mi.Vector3f(*_wi(30.0))
-    wo = np.array(_wi(-50.0))
-    value = np.asarray(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*wo.tolist()))[0])[0]
-    h = (np.array(_wi(30.0)) + wo) / np.linalg.norm(np.array(_wi(30.0)) + wo)
-    assert value == pytest.approx(0.5 * wo[2] / math.pi + 0.4 * h[2] ** 16 / math.pi, rel=1e-5)
 
 
 @pytest.fixture(scope="module")

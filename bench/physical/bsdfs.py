@@ -2,19 +2,31 @@
 
 Mitsuba's ``eval`` returns f(wi, wo) * cos(theta_o), with wi towards the
 viewer and wo towards the light, both in the local shading frame (n = +z).
+Each ``pdf`` is exactly the density of directions its ``sample`` produces, so
+the mean sample weight is the integral of ``eval`` (``tests/test_bsdfs.py``).
 
 ``modphong`` (Lafortune & Willems 1994, "Using the modified Phong reflectance
 model for physically based rendering"):
 
-    f(wi, wo) = kd / pi + ks (s + 2) / (2 pi) * max(0, r . wo)^s,   r = reflect(wi) about n.
+    f(wi, wo) = kd / pi + ks (s + 2) / (2 pi) * L(r . wo),   r = reflect(wi) about n,
+    L(c) = c^s for c > 0, 0 for c <= 0 (for every s >= 0, s = 0 included).
 
-The (s + 2) / (2 pi) factor makes the lobe's albedo at normal incidence
-exactly ks and smaller elsewhere, so kd + ks <= 1 conserves energy for every
-shininess s; the BRDF is symmetric in wi and wo (reciprocal).  It is
-two-sided: a ray reaching the back of a surface sees the mirrored frame.
+L is the paper's clamped cos^s alpha, zero where r . wo <= 0 also at s = 0
+(the limit s -> 0+), not GL's 0^0 = 1: L must vanish where the sampler about r
+cannot reach.  With 0^0 = 1 the s = 0 lobe was ks / pi on the whole
+hemisphere, which no sampler about r produces, and the mean sample weight fell
+short of the albedo (0.81 instead of 0.90 at 45 degrees for kd 0.3, ks 0.6).
+The limit also keeps the BRDF continuous in s.  At s = 0 the lobe is ks / pi on
+the half-sphere around r, of albedo ks (1 + cos theta_i) / 2.  The
+(s + 2) / (2 pi) factor makes the lobe's albedo at normal incidence exactly ks
+for every s (r = n: the integral of cos^s cos over the hemisphere is
+2 pi / (s + 2)) and smaller elsewhere, where part of the lobe falls below the
+horizon; so kd + ks <= 1 conserves energy.  The BRDF is symmetric in wi and wo
+(r . wo = wi . reflect(wo)): reciprocal.  It is two-sided: a ray reaching the
+back of a surface sees the mirrored frame.
 Sampling picks the diffuse or the specular lobe with probability proportional
 to their mean albedos and samples it exactly: cosine-weighted hemisphere,
-and cos(alpha) = u^(1 / (s + 1)) around r (pdf (s + 1) / (2 pi) cos^s alpha),
+and cos(alpha) = u^(1 / (s + 1)) around r (pdf (s + 1) / (2 pi) L(cos alpha)),
 so the variance stays bounded at high shininess.
 
 ``glexact`` is OpenGL's per-light equation written as a BRDF, used only to
@@ -23,10 +35,15 @@ prove that the GL and Mitsuba sides see the same lights:
     f(wi, wo) = Kd / pi + Ks (n . h)^s / (pi cos theta_o),     h = normalize(wi + wo)
 
 (or (reflect(-wo, n) . wi)^s with ``specular = 'phong'``), gated like GL on
-n . wo > 0.  A point light of intensity pi * L at distance d then returns
+n . wo > 0, with GL's 0^0 = 1 (at s = 0 the highlight is Ks wherever n . wo > 0).
+A point light of intensity pi * L at distance d then returns
 Kd L cos(theta_o) / d^2 + Ks L (n . h)^s / d^2: the GL terms with
 attenuation 1/d^2 and a local viewer.  It is neither reciprocal nor energy
-conserving, which is the point of the comparison.
+conserving (its specular albedo is 2 Ks at s = 0), which is the point of the
+comparison.  Its sampler mixes the cosine hemisphere (diffuse) with the
+uniform hemisphere (specular, by the albedos' means): cosine sampling alone
+gives the highlight weight Ks (n . h)^s / cos(theta_o), of infinite variance
+at the horizon; the uniform part bounds it by 2 Ks / p_specular.
 
 ``bsdf_classes()`` makes both for the active variant;
 ``bench.physical.mapping.register_plugins`` registers them.
@@ -45,6 +62,19 @@ def _rgb(props: mi.Properties, key: str, default: float) -> list[float]:
     if isinstance(v, (int, float)):
         v = [v] * 3
     return [float(v[0]), float(v[1]), float(v[2])]
+
+
+def _p_specular(kd: list[float], ks: list[float]) -> float:
+    """Probability of sampling the specular lobe: its share of the mean albedos (0 for a black material)."""
+    kd_mean, ks_mean = sum(kd) / 3.0, sum(ks) / 3.0
+    return ks_mean / (kd_mean + ks_mean) if kd_mean + ks_mean > 0 else 0.0
+
+
+def _set_flags(bsdf: mi.BSDF) -> None:
+    """A diffuse and a glossy reflection component, on both sides."""
+    sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
+    bsdf.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
+    bsdf.m_flags = bsdf.m_components[0] | bsdf.m_components[1]
 
 
 def bsdf_classes() -> tuple[type, type]:
@@ -73,11 +103,8 @@ def bsdf_classes() -> tuple[type, type]:
             self.shininess = float(props.get("shininess", 1.0))
             if self.shininess < 0:
                 raise ValueError(f"modphong: shininess must be >= 0, got {self.shininess}")
-            kd_mean, ks_mean = sum(kd) / 3.0, sum(ks) / 3.0
-            self.p_specular = ks_mean / (kd_mean + ks_mean) if kd_mean + ks_mean > 0 else 0.0
-            sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
-            self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
-            self.m_flags = self.m_components[0] | self.m_components[1]
+            self.p_specular = _p_specular(kd, ks)
+            _set_flags(self)
 
         @staticmethod
         def _frame_side(si: mi.SurfaceInteraction3f, wo: mi.Vector3f) -> tuple[mi.Vector3f, mi.Vector3f, mi.Bool]:
@@ -89,9 +116,9 @@ def bsdf_classes() -> tuple[type, type]:
 
         def _eval_pdf(self, wi: mi.Vector3f, wo: mi.Vector3f, active: mi.Bool | bool) -> tuple[mi.Spectrum, mi.Float]:
             s = self.shininess
-            r = mi.Vector3f(-wi.x, -wi.y, wi.z)
-            cos_alpha = dr.maximum(dr.dot(r, wo), 0.0)
-            lobe = gl_power(cos_alpha, s)
+            cos_alpha = dr.dot(mi.Vector3f(-wi.x, -wi.y, wi.z), wo)
+            # L(r . wo): zero where r . wo <= 0 also at s = 0, where the sampler about r reaches nothing.
+            lobe = dr.select(cos_alpha > 0, gl_power(dr.maximum(cos_alpha, 0.0), s), 0.0)
             valid = active & (wi.z > 0) & (wo.z > 0)
             cos_o = dr.maximum(wo.z, 0.0)
             f = self.kd * dr.inv_pi + self.ks * ((s + 2.0) * 0.5 * dr.inv_pi) * lobe
@@ -162,9 +189,8 @@ def bsdf_classes() -> tuple[type, type]:
             self.model = props.get("specular_model", "blinn")
             if self.model not in ("blinn", "phong"):
                 raise ValueError(f"glexact: specular_model must be 'blinn' or 'phong', got {self.model!r}")
-            sides = mi.BSDFFlags.FrontSide | mi.BSDFFlags.BackSide
-            self.m_components = [mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides]
-            self.m_flags = self.m_components[0] | self.m_components[1]
+            self.p_specular = _p_specular(_rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0))
+            _set_flags(self)
 
         def eval(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
@@ -183,7 +209,9 @@ def bsdf_classes() -> tuple[type, type]:
         def pdf(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
         ) -> mi.Float:
-            return dr.select(active & (wo.z > 0), wo.z * dr.inv_pi, 0.0)
+            # The mixture of cosine (diffuse) and uniform (specular) hemisphere sampling: both cover n . wo > 0.
+            p = self.p_specular
+            return dr.select(active & (wo.z > 0), (1.0 - p) * wo.z * dr.inv_pi + p * 0.5 * dr.inv_pi, 0.0)
 
         def eval_pdf(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
@@ -198,14 +226,21 @@ def bsdf_classes() -> tuple[type, type]:
             sample2: mi.Point2f,
             active: mi.Bool | bool = True,
         ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
-            wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            pick_specular = sample1 < self.p_specular
+            wo = dr.select(
+                pick_specular,
+                mi.warp.square_to_uniform_hemisphere(sample2),
+                mi.warp.square_to_cosine_hemisphere(sample2),
+            )
             pdf = self.pdf(ctx, si, wo, active)
             bs = dr.zeros(mi.BSDFSample3f)
             bs.wo = wo
             bs.pdf = pdf
             bs.eta = 1.0
-            bs.sampled_type = mi.UInt32(int(mi.BSDFFlags.DiffuseReflection))
-            bs.sampled_component = mi.UInt32(0)
+            bs.sampled_type = mi.UInt32(
+                dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
+            )
+            bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
             ok = active & (pdf > 0)
             return bs, mi.Spectrum(dr.select(ok, self.eval(ctx, si, wo, active) / dr.select(ok, pdf, 1.0), 0.0))
 
