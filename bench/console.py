@@ -57,13 +57,15 @@ def _pm(m: Measured, digits: int) -> str:
 
 
 def summary_table(results: list[SceneResult], seconds: float) -> Table:
-    """The total term per scene: bias, RMSE, CIEDE2000, FLIP (each ± its standard error), verdict, time."""
+    """The total term per scene: calibrated and as-configured bias, RMSE, CIEDE2000, FLIP (± errors), verdict, time."""
     table = Table(title=f"GL vs path traced, total term ({seconds:.1f} s)")
-    for col in ("scene", "equiv.", "bias %", "RMSE", "ΔE00", "FLIP", "verdict", "s"):
+    for col in ("scene", "equiv.", "bias % calibrated", "as configured", "RMSE", "ΔE00", "FLIP", "verdict", "s"):
         table.add_column(col, no_wrap=col in ("scene", "verdict"))
     for res in results:
         m = (res.metrics or {}).get("total")
-        cells = [_pm(m.bias_percent, 1), _pm(m.rmse, 3), _pm(m.ciede2000_mean, 2), _pm(m.flip_mean, 3)] if m else \
+        c = res.calibration.metrics.get("total") if res.calibration else None
+        cells = [_pm(c.bias_percent, 1) if c else "n/a"]
+        cells += [_pm(m.bias_percent, 1), _pm(m.rmse, 3), _pm(m.ciede2000_mean, 2), _pm(m.flip_mean, 3)] if m else \
             ["n/a"] * 4  # fmt: skip
         table.add_row(
             res.stem,
