@@ -210,3 +210,27 @@ def test_plugins_follow_a_variant_chosen_after_import():
     proc = subprocess.run([sys.executable, "-c", VARIANT_SWITCH], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "ModifiedPhong" in proc.stdout and "GLExact" in proc.stdout
+
+
+def test_a_plane_at_shininess_0_reflects_a_constant_environment_by_its_albedo():
+    """GL's default shininess 0 with ks > 0: the lone plane under a constant environment A (nothing occludes
+    it) shows A (kd + ks (1 + cos theta) / 2), the lobe's albedo at s = 0 (``bench.physical.bsdfs``), both in
+    the occluded ambient render and in the unoccluded one; the old sampler was 19 % too dark here."""
+    from bench.gl import render_gbuffer
+    from bench.physical import render_unoccluded_environment
+    from bench.scene.mitsuba import scene_meshes
+
+    material = Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.3, 0.3, 0.3), specular=(0.6, 0.6, 0.6), shininess=0)
+    plane = Shape(type="rectangle", rotate=(1, 0, 0, -90), scale=(4, 4, 4), material=material)
+    camera = Camera(eye=(0, 1.2, 2.5), target=(0, 0, 0), fov=50, resolution=(32, 24))
+    flat = Scene("plane", camera, (), LightModel(ambient=(0.5, 0.5, 0.5), specular="phong"), (plane,))
+    meshes = scene_meshes(flat)
+    gb = render_gbuffer(flat, meshes)
+    cos = -np.einsum("hwk,hwk->hw", gb.normal, gb.ray_direction)[gb.hit]
+    expected = 0.5 * (0.3 + 0.6 * (1 + cos) / 2)
+    for est in (render_terms(flat, 64, 3, meshes=meshes)["ambient"],
+                render_unoccluded_environment(flat, meshes, 64, 3)):  # fmt: skip
+        mean, se = est.mean[gb.hit].mean(axis=-1), est.stderr[gb.hit].mean(axis=-1)
+        assert stats.pixel_z_test(mean, expected, se).passed
+        assert stats.mean_z_test(mean, expected, se).passed
+    assert not stats.mean_z_test(mean, 0.81 * expected, se).passed  # the old sampler's darkening is seen
