@@ -119,9 +119,18 @@ def synthetic_falloff(light: int, kc: float, kl: float, kq: float) -> dict:
         "within_10_percent": within,
         "fit_keep_kc": {"kc": 1.0, "kl": 0.05, "kq": 0.2, "rms_rel_error": 0.12, "max_rel_error": 0.2},
         "fit_intensity": {"scale": 0.8, "rms_rel_error": 0.3, "max_rel_error": 0.5},
-        "measured": {"physical_exponent": 2.0000004, "physical_stderr": 2e-6, "gl_exponent": 0.61,
-                     "gl_stderr": 1e-4, "gl_predicted_exponent": 0.6100001, "gl_local_exponent": [0.4, 0.8],
-                     "pixels": 1000, "materials": 2} if light == 0 else None,
+        "measured": {
+            "physical_exponent": 2.0000004,
+            "physical_stderr": 2e-6,
+            "gl_exponent": 0.61,
+            "gl_stderr": 1e-4,
+            "gl_predicted_exponent": 0.6100001,
+            "gl_local_exponent": [0.4, 0.8],
+            "pixels": 1000,
+            "materials": 2,
+        }
+        if light == 0
+        else None,
         "measured_note": None if light == 0 else "fewer lit pixels at different distances than the fit needs",
     }
 
@@ -184,14 +193,28 @@ def synthetic_results() -> dict:
         },
         "calibration": {
             "method": "GL light colours x g_i, NNLS",
-            "lights": [{"light": 0, "scale": 0.25, "stderr": 0.001, "lights_anything": True,
-                        "gl_diffuse": [0.25, 0.25, 0.25], "gl_specular": [0.25, 0.25, 0.25],
-                        "physical_intensity": [12.566, 12.566, 12.566]}],
-            "ambient": {"scale": 3.5, "stderr": 0.01, "gl_ambient": [0.7, 0.7, 0.7],
-                        "environment_radiance": [0.057, 0.057, 0.057]},
+            "lights": [
+                {
+                    "light": 0,
+                    "scale": 0.25,
+                    "stderr": 0.001,
+                    "lights_anything": True,
+                    "gl_diffuse": [0.25, 0.25, 0.25],
+                    "gl_specular": [0.25, 0.25, 0.25],
+                    "physical_intensity": [12.566, 12.566, 12.566],
+                }
+            ],
+            "ambient": {
+                "scale": 3.5,
+                "stderr": 0.01,
+                "gl_ambient": [0.7, 0.7, 0.7],
+                "environment_radiance": [0.057, 0.057, 0.057],
+            },
             "residual_rms": 0.01,
-            "metrics": {t: {**synthetic_term_metrics(k), "flip_mean": _m(None, None)}
-                        for k, t in enumerate(("ambient", "diffuse", "specular", "total"))},
+            "metrics": {
+                t: {**synthetic_term_metrics(k), "flip_mean": _m(None, None)}
+                for k, t in enumerate(("ambient", "diffuse", "specular", "total"))
+            },
         },
         "summary": "GL is 38.2 % brighter than the path tracer, mostly from the light units.",
         "withheld": None,
