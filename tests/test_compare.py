@@ -138,3 +138,27 @@ def test_nan_and_inf_inputs_do_not_pass():
 def test_sidak_alpha():
     assert stats.sidak_alpha(0.01, 1) == pytest.approx(0.01)
     assert stats.sidak_alpha(0.01, 10_000) == pytest.approx(1 - 0.99 ** (1 / 10_000))
+
+
+def test_the_noise_corrected_mse_is_unbiased_and_its_error_is_right():
+    """E (t - r)^2 = (t - mu)^2 + s^2 for r ~ N(mu, s^2): the raw MSE is inflated by mean s^2, the corrected one
+    is not; over 300 noisy references its mean is the true MSE within 4 standard errors of that mean, and its
+    stated error bounds its spread (5 x the 4 % relative error of a 300-draw spread allowed)."""
+    from bench.compare.metrics import noise_corrected_mse
+
+    rng = np.random.default_rng(3)
+    mu = rng.uniform(0.2, 0.8, (2000, 3))
+    t = mu + 0.05
+    s = np.full_like(mu, 0.1)  # noise twice the difference: the raw MSE is 5x the true one
+    draws = [noise_corrected_mse(t, mu + s * rng.standard_normal(mu.shape), s) for _ in range(300)]
+    values = np.array([d["value"] for d in draws])
+    stated = np.mean([d["stderr"] for d in draws])
+    true = 0.05**2
+    assert abs(values.mean() - true) <= 4 * values.std(ddof=1) / np.sqrt(len(values))
+    # The stated error is an upper bound: channels are independent here but taken as fully correlated (up to
+    # sqrt(3) high), and the plug-in max((t - r)^2 - s^2, 0) for (t - mu)^2 is biased up where noise dominates
+    # (here by 18 %).  It must not be low, nor more than those two factors high.
+    assert values.std(ddof=1) <= stated * 1.2
+    assert values.std(ddof=1) >= stated / np.sqrt(3) / 1.3
+    raw = np.mean([rmse(t, mu + s * rng.standard_normal(mu.shape)) ** 2 for _ in range(20)])
+    assert raw == pytest.approx(true + 0.1**2, rel=0.02)

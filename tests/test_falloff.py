@@ -116,3 +116,43 @@ def test_the_shared_formulas_need_neither_drjit_nor_mitsuba():
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("stem", sorted(p.stem for p in (ROOT / "scenes").glob("*.toml")))
+def test_every_positional_light_of_the_default_scenes_falls_off_as_1_over_d2(stem):
+    """On each light's own diffuse images, with cos theta_i, the spot factor and each material's constant
+    divided out: the path tracer's exponent is 2 within its uncertainty (regression error and the float32 bound),
+    and GL's equals the same regression of ln q(d) over the same pixels (GL's image is Kd Ld cos spot / q in
+    float32: the tolerance is a few float32 rounding bounds over the log range)."""
+    from bench.physical import PhysicalOptions
+    from bench.pipeline import falloff_analyses
+    from bench.scene import with_overrides
+    from bench.scene.mitsuba import scene_meshes
+
+    scene = with_overrides(load_scene(ROOT / "scenes" / f"{stem}.toml"), resolution=(64, 64))
+    meshes = scene_meshes(scene)
+    analyses = falloff_analyses(scene, render_gbuffer(scene, meshes), meshes, PhysicalOptions())
+    assert all(not scene.lights[a["light"]].is_directional for a in analyses)
+    for a in analyses:
+        m = a["measured"]
+        if m is None:  # excluded, with the reason written down
+            assert a["measured_note"], a
+            continue
+        assert abs(m["physical_exponent"] - 2.0) <= 3.0 * m["physical_stderr"], (stem, a["light"], m)
+        assert abs(m["gl_exponent"] - m["gl_predicted_exponent"]) <= 3.0 * m["gl_stderr"], (stem, a["light"], m)
+        lo, hi = m["gl_local_exponent"]
+        assert min(lo, hi) - 1e-9 <= m["gl_predicted_exponent"] <= max(lo, hi) + 1e-9  # a slope between its ends
+    if stem in ("spot-square", "glowing-panel", "falloff-plane"):
+        assert analyses and all(a["measured"] is not None for a in analyses)
+
+
+def test_the_spot_factor_is_divided_out():
+    """Without dividing out GL's cos^e spot profile, spot-square's exponent came out 5.17: prove the fit sees it."""
+    from bench.compare.falloff import measured_exponent as fit
+
+    d = np.linspace(2.0, 3.0, 200)
+    spot = np.linspace(1.0, 0.3, 200)  # a spot factor falling with distance, as on a floor under a spot
+    p_with, _, _ = fit(spot / d**2, d, spot)
+    p_without, _, _ = fit(spot / d**2, d, np.ones_like(d))
+    assert p_with == pytest.approx(2.0, abs=1e-9)
+    assert p_without > 3.0

@@ -196,7 +196,8 @@ def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.
     w = np.ones_like(r) if weight is None else weight
     e2 = (t - r) ** 2
     value = float(np.mean(w * (e2 - s * s)))
-    sd = w * np.sqrt(4.0 * e2 * s * s + 2.0 * s**4)  # per pixel and channel, plug-in (t - r) for (t - mu)
+    # per pixel and channel; (t - mu)^2 estimated without bias by (t - r)^2 - s^2 (>= 0)
+    sd = w * np.sqrt(4.0 * np.maximum(e2 - s * s, 0.0) * s * s + 2.0 * s**4)
     stderr = float(np.sqrt(np.sum(sd.sum(axis=-1) ** 2)) / r.size)
     return {"value": _json_number(value), "stderr": _json_number(stderr)}
 
