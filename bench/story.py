@@ -81,7 +81,7 @@ def _largest(steps: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str
 
 def what_dominates(
     scene: Scene, bias_percent: float | None, calibrated_bias_percent: float | None, ladder: Mapping[str, Any],
-    scales: Sequence[float] = (), ambient_scale: float | None = None,
+    scales: Sequence[float] = (), ambient_scale: float | None = None, calibrated_rmse: float | None = None,
 ) -> str:  # fmt: skip
     """The paragraph for one scene (see the module docstring)."""
     if bias_percent is None:
@@ -102,6 +102,10 @@ def what_dominates(
             factors.append(f"its global ambient x {ambient_scale:.3g}")
         how = f" ({', '.join(factors)})" if factors else ""
         text += f" Calibrated{how}, the total bias is {_percent(calibrated_bias_percent)}"
+        physical_mean = ladder["steps"][-1].get("value")
+        if calibrated_rmse is not None and physical_mean:
+            # the bias can vanish by construction (a uniform ambient column is free): say how large the rest is
+            text += f" and the RMS error {100 * calibrated_rmse / physical_mean:.3g} % of the physical mean"
         rest = _largest([s for s in steps if s["name"] not in CALIBRATED_AWAY], 1)
         text += f"; the largest remaining cause is {_cause(rest[0], scene)}." if rest else "."
     return text
