@@ -1,7 +1,7 @@
 """Hand calculations for ``tests/test_predictions.py``: GL 2.1's lighting and the physical direct light, in NumPy.
 
-Written from the formulas of ``../shared/docs/lighting-model.md`` (section 2: the OpenGL 2.1 equation of
-section 2.14.1; section 3: the mapping to physical lights) and the docstrings of ``bench.physical``, not from
+Written from the OpenGL 2.1 specification's lighting equation (section 2.14.1) and the mapping to physical
+lights as the docstrings of ``bench.physical`` derive it, not from
 ``bench.gl``, ``bench.glmath`` or ``bench.physical``'s code: an independent re-derivation, so that a mistake
 in the pipeline's lighting shows up as a disagreement instead of being shared.  The only things taken from
 the pipeline are geometry: the G-buffer (what each pixel centre sees), the tessellated meshes (for per-vertex

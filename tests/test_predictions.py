@@ -1,7 +1,7 @@
 """Predictions by hand: each default scene's headline figures from its parameters, in NumPy closed forms.
 
-What is predicted (``tests/handcalc.py`` holds the hand calculation, written from the formulas of
-``../shared/docs/lighting-model.md``, not from ``bench.gl`` / ``bench.glmath`` / ``bench.physical``):
+What is predicted (``tests/handcalc.py`` holds the hand calculation, written from the GL 2.1 specification
+(section 2.14.1) and the mapping's derivation, not from ``bench.gl`` / ``bench.glmath`` / ``bench.physical``):
 
 * GL's images: OpenGL 2.1's lighting equation (section 2.14.1) evaluated in float64 and world space at the
   G-buffer's hit points (per fragment) or at the mesh vertices and interpolated with the hit's barycentrics
