@@ -6,6 +6,9 @@ exactly, with feedback mode (GL 2.1 spec section 5.3): nothing is rasterised, so
 the values are Mesa's float32 vertex-stage results, not 8-bit pixels.  Lighting
 follows GL 2.1 section 2.14.1 (per vertex, eye space, Blinn-Phong half vector).
 
+The ``set_*`` helpers load GL 2.1 lighting state; ``bench.gl.mesa_render`` uses them
+to render whole scenes (its own float framebuffer context).
+
 Importing this module only sets ``PYOPENGL_PLATFORM=osmesa`` when unset; OpenGL is
 imported and the one private OSMesa context created on first use, and every failure
 there (no libOSMesa, OpenGL already bound to another platform) is a ``RuntimeError``
@@ -42,7 +45,17 @@ import numpy as np
 
 from bench.scene.model import Light, LightModel, Material
 
-__all__ = ["gl_seconds", "mesa_available", "mesa_info", "mesa_light_vertices"]
+__all__ = [
+    "gl_api",
+    "gl_seconds",
+    "mesa_available",
+    "mesa_info",
+    "mesa_light_vertices",
+    "set_fixed_function",
+    "set_light_model",
+    "set_lights",
+    "set_materials",
+]
 
 if "OpenGL.platform" not in sys.modules:
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
@@ -56,7 +69,7 @@ _gl: SimpleNamespace | None = None
 
 
 def _load() -> SimpleNamespace:
-    """Import PyOpenGL on the OSMesa platform and create the one OSMesa context."""
+    """Import PyOpenGL on the OSMesa platform and create the oracle's OSMesa context (once)."""
     global _gl
     if _gl is not None:
         return _gl
@@ -116,6 +129,12 @@ def _load() -> SimpleNamespace:
     return _gl
 
 
+def gl_api() -> SimpleNamespace:
+    """PyOpenGL on OSMesa, loaded once: ``GL``, the raw entry points ``R`` (1.0), ``R11``, ``R30``, ``osmesa``,
+    ``info`` (``mesa_info``) and ``has_clamp``.  For ``bench.gl.mesa_render``, which makes its own context."""
+    return _load()
+
+
 def _make_current(osmesa: Any, GL: Any, ctx: Any, pixels: np.ndarray) -> None:
     if not osmesa.OSMesaMakeCurrent(ctx, pixels.ctypes.data_as(ctypes.c_void_p), GL.GL_UNSIGNED_BYTE, 4, 4):
         raise RuntimeError("OSMesaMakeCurrent failed")
@@ -163,7 +182,15 @@ def _set_state(
     R.glOrtho(x0, x1, y0, y1, -z1, -z0)  # near/far are distances along -z
     R.glMatrixMode(GL.GL_MODELVIEW)
     R.glLoadIdentity()  # positions and spot directions below are eye space as given
+    set_fixed_function(g)
+    set_lights(g, lights)
+    set_materials(g, material, back_material)
+    set_light_model(g, model)
 
+
+def set_fixed_function(g: SimpleNamespace) -> None:
+    """Lighting on, normals renormalised, no colour material, no culling, smooth shading, filled CCW polygons."""
+    GL, R = g.GL, g.R
     R.glEnable(GL.GL_LIGHTING)
     R.glEnable(GL.GL_NORMALIZE)
     R.glDisable(GL.GL_RESCALE_NORMAL)
@@ -173,6 +200,10 @@ def _set_state(
     R.glFrontFace(GL.GL_CCW)
     R.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_FILL)
 
+
+def set_lights(g: SimpleNamespace, lights: Sequence[Light]) -> None:
+    """glLight for each light, the others disabled; GL moves position and spot direction by the current modelview."""
+    GL, R = g.GL, g.R
     for i in range(g.info["GL_MAX_LIGHTS"]):
         gl_light = GL.GL_LIGHT0 + i
         if i >= len(lights):
@@ -191,6 +222,10 @@ def _set_state(
         R.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, float(light.linear_attenuation))
         R.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, float(light.quadratic_attenuation))
 
+
+def set_materials(g: SimpleNamespace, material: Material, back_material: Material | None = None) -> None:
+    """glMaterial for the front (and back, or both with ``material`` when ``back_material`` is None)."""
+    GL, R = g.GL, g.R
     if back_material is None:
         faces = [(GL.GL_FRONT_AND_BACK, material)]
     else:
@@ -202,6 +237,10 @@ def _set_state(
         R.glMaterialfv(face, GL.GL_EMISSION, _vec4(mat.emission))
         R.glMaterialf(face, GL.GL_SHININESS, float(mat.shininess))
 
+
+def set_light_model(g: SimpleNamespace, model: LightModel) -> None:
+    """glLightModel (ambient, local viewer, two-sided, colour control) and GL_CLAMP_VERTEX_COLOR from ``model``."""
+    GL, R = g.GL, g.R
     R.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, _vec4(model.ambient))
     R.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(bool(model.local_viewer)))
     R.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(bool(model.two_side)))

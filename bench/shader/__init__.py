@@ -1,0 +1,200 @@
+"""``run-bench shader FRAG [SCENES...]``: a user's GLSL 1.20 fragment shader under Mesa against GL's equation.
+
+Each scene is rendered by Mesa through the testbench's vertex shader and FRAG
+(``bench.gl.mesa_render``), compared with the kernel's per-fragment image of the
+same scene on interior pixels (``bench.shader.check``), and reported under
+``--out`` (default ``reports/shader``; ``bench.shader.page``).  The contract the
+shader is written against is in the README ("Checking your own shader").
+
+Exit status: 0 every scene matches within the tolerance; 1 a scene differs
+(the report shows where); 2 the shader does not compile or link (one line, the
+compiler's first message), a file is missing, a scene or option is bad, or
+``--out`` is in use; 130 and 143 interrupted by SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+DEFAULT_SCENES = Path("scenes")
+DEFAULT_OUT = Path("reports") / "shader"
+PROG = "run-bench shader"
+EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = 0, 1, 2
+PHYSICAL_SPP = 16  # enough for a bias to a per cent or so in a fraction of a second per scene
+MAX_SOURCE_BYTES = 1 << 20  # a fragment shader is text; anything larger is a wrong file
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 128x128, got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _spp(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of samples per pixel, got {text!r}") from None
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description=(
+            "Render scenes through your GLSL 1.20 fragment shader under Mesa (with the testbench's vertex shader) "
+            "and compare with GL's lighting equation per fragment. Exit 0: it matches; 1: it differs (see the "
+            "report); 2: it does not compile or link, or an input is bad. The README's 'Checking your own shader' "
+            "gives the contract."
+        ),
+    )
+    p.add_argument("fragment", type=Path, metavar="FRAG", help="the fragment shader (GLSL 1.20 source)")
+    p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
+    p.add_argument("--resolution", type=_resolution, metavar="WxH", help="override every scene's resolution")
+    p.add_argument("--specular", choices=("blinn", "phong"), help="override the scenes' specular choice")
+    p.add_argument(
+        "--physical",
+        type=_spp,
+        default=PHYSICAL_SPP,
+        metavar="SPP",
+        help=f"path-trace each scene at SPP samples per pixel to set beside it; 0: do not (default: {PHYSICAL_SPP})",
+    )
+    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def resolve_scenes(names: list[str]) -> list[Path]:
+    """Scene paths from command-line names: files, or stems of files in ./scenes (FileNotFoundError naming it)."""
+    if not names:
+        found = sorted(DEFAULT_SCENES.glob("*.toml"))
+        if not found:
+            raise FileNotFoundError(f"{DEFAULT_SCENES}/: no scene files (*.toml); run from the project folder")
+        return found
+    paths = []
+    for name in names:
+        path = Path(name)
+        if not path.exists() and not path.suffix:
+            path = DEFAULT_SCENES / f"{name}.toml"
+        if not path.is_file():
+            raise FileNotFoundError(f"{name}: no such scene file (nor {DEFAULT_SCENES / (name + '.toml')})")
+        paths.append(path)
+    return paths
+
+
+def read_source(path: Path) -> str:
+    """The shader's text; FileNotFoundError / ValueError naming the file."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such fragment shader file")
+    data = path.read_bytes()
+    if len(data) > MAX_SOURCE_BYTES:
+        raise ValueError(f"{path}: {len(data)} bytes; a fragment shader is at most {MAX_SOURCE_BYTES} bytes of text")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check the shader on the scenes; the exit status of the module docstring."""
+    args = build_parser().parse_args(argv)
+    from bench.messages import one_line
+
+    def fail(message: object) -> int:
+        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    if args.physical:
+        from bench.limits import check_spp
+
+        try:
+            check_spp(args.physical)
+        except ValueError as err:
+            return fail(f"--physical: {err}")
+    try:
+        import bench  # noqa: F401  (selects the Dr.Jit variant)
+    except ImportError as err:  # no usable LLVM
+        return fail(err)
+    from bench.files import Interrupted, interrupts_raise
+    from bench.gl.mesa_render import ShaderError, check_program
+    from bench.scene import SceneError, load_scene, with_overrides
+
+    try:
+        source = read_source(args.fragment)
+        paths = resolve_scenes(args.scenes)
+        scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
+        check_program(source)  # before anything renders: a shader that does not compile is one line, at once
+    except ShaderError as err:
+        return fail(f"{args.fragment}: {err}")
+    except (SceneError, OSError, ValueError) as err:
+        return fail(err)
+    except RuntimeError as err:  # no OSMesa, OpenGL failed
+        return fail(err)
+    try:
+        with interrupts_raise():
+            return _run(args, paths, scenes, source)
+    except Interrupted as err:
+        print(f"{PROG}: {err}; temporary files removed", file=sys.stderr)
+        return err.exit_code
+    except ShaderError as err:
+        return fail(f"{args.fragment}: {err}")
+    except (SceneError, OSError, ValueError, RuntimeError) as err:
+        return fail(err)
+
+
+def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str) -> int:
+    import time
+
+    from bench.io import outdir
+    from bench.shader.check import check_scene
+    from bench.shader.page import write_report
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, flush=True)
+
+    stems = [p.stem for p in paths]
+    for path, stem in zip(paths, stems):
+        if outdir.reserved_name(stem):
+            raise outdir.OutputError(f"{path}: the scene name {stem!r} is taken by the report's own files")
+    if len({s.lower() for s in stems}) != len(stems):
+        raise outdir.OutputError("two scenes share a name: each writes a folder of that name under --out")
+    names = [*stems, "results.json", "index.html"]
+
+    def waiting(pid: int | None) -> None:
+        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
+
+    with outdir.lock_outputs(args.out, wait=args.wait, on_wait=waiting):
+        outdir.check_replaceable(args.out, names)  # before rendering, not after
+        checks = []
+        for path, scene in zip(paths, scenes):
+            start = time.perf_counter()
+            check = check_scene(scene, path.stem, source, physical_spp=args.physical)
+            checks.append(check)
+            n = check.numbers()
+            say(
+                f"{path.stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['interior_pixels']:6d} px  "
+                f"max |Δ| {_g(n['max_abs_difference'])}  RMSE {_g(n['rmse'])}  "
+                f"within {100.0 * n['within_tolerance']:6.2f} %  ({time.perf_counter() - start:.1f} s)"
+                + ("  (nothing compared: the camera sees no interior pixel)" if not n["interior_pixels"] else "")
+            )
+        with outdir.staging(args.out) as stage:
+            written = write_report(stage.path, checks, str(args.fragment), source)
+            stage.commit(written)
+    passed = all(c.passed for c in checks)
+    say(f"{args.fragment}: {'matches GL on every scene' if passed else 'differs from GL'}; "
+        f"report: {(args.out / 'index.html').resolve()}")  # fmt: skip
+    return EXIT_OK if passed else EXIT_DIFFERS
+
+
+def _g(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.2e}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
