@@ -3,7 +3,16 @@
 Exit status: 0 success; 1 a check failed (a render differs significantly from
 its reference, or the equivalence self-check failed); 2 bad input (a
 malformed scene, a bad option, a missing or corrupt file), reported as one
-line naming the file and key.  ``run-bench perf`` runs the benchmarks
+line naming the file and key; 130 and 143 interrupted by SIGINT and SIGTERM.
+
+Under ``--out`` run-bench replaces only what it wrote there before (its
+folders carry a ``.run-bench`` marker, its top-level files are listed in
+``run-bench.json``); anything else in the way of an output is refused with
+exit 2 before rendering starts.  One run at a time holds the folder (a lock
+on ``--out/.run-bench.lock``): another exits 2 at once, or waits with
+``--wait``.  An interrupt removes the run's temporary files and leaves
+``--out`` as it was, or, once the outputs are moving into place, with all of
+them in (``bench.io.outdir``).  ``run-bench perf`` runs the benchmarks
 (``bench.perf``).
 """
 
@@ -14,6 +23,7 @@ import re
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
@@ -21,25 +31,62 @@ REFERENCE_SPP = 512
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
+def _one_line(text: object, limit: int = 500) -> str:
+    """``text`` as one printable line of at most ``limit`` characters (controls escaped, the cut marked ...).
+
+    ``bench.messages.one_line`` does the same, but importing ``bench`` selects
+    the Dr.Jit variant, and option errors come before that.
+    """
+    line = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+    return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
+def _shown(text: str) -> str:
+    """An option's value as a message quotes it: repr (printable), cut to 40 characters."""
+    return repr(text[:40]) + ("..." if len(text) > 40 else "")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line, ``run-bench: --spp: expected ...``, with exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        message = re.sub(r"^argument (?:[^ :]+/)?([^ :]+): ", r"\1: ", message)  # "argument -o/--out: " -> "--out: "
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {_one_line(message)} (see {self.prog} --help)\n")
+
+
 def _resolution(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
+    m = re.fullmatch(r"([0-9]{1,9})[xX]([0-9]{1,9})", text)
     if not m:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 256x256, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 256x256, got {_shown(text)}")
     return int(m.group(1)), int(m.group(2))
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def _integer(text: str) -> int:
+    if not re.fullmatch(r"[+-]?[0-9]{1,4000}", text.strip()):  # Python's int() reads at most 4300 digits
+        raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}")
+    return int(text)
+
+
+def check_options(args: argparse.Namespace) -> str | None:
+    """The first option outside its documented range (``bench.limits``) as 'option: message', or None."""
+    from bench.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, SEED_BOUND
+
+    if args.spp is not None and not MIN_SPP <= args.spp <= MAX_SPP:
+        return (f"--spp: expected an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least 2 samples "
+                f"per pixel), got {_shown(str(args.spp))}")  # fmt: skip
+    if not 0 <= args.seed < SEED_BOUND:
+        return (f"--seed: expected an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in "
+                f"EXR headers), got {_shown(str(args.seed))}")  # fmt: skip
+    if args.resolution is not None:
+        w, h = args.resolution
+        if not (1 <= w <= MAX_RESOLUTION and 1 <= h <= MAX_RESOLUTION and w * h <= MAX_PIXELS):
+            return (f"--resolution: width and height must be in [1, {MAX_RESOLUTION}] and the pixels at most "
+                    f"{MAX_PIXELS} (e.g. 4096x4096), got '{w}x{h}'")  # fmt: skip
+    return None
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="run-bench",
         description=(
             "Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
@@ -49,9 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
+    p.add_argument(
+        "--wait",
+        action="store_true",
+        help="if another run-bench is writing to --out, wait for it to finish (default: exit 2 at once)",
+    )
     p.add_argument("--resolution", type=_resolution, metavar="WxH", help="override every scene's resolution")
-    p.add_argument("--spp", type=_positive, default=None, help="path-traced samples per pixel (default 64)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the path tracer (default 0)")
+    p.add_argument("--spp", type=_integer, default=None, help="path-traced samples per pixel, 2 to 65536 (default 64)")
+    p.add_argument(
+        "--seed", type=_integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
+    )
     p.add_argument(
         "--variant",
         choices=("llvm_ad_rgb", "cuda_ad_rgb"),
@@ -95,10 +149,15 @@ def resolve_scenes(names: list[str]) -> list[Path]:
     paths = []
     for name in names:
         path = Path(name)
-        if not path.exists() and not path.suffix:
-            path = DEFAULT_SCENES / f"{name}.toml"
-        if not path.is_file():
-            raise FileNotFoundError(f"{name}: no such scene file (nor {DEFAULT_SCENES / (name + '.toml')})")
+        try:
+            if not path.exists() and not path.suffix:
+                path = DEFAULT_SCENES / f"{name}.toml"
+            found = path.is_file()
+        except OSError:  # e.g. a name too long for the file system
+            found = False
+        if not found:
+            shown = _one_line(name, 160)
+            raise FileNotFoundError(f"{shown}: no such scene file (nor {DEFAULT_SCENES}/{shown}.toml)")
         paths.append(path)
     return paths
 
@@ -109,15 +168,34 @@ def main(argv: list[str] | None = None) -> int:
         from bench.perf import main as perf_main
 
         return perf_main(argv[1:])
-    args = build_parser().parse_args(argv)
+    if argv[:1] == ["shader"]:
+        from bench.shader import main as shader_main
+
+        return shader_main(argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
         import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
 
         if args.variant:
             bench.use_variant(args.variant)  # before anything renders (plugins register per variant)
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
-        print(f"run-bench: {err}", file=sys.stderr)
+        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    problem = check_options(args)
+    if problem:
+        parser.error(problem)  # exits 2 with one line
+    from bench.files import Interrupted, interrupts_raise
+
+    try:
+        with interrupts_raise():  # SIGINT and SIGTERM unwind through every clean-up (module docstring)
+            return _load_and_run(args)
+    except Interrupted as err:
+        print(f"run-bench: {err}; temporary files removed", file=sys.stderr)
+        return err.exit_code
+
+
+def _load_and_run(args: argparse.Namespace) -> int:
     from bench.io.exr import ExrError
     from bench.scene import SceneError, load_scene, with_overrides
 
@@ -127,16 +205,62 @@ def main(argv: list[str] | None = None) -> int:
             with_overrides(load_scene(p), resolution=args.resolution, shading=args.shading, specular=args.specular)
             for p in paths
         ]
-    except (SceneError, FileNotFoundError) as err:
-        print(f"run-bench: {err}", file=sys.stderr)
+        precheck(args, paths, scenes)  # what can be refused is refused before anything renders
+    except (SceneError, ExrError, FileNotFoundError) as err:
+        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         if args.check_equivalence:
             return _check_equivalence(args, paths, scenes)
         return _run(args, paths, scenes)
     except (SceneError, ExrError, OSError) as err:
-        print(f"run-bench: {err}", file=sys.stderr)
+        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
+    """Refuse before rendering what would fail later: a scene's file name, its references, its meshes, its memory.
+
+    A scene's file name names its output folder, its report page and its
+    reference, so it must be a plain folder name (``bench.report.format.slug``
+    leaves it as it is).  With --compare-references every reference is
+    checked (``check_reference``), and an override that changes what is
+    rendered is refused: references are rendered at each scene's own
+    resolution and settings.  Every scene is tessellated once (mesh files
+    read, world-space ranges checked) and its memory estimated
+    (``bench.resources``).
+    """
+    from bench import resources
+    from bench.io import references
+    from bench.messages import shown, shown_path
+    from bench.report.format import slug
+    from bench.scene import SceneError, load_scene, scene_hash
+    from bench.scene.mitsuba import scene_meshes
+
+    for path in paths:
+        if slug(path.stem, set()) != path.stem:
+            raise SceneError(
+                f"{shown_path(path)}: the file name {shown(path.stem)} names the scene's output folder, report page "
+                f"and reference: use letters, digits, '.', '_' and '-' only, not at either end "
+                f"(e.g. {slug(path.stem, set())}.toml)"
+            )
+    if args.compare_references:
+        for path, scene in zip(paths, scenes):
+            own = load_scene(path)
+            for option, differs in (("--resolution", own.camera.resolution != scene.camera.resolution),
+                                    ("--shading", own.light_model.shading != scene.light_model.shading),
+                                    ("--specular", own.light_model.specular != scene.light_model.specular),
+                                    ("--spot", args.spot != "gl")):  # fmt: skip
+                if differs:
+                    raise references.ReferenceError(
+                        f"{option}: the references in {REFERENCE_DIR}/ are rendered with each scene's own resolution "
+                        f"and light model and GL's spot profile; drop {option} to compare with them"
+                    )
+            references.check_reference(REFERENCE_DIR, path.stem, scene_hash(scene), scene.camera.resolution)
+    spp = args.spp or (REFERENCE_SPP if args.update_references else 64)
+    for path, scene in zip(paths, scenes):
+        triangles = sum(len(mesh.faces) for mesh in scene_meshes(scene))
+        resources.check_memory(shown_path(path), scene.camera.resolution, spp, triangles)
 
 
 def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
@@ -150,30 +274,48 @@ def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list
             status.update(f"checking {path.stem}")
             checked.append((path.stem, check_equivalence(scene, seed=args.seed)))
     out.print(console.equivalence_table(checked))
+    for path, (_, result) in zip(paths, checked):
+        if not result.checks:  # nothing seen, nothing to check
+            _warn_no_surface(out, path)
     return EXIT_OK if all(result.passed for _, result in checked) else EXIT_FAILED
+
+
+def _warn_no_surface(out, path: Path) -> None:
+    """The one warning line of a scene whose camera sees no surface (the run goes on; not with --quiet)."""
+    from bench.pipeline import NO_SURFACE
+
+    out.print(f"run-bench: warning: {_one_line(path)}: camera: {NO_SURFACE}", markup=False, highlight=False,
+              soft_wrap=True)  # fmt: skip
 
 
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     import bench
     from bench import console, pipeline
+    from bench.io.outdir import lock_outputs
     from bench.physical import PhysicalOptions
     from bench.results import build_results, dumps
 
     out = console.console(args.quiet)
     spp = args.spp or (REFERENCE_SPP if args.update_references else 64)
     options = PhysicalOptions(spot=args.spot)
-    start = time.perf_counter()
-    runs = []
-    with console.scene_progress(out, len(scenes)) as step:
-        for path, scene in zip(paths, scenes):
-            runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
-                                           progress=lambda what, stem=path.stem: step(stem, what),
-                                           allowance=args.compare_references))  # fmt: skip
-            step(path.stem, "done")
-    settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
-                "specular": args.specular, "spot": args.spot, "variant": bench.variant()}  # fmt: skip
-    results = build_results([r.result for r in runs], settings)
-    index = pipeline.write_outputs(runs, results, args.out)
+
+    def waiting(pid: int | None) -> None:
+        out.print(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
+
+    with lock_outputs(args.out, wait=args.wait, on_wait=waiting):  # from before rendering to the last rename
+        pipeline.check_outputs([p.stem for p in paths], args.out, files=paths)  # now, not after a long render
+        start = time.perf_counter()
+        runs = []
+        with console.scene_progress(out, len(scenes)) as step:
+            for path, scene in zip(paths, scenes):
+                runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
+                                               progress=lambda what, stem=path.stem: step(stem, what),
+                                               allowance=args.compare_references))  # fmt: skip
+                step(path.stem, "done")
+        settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
+                    "specular": args.specular, "spot": args.spot, "variant": bench.variant()}  # fmt: skip
+        results = build_results([r.result for r in runs], settings)
+        index = pipeline.write_outputs(runs, results, args.out)
 
     status = EXIT_OK
     if args.update_references:
@@ -189,6 +331,9 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
             out.print(f"All {len(runs)} scene(s) match their references.")
     if not all(r.result.equivalence.passed for r in runs):
         status = EXIT_FAILED
+    for path, r in zip(paths, runs):
+        if r.result.withheld == pipeline.NO_SURFACE:  # not an error: the run completes, with nothing to compare
+            _warn_no_surface(out, path)
 
     out.print(console.summary_table([r.result for r in runs], time.perf_counter() - start))
     if args.json:

@@ -18,6 +18,7 @@ from bench.compare import stats
 from bench.gl import light_visibility, render_gbuffer, shade_image
 from bench.gl.gbuffer import GBuffer
 from bench.glmath import spot_cosine, spot_cutoff_cosine
+from bench.limits import check_seed
 from bench.physical import PhysicalOptions, build_scene, equivalent_gl_scene, path_integrator, render_direct_lights
 from bench.physical.render import render_pass
 from bench.scene.geometry import TriangleMesh
@@ -104,11 +105,15 @@ def check_equivalence(
     and image-mean z-tests.  ``options`` and ``keep_attenuation`` exist to
     show that the check fails when the mapping is wrong.  ``meshes`` and
     ``gbuffer`` (of ``scene``: the check changes lights, not geometry or camera)
-    save tessellating and tracing again.
+    save tessellating and tracing again.  Where the camera sees no surface
+    there is nothing to check: no checks, and ``passed`` is (vacuously) true.
     """
+    check_seed(seed)
     gl_scene = equivalent_gl_scene(scene, keep_attenuation=keep_attenuation)
     meshes = scene_meshes(gl_scene) if meshes is None else meshes
     gb = render_gbuffer(gl_scene, meshes) if gbuffer is None else gbuffer
+    if not gb.hit.any():
+        return EquivalenceResult(())  # the camera sees no surface: nothing to check, vacuously the same lights
     gl = shade_image(gl_scene, gb, meshes=meshes, shadows=True)
     mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
     checks = []

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
-import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,14 +23,16 @@ from bench.calibrated import calibrate
 from bench.compare import compare_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
-from bench.files import replace_dir
 from bench.gl import light_images, render_gbuffer, shade_image
-from bench.io import references
+from bench.io import outdir, references
 from bench.io.exr import exr_layers, write_exr, write_png
+from bench.io.outdir import OutputError
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
+from bench.limits import check_seed, check_spp
 from bench.physical import PhysicalOptions, mapping_notes, render_light_images, render_terms
 from bench.report import write_report
+from bench.report.format import slug
 from bench.results import Results, SceneResult, parse_scene_result, write_json
 from bench.scene import Scene, scene_hash
 from bench.scene.mitsuba import scene_meshes
@@ -53,6 +53,9 @@ class SceneRun:
     allowance: dict[str, np.ndarray] | None = None  # rounding_allowance, when asked for
 
 
+NO_SURFACE = "the camera sees no surface: no pixel centre's ray hits a shape, so there is nothing to compare"
+
+
 def run_scene(
     scene: Scene,
     stem: str,
@@ -67,8 +70,12 @@ def run_scene(
 
     When the equivalence self-check fails the comparison is meaningless: the
     metrics, falloff and ladder are withheld (``result.withheld`` says why).
+    So they are when the camera sees no surface (``NO_SURFACE``): the renders
+    are black, the self-check has nothing to check and passes vacuously.
     ``allowance`` also computes ``rounding_allowance`` (for reference comparisons).
     """
+    check_seed(seed)
+    check_spp(spp)
     started = time.perf_counter()
     options = options or PhysicalOptions()
     step = progress or (lambda _what: None)
@@ -80,12 +87,15 @@ def run_scene(
     step("physical terms")
     physical = render_terms(scene, spp, seed, options=options, meshes=meshes, progress=lambda t: step(f"physical {t}"))
     step("equivalence check")
-    equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)
+    equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)  # vacuous if nothing is seen
+    sees_surface = bool(gb.hit.any())
 
     images = exr_layers(gl, physical)
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
     metrics, falloff, ladder, calibration, summary, withheld = None, [], None, None, None, None
-    if equivalence.passed:
+    if not sees_surface:
+        withheld = NO_SURFACE
+    elif equivalence.passed:
         step("comparison")
         comparison = compare_terms(gl, physical, gb.hit, seed)
         metrics = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
@@ -116,6 +126,7 @@ def run_scene(
             ladder,
             [float(g) for g, used in zip(calibrated.scales, calibrated.used) if used],
             calibrated.ambient_scale if max(scene.light_model.ambient[:3]) > 0 else None,
+            calibration["metrics"]["total"]["rmse"]["value"],
         )
     else:
         withheld = "the equivalence self-check failed: " + equivalence.summary()
@@ -195,36 +206,78 @@ def exr_attributes(run: SceneRun, results: Results) -> dict[str, str | int]:
     return {"scene_hash": run.result.scene_hash, "spp": s.spp, "seed": s.seed, "variant": s.variant, **versions}
 
 
+REPORT_FILES = ("results.json", "index.html")  # moved into place after the folders, the index last: it links to them
+
+
+def output_names(stems: Sequence[str]) -> list[str]:
+    """What a run of scenes ``stems`` writes at the top of ``--out``: each scene's folder (and its report page's
+    folder where the stem is not a plain folder name, ``bench.report.format.slug``), results.json, index.html."""
+    taken = {"index.html"}  # as write_report starts
+    folders: list[str] = []
+    for stem in stems:
+        for name in (stem, slug(stem, taken)):
+            if name not in folders:
+                folders.append(name)
+    return [*folders, *REPORT_FILES]
+
+
+def check_outputs(stems: Sequence[str], out: Path, files: Sequence[Path] | None = None) -> None:
+    """Refuse (``OutputError``), before anything renders, a run whose outputs run-bench could not write.
+
+    A scene may not take a name run-bench uses for its own files, two scenes
+    may not share a folder (compared case-insensitively, as macOS does), and
+    nothing in ``out`` in the way of an output may be something run-bench did
+    not write (``bench.io.outdir.check_replaceable``).  ``files`` are the
+    scene files, for the messages.
+    """
+    where = list(files) if files is not None else [out / stem for stem in stems]
+    seen: dict[str, int] = {}
+    for i, stem in enumerate(stems):
+        if outdir.reserved_name(stem):
+            raise OutputError(f"{where[i]}: the scene name {stem!r} is taken by run-bench's own files under --out; "
+                              "rename the scene file")  # fmt: skip
+        j = seen.setdefault(stem.lower(), i)
+        if j != i:
+            raise OutputError(f"{where[i]}: same name as {where[j]}: both would write {out / stem}; rename one")
+    outdir.check_replaceable(out, output_names(stems))
+    perf = out / "perf.json"
+    if perf.is_file():
+        try:
+            json.loads(perf.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as err:
+            raise OutputError(f"{perf}: not valid JSON ({err}); run 'run-bench perf' again or remove it") from None
+
+
 def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
-    """Every file of a run under ``out``, through a temporary folder renamed into place; returns the report's index.
+    """Every file of a run under ``out``, through a staging folder, each moved into place in one step; returns
+    the report's index.
 
     Per scene ``<stem>/render.exr``, ``gl.png`` and ``physical.png`` (and its
     report page), then ``results.json`` and ``index.html``; the report shows
     the benchmarks when ``out`` holds a ``perf.json`` (and ``perf.svg``).
+    Nothing run-bench did not write is replaced: ``check_outputs`` refuses
+    first.  It holds the lock on ``out`` (``bench.io.outdir.lock_outputs``)
+    unless its caller does already.
     """
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".run-bench.", dir=out))
-    try:
-        for r in runs:
-            folder = tmp / r.stem
-            folder.mkdir()
-            write_exr(folder / "render.exr", exr_layers(r.gl, r.physical), exr_attributes(r, results))
-            write_png(folder / "gl.png", r.gl["total"])
-            write_png(folder / "physical.png", r.physical["total"].mean)
-        write_json(tmp / "results.json", results)
-        perf_path = out / "perf.json"
-        perf = json.loads(perf_path.read_text()) if perf_path.is_file() else None
-        if perf is not None and (out / "perf.svg").is_file():
-            shutil.copy(out / "perf.svg", tmp / "perf.svg")
-        index = write_report(results, {r.stem: r.images for r in runs}, tmp, perf=perf)
-        for entry in sorted(tmp.iterdir()):
-            target = out / entry.name
-            if entry.is_dir():
-                replace_dir(entry, target)
-            else:
-                os.replace(entry, target)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    stems = [r.stem for r in runs]
+    with outdir.lock_outputs(out):
+        check_outputs(stems, out)
+        with outdir.staging(out) as stage:
+            tmp = stage.path
+            for r in runs:
+                folder = tmp / r.stem
+                folder.mkdir()
+                write_exr(folder / "render.exr", exr_layers(r.gl, r.physical), exr_attributes(r, results))
+                write_png(folder / "gl.png", r.gl["total"])
+                write_png(folder / "physical.png", r.physical["total"].mean)
+            write_json(tmp / "results.json", results)
+            perf_path = out / "perf.json"
+            perf = json.loads(perf_path.read_text(encoding="utf-8")) if perf_path.is_file() else None
+            if perf is not None and (out / "perf.svg").is_file():
+                shutil.copy(out / "perf.svg", tmp / "perf.svg")  # the report inlines it; the file stays perf's
+            index = write_report(results, {r.stem: r.images for r in runs}, tmp, perf=perf)
+            folders = sorted(p.name for p in tmp.iterdir() if p.is_dir())
+            stage.commit([*folders, *REPORT_FILES])
     return out / index.name
 
 

@@ -3,15 +3,15 @@
 Stages, in the order the data flows (a module may import its own stage and earlier ones; imports inside
 functions count too):
 
-    base      bench (the variant), backend, files, terms, glmath
+    base      bench (the variant), backend, files, terms, glmath, limits, messages
     scene     bench.scene.*
     sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
     compare   bench.compare.*, bench.falloff  (no Mitsuba, no Dr.Jit: nothing here renders)
     proofs    bench.equivalence, bench.ladder (both sides at once)
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
-    run       bench.pipeline, bench.console
-    tools     bench.perf.*
+    run       bench.pipeline, bench.console, bench.resources
+    tools     bench.perf.*, bench.shader.*
     cli       bench.cli
 """
 
@@ -24,15 +24,18 @@ import pytest
 
 ROOT = Path(__file__).parent.parent / "bench"
 STAGES = [
-    ("base", ("bench", "bench.backend", "bench.files", "bench.terms", "bench.glmath")),
+    (
+        "base",
+        ("bench", "bench.backend", "bench.files", "bench.terms", "bench.glmath", "bench.limits", "bench.messages"),
+    ),
     ("scene", ("bench.scene",)),
     ("sides", ("bench.gl", "bench.physical")),
     ("compare", ("bench.compare", "bench.falloff")),
     ("proofs", ("bench.equivalence", "bench.ladder", "bench.calibrated", "bench.story")),
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
-    ("run", ("bench.pipeline", "bench.console")),
-    ("tools", ("bench.perf",)),
+    ("run", ("bench.pipeline", "bench.console", "bench.resources")),
+    ("tools", ("bench.perf", "bench.shader")),
     ("cli", ("bench.cli",)),
 ]
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}

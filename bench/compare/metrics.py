@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.compare import stats
+from bench.limits import check_seed
 from bench.terms import Estimate
 
 REPLICAS = 16
@@ -210,7 +211,7 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
     gl = np.asarray(gl, dtype=np.float64)
     ref, se = phys.mean, phys.stderr
     t, r, s = gl[mask], ref[mask], se[mask]
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     noisy = bool(np.any(s > 0))
     replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if noisy else []
 

@@ -103,6 +103,8 @@ def light_visibility(
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
+    if not len(points):  # no rays to trace (Dr.Jit cannot launch over zero lanes)
+        return np.ones((0, len(lights)), dtype=np.float32)
     bbox = mi_scene.bbox()
     extent = float(dr.norm(bbox.max - bbox.min)) if bbox.valid() else 1.0
     offset = epsilon * max(extent, 1e-6)

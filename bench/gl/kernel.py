@@ -140,7 +140,8 @@ def light_vertices(
 
     Returns float32 (N, 3) arrays under ``TERMS``: 'emission', 'ambient'
     (global plus per-light), 'diffuse', 'specular' (all unclamped) and 'total',
-    the colour the pipeline outputs (clamped if ``model.clamp``).
+    the colour the pipeline outputs (clamped if ``model.clamp``); (0, 3)
+    arrays for N = 0.
     """
     p_eye = _vector3(positions, "positions")
     n = dr.normalize(_vector3(normals, "normals"))
@@ -153,6 +154,9 @@ def light_vertices(
         visibility = np.asarray(visibility, dtype=np.float32)
         if visibility.shape != (count, len(lights)):
             raise ValueError(f"visibility: expected shape {(count, len(lights))}, got {visibility.shape}")
+
+    if count == 0:  # no vertices, no kernel (Dr.Jit cannot launch over zero lanes)
+        return {name: np.zeros((0, 3), dtype=np.float32) for name in TERMS}
 
     is_back = None
     back = material

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,9 +43,10 @@ from bench.compare import stats
 from bench.files import write_text
 from bench.gl import GBuffer, rounding_variants, shade_image
 from bench.io.exr import ExrError, read_exr, write_exr
+from bench.messages import key, listing, one_line, shown, shown_path
 from bench.scene.geometry import TriangleMesh
 from bench.scene.model import Scene
-from bench.terms import GL_TERMS, Estimate
+from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 MANIFEST = "manifest.json"
 MONTE_CARLO = ("ambient", "indirect", "total")
@@ -68,13 +70,66 @@ def _sha256(path: Path) -> str:
 
 
 def read_manifest(ref_dir: Path) -> dict:
+    """The parsed ``manifest.json`` of ``ref_dir``: an object whose ``references`` is an object (entries unchecked)."""
     path = Path(ref_dir) / MANIFEST
+    where = shown_path(path)
     if not path.is_file():
-        raise ReferenceError(f"{path}: no reference manifest; create references with run-bench --update-references")
+        raise ReferenceError(f"{where}: no reference manifest; create references with run-bench --update-references")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ReferenceError(f"{path}: malformed manifest ({err})") from None
+        manifest = json.loads(path.read_bytes().decode("utf-8-sig"))
+    except ValueError as err:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise ReferenceError(f"{where}: malformed manifest ({one_line(err, 120)})") from None
+    except RecursionError:
+        raise ReferenceError(f"{where}: malformed manifest (arrays or objects nested too deeply)") from None
+    except OSError as err:
+        raise ReferenceError(f"{where}: cannot read the manifest: {err.strerror or err}") from None
+    if not isinstance(manifest, dict):
+        raise ReferenceError(f"{where}: malformed manifest (expected a JSON object, got {_json_type(manifest)})")
+    if not isinstance(manifest.get("references"), dict):
+        got = _json_type(manifest["references"]) if "references" in manifest else "nothing"
+        raise ReferenceError(f"{where}: references: expected an object of scene entries, got {got}")
+    return manifest
+
+
+def _json_type(value: object) -> str:
+    names = {dict: "an object", list: "an array", str: "a string", bool: "a boolean", type(None): "null"}
+    return names.get(type(value), "a number")
+
+
+def manifest_entry(ref_dir: Path, stem: str) -> dict:
+    """The manifest's entry for ``stem``, checked field by field (the message names the manifest and the key)."""
+    path = Path(ref_dir) / MANIFEST
+    entry = read_manifest(ref_dir)["references"].get(stem)
+    if entry is None:
+        raise ReferenceError(
+            f"{shown_path(path)}: no reference for scene {shown(stem)}; create it with run-bench --update-references"
+        )
+    prefix = f"{shown_path(path)}: references.{key(stem)}"
+    if not isinstance(entry, dict):
+        raise ReferenceError(f"{prefix}: expected an object, got {_json_type(entry)}")
+
+    def need(name: str, ok: bool, expected: str) -> None:
+        if not ok:
+            got = shown(entry[name]) if name in entry else "nothing"
+            raise ReferenceError(f"{prefix}.{name}: expected {expected}, got {got}; restore the manifest from git")
+
+    def integer(v: object, low: int) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= low
+
+    file = entry.get("file")
+    need("file", isinstance(file, str) and file not in ("", ".", "..") and Path(file).name == file,
+         "a file name in the reference folder")  # fmt: skip
+    sha = entry.get("sha256")
+    need("sha256", isinstance(sha, str) and re.fullmatch(r"[0-9a-f]{64}", sha) is not None, "64 hex digits")
+    layers = entry.get("layers")
+    need("layers", isinstance(layers, list) and bool(layers) and all(isinstance(n, str) for n in layers),
+         "a list of layer names")  # fmt: skip
+    res = entry.get("resolution")
+    need("resolution", isinstance(res, list) and len(res) == 2 and all(integer(r, 1) for r in res),
+         "[width, height]")  # fmt: skip
+    need("spp", integer(entry.get("spp"), 2), "an integer >= 2")
+    need("scene_hash", isinstance(entry.get("scene_hash", ""), str), "a string")
+    return entry
 
 
 def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], ref_dir: Path) -> Path:
@@ -118,23 +173,71 @@ class ReferenceCheck:
 
 
 def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
-    """A reference's layers and manifest entry, after checking it is the one the manifest describes."""
+    """A reference's layers and manifest entry, after checking it is the one the manifest describes.
+
+    Checked, each with a one-line ``ReferenceError``: the manifest's shape and
+    the entry's fields, that the file exists and has the manifest's checksum,
+    the scene hash (when given), that the file holds the listed layers, and
+    that they have the listed resolution.
+    """
     ref_dir = Path(ref_dir)
-    entry = read_manifest(ref_dir).get("references", {}).get(stem)
-    if entry is None:
-        raise ReferenceError(f"{ref_dir / MANIFEST}: no reference for scene {stem!r}; run-bench --update-references")
+    entry = manifest_entry(ref_dir, stem)
     path = ref_dir / entry["file"]
+    where = shown_path(path)
     if not path.is_file():
-        raise ReferenceError(f"{path}: reference file missing (listed in {ref_dir / MANIFEST})")
+        raise ReferenceError(f"{where}: reference file missing (listed in {shown_path(ref_dir / MANIFEST)})")
     if _sha256(path) != entry["sha256"]:
-        raise ReferenceError(f"{path}: contents differ from the manifest's checksum (corrupt or edited)")
+        raise ReferenceError(f"{where}: contents differ from the manifest's checksum (corrupt or edited); "
+                             "restore it from git")  # fmt: skip
     if scene_hash is not None and entry.get("scene_hash") != scene_hash:
         raise ReferenceError(
-            f"{path}: made for a different version of scene {stem!r} (scene_hash {entry.get('scene_hash')}, "
-            f"now {scene_hash}); regenerate with run-bench --update-references"
+            f"{where}: made for a different version of scene {shown(stem)} (scene_hash "
+            f"{shown(entry.get('scene_hash'), 20)}, now {shown(scene_hash, 20)}); if the scene file was changed on "
+            "purpose, regenerate with run-bench --update-references"
         )
     layers, _ = read_exr(path, expect_layers=entry["layers"])
+    extra = sorted(set(layers) - set(entry["layers"]))
+    if extra:
+        raise ReferenceError(f"{where}: holds layer(s) {listing(extra, show=shown)} the manifest does not list; "
+                             "restore both from git")  # fmt: skip
+    width, height = entry["resolution"]
+    for name, image in layers.items():
+        if image.shape[:2] != (height, width):
+            raise ReferenceError(
+                f"{where}: layer {shown(name)} is {image.shape[1]}x{image.shape[0]}, the manifest says {width}x{height}"
+            )
     return layers, entry
+
+
+def reference_layers() -> list[str]:
+    """The layers a run's EXR has (``exr_layers``), which a reference must hold to be compared with."""
+    return [f"gl.{t}" for t in GL_TERMS] + [f"phys.{t}{s}" for t in PHYSICAL_TERMS for s in ("", ".stderr")]
+
+
+def check_reference(
+    ref_dir: Path, stem: str, scene_hash: str, resolution: tuple[int, int], layers: list[str] | None = None
+) -> dict:
+    """Check, before rendering, everything ``compare_with_reference`` will rely on; returns the manifest entry.
+
+    ``load_reference``'s checks, then that the reference has the render's
+    ``resolution`` (references are rendered at each scene's own resolution)
+    and every layer of ``layers`` (default ``reference_layers()``).
+    """
+    entry = manifest_entry(ref_dir, stem)
+    where = shown_path(Path(ref_dir) / entry["file"])
+    if tuple(entry["resolution"]) != tuple(resolution):
+        w, h = entry["resolution"]
+        raise ReferenceError(
+            f"{where}: the reference is {w}x{h}, the render would be {resolution[0]}x{resolution[1]}: references are "
+            "rendered at each scene's own resolution; if the scene file's resolution changed on purpose, regenerate "
+            "its reference (run-bench --update-references, without --resolution)"
+        )
+    load_reference(ref_dir, stem, scene_hash)
+    missing = [name for name in (reference_layers() if layers is None else layers) if name not in entry["layers"]]
+    if missing:
+        raise ReferenceError(f"{where}: the reference lacks layer(s) {listing(missing, show=shown)}; restore it "
+                             "from git")  # fmt: skip
+    return entry
 
 
 def _block_mean(a: np.ndarray) -> np.ndarray:

@@ -41,7 +41,8 @@ from bench.perf.measure import (
     measure_lighting,
     measure_physical,
 )
-from bench.perf.output import report_json, write_json, write_svg
+from bench.perf.output import FILES as OUTPUT_FILES
+from bench.perf.output import report_json, write_outputs
 from bench.perf.timing import ir_flops
 from bench.perf.workloads import workload
 
@@ -109,12 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats (a smoke test, a few seconds)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout (tables go to stderr)")
+    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
     p.add_argument("--cold-start-child", nargs=2, type=int, metavar=("N", "LIGHTS"), help=argparse.SUPPRESS)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmarks; 0 on success, 1 if NumPy or Mesa disagrees with the kernel, 2 for bad input."""
+    """Run the benchmarks; 0 on success, 1 if NumPy or Mesa disagrees with the kernel, 2 for bad input (or --out
+    in use by another run-bench), 130 / 143 interrupted by SIGINT / SIGTERM."""
     args = build_parser().parse_args(argv)
     if args.cold_start_child:
         print(json.dumps(cold_start_child(*args.cold_start_child)))  # one line: the parent reads the last
@@ -131,14 +134,25 @@ def main(argv: list[str] | None = None) -> int:
     err_console = Console(stderr=True)
     console = err_console if args.json else Console(width=None if sys.stdout.isatty() else 150)
     cfg = Config.quick() if args.quick else Config()
+    from bench.files import Interrupted, interrupts_raise
+    from bench.io.outdir import check_replaceable, lock_outputs
+
+    def waiting(pid: int | None) -> None:
+        err_console.print(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
+
     try:
-        with err_console.status("benchmarking") as status:
-            report = run(cfg, lambda msg: status.update(msg))
-        write_json(args.out / "perf.json", report)
-        write_svg(args.out / "perf.svg", report)
-    except (FileNotFoundError, OSError) as err:
+        # As run-bench: the folder is held from before measuring to the last rename, and checked first.
+        with interrupts_raise(), lock_outputs(args.out, wait=args.wait, on_wait=waiting):
+            check_replaceable(args.out, OUTPUT_FILES)
+            with err_console.status("benchmarking") as status:
+                report = run(cfg, lambda msg: status.update(msg))
+            write_outputs(args.out, report)
+    except OSError as err:  # FileNotFoundError, bench.io.outdir.OutputError
         print(f"run-bench perf: {err}", file=sys.stderr)
         return 2
+    except Interrupted as err:
+        print(f"run-bench perf: {err}; temporary files removed", file=sys.stderr)
+        return err.exit_code
     print_report(report, console)
     if args.json:
         print(report_json(report))

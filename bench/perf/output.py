@@ -1,6 +1,8 @@
 """The files of a run: perf.json (the report) and perf.svg (throughput against N and against lights).
 
-Both are written atomically, so the HTML report never reads half of one.
+Both are written atomically, so the HTML report never reads half of one;
+``write_outputs`` puts them in an output folder as ``run-bench`` does its own
+files (``bench.io.outdir``): replacing only what run-bench wrote, under the folder's lock.
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from bench.files import write_text
+from bench.io import outdir
+
+FILES = ("perf.svg", "perf.json")  # perf.json last: it is what the report looks for
 
 
 def report_json(report: dict[str, Any]) -> str:
@@ -101,3 +106,13 @@ def write_svg(path: Path, report: dict[str, Any]) -> None:
         f"{body}\n</svg>\n"
     )
     write_text(path, svg)
+
+
+def write_outputs(out: Path, report: dict[str, Any]) -> None:
+    """perf.json and perf.svg in ``out``, each in one step, after checking they replace only run-bench's files."""
+    with outdir.lock_outputs(out):
+        outdir.check_replaceable(out, FILES)
+        with outdir.staging(out) as stage:
+            write_json(stage.path / "perf.json", report)
+            write_svg(stage.path / "perf.svg", report)
+            stage.commit(FILES)

@@ -27,6 +27,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from bench.limits import check_seed, check_spp
 from bench.physical.mapping import PhysicalOptions, build_scene, register_plugins
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import pixel_rays, scene_meshes
@@ -61,6 +62,7 @@ def render_samples(
     Each pass maps (rays, seed, lanes) to one colour per lane; lanes are
     pixel-major, ``k`` consecutive lanes per pixel.
     """
+    check_seed(seed)
     width, height = scene.camera.resolution
     n_pix = width * height
     k = max(1, min(spp, MAX_LANES // n_pix))
@@ -188,8 +190,8 @@ def render_terms(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Estimate]:
     """Render every term of ``TERMS`` (see the module docstring) at ``spp`` samples per pixel."""
-    if spp < 2:
-        raise ValueError(f"spp: need at least 2 samples per pixel for standard errors, got {spp}")
+    check_spp(spp)
+    check_seed(seed)
     meshes = scene_meshes(scene) if meshes is None else meshes
     step = progress or (lambda _name: None)
     ambient_rgb = scene.light_model.ambient[:3]

@@ -34,7 +34,19 @@ from typing import Any
 
 import numpy as np
 
-from bench.scene.mesh import TriangleMesh, compact, degenerate, face_normals, flat, unit, vertex_normals, weld
+from bench.limits import COORDINATE_LIMIT, MAX_MESH_FILE_BYTES, MAX_TRIANGLES, SCALE_MIN
+from bench.messages import escape, shown_path, truncate
+from bench.scene.mesh import (
+    TriangleMesh,
+    compact,
+    cross_products,
+    degenerate,
+    face_normals,
+    flat,
+    unit,
+    vertex_normals,
+    weld,
+)
 from bench.scene.model import SceneError, Shape
 from bench.scene.teapot import teapot
 
@@ -107,7 +119,26 @@ def tessellate(shape: Shape, base_dir: Path | None = None) -> TriangleMesh:
     else:  # Shape validates its type; this guards against a new type without a tessellator
         raise SceneError(f"type: no tessellation for {shape.type!r}")
     mesh = _canonical_mesh(positions, faces, mode, welded, given if mode in ("analytic", "file") else None)
-    return transform_mesh(mesh, to_world_matrix(shape))
+    world = transform_mesh(mesh, to_world_matrix(shape))
+    _check_world(world, mesh, shape)
+    return world
+
+
+def _check_world(world: TriangleMesh, canonical: TriangleMesh, shape: Shape) -> None:
+    """Refuse a shape float32 cannot hold: vertices beyond the coordinate limit, or every triangle collapsed."""
+    reach = float(np.abs(world.positions).max())
+    if not reach <= COORDINATE_LIMIT:
+        linear = to_world_matrix(shape)[:3, :3]
+        key = "scale" if float(np.abs(canonical.positions @ linear.T).max()) > COORDINATE_LIMIT / 2 else "translate"
+        raise SceneError(
+            f"{key}: the shape reaches {reach:.3g} in world space, beyond the coordinate limit "
+            f"{COORDINATE_LIMIT:g} (radius, scale and translate together); make it smaller or move it nearer the origin"
+        )
+    if not np.any(cross_products(world.positions.astype(np.float32), world.faces)):
+        raise SceneError(
+            "scale: every triangle collapses to zero area in float32 (the shape is too small for its distance "
+            "from the origin); make it larger or move it nearer the origin"
+        )
 
 
 def _canonical_mesh(
@@ -123,7 +154,7 @@ def _canonical_mesh(
         positions, faces, _ = weld(positions, faces)
     faces = faces[~degenerate(positions, faces)]
     if not len(faces):
-        raise SceneError("the shape has no triangles of non-zero area")
+        raise SceneError("filename: the mesh has no triangles of non-zero area")
     if mode in ("analytic", "file"):
         if given is None:
             raise SceneError(f"normals: '{mode}' normals are not available for this shape")
@@ -195,14 +226,23 @@ def _mesh_file(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple
     path = Path(shape.filename).expanduser()
     if not path.is_absolute():
         path = Path(base_dir if base_dir is not None else Path.cwd()) / path
+    where = shown_path(path)
     kind = path.suffix.lower().lstrip(".")
     if kind not in ("obj", "ply"):
-        raise SceneError(f"filename: {path}: unknown mesh file type {path.suffix!r} (expected .obj or .ply)")
-    if not path.is_file():
-        raise SceneError(f"filename: mesh file {path} not found")
-    has_normals = _file_has_normals(path, kind)
+        raise SceneError(f"filename: {where}: unknown mesh file type {path.suffix[:20]!r} (expected .obj or .ply)")
+    try:
+        found, size = path.is_file(), path.stat().st_size if path.is_file() else 0
+    except (OSError, ValueError):
+        found, size = False, 0
+    if not found:
+        raise SceneError(f"filename: mesh file {where} not found")
+    if size > MAX_MESH_FILE_BYTES:
+        raise SceneError(f"filename: mesh file {where} is larger than the limit {MAX_MESH_FILE_BYTES >> 20} MiB")
+    has_normals, has_faces = _scan(path, kind)
+    if not has_faces:
+        raise SceneError(f"filename: mesh file {where} has no triangles")
     if need_normals and not has_normals:
-        raise SceneError(f"normals: 'file' but mesh file {path} has no vertex normals")
+        raise SceneError(f"normals: 'file' but mesh file {where} has no vertex normals")
     mi = _mitsuba()
     try:
         params = mi.traverse(mi.load_dict({"type": kind, "filename": str(path)}))
@@ -213,21 +253,31 @@ def _mesh_file(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple
         if has_normals and "vertex_normals" in params:
             normals = np.array(params["vertex_normals"], dtype=np.float64).reshape(-1, 3)
     except Exception as exc:  # Mitsuba raises RuntimeError with a multi-part message
-        detail = " ".join(str(exc).split())
-        raise SceneError(f"filename: cannot load mesh file {path}: {detail}") from None
+        detail = truncate(escape(" ".join(str(exc).split())), 200)
+        raise SceneError(f"filename: cannot load mesh file {where}: {detail}") from None
     if not len(faces):
-        raise SceneError(f"filename: mesh file {path} has no triangles")
+        raise SceneError(f"filename: mesh file {where} has no triangles")
+    if len(faces) > MAX_TRIANGLES:
+        raise SceneError(f"filename: mesh file {where} has {len(faces)} triangles, more than the limit {MAX_TRIANGLES}")
+    reach = COORDINATE_LIMIT / SCALE_MIN
+    if not (np.isfinite(positions).all() and np.abs(positions).max() <= reach):
+        raise SceneError(f"filename: mesh file {where} has vertex coordinates that are not finite or beyond {reach:g}")
     if need_normals and (normals is None or len(normals) != len(positions)):
-        raise SceneError(f"normals: 'file' but Mitsuba read no vertex normals from {path}")
+        raise SceneError(f"normals: 'file' but Mitsuba read no vertex normals from {where}")
     return positions, faces, normals
 
 
-def _file_has_normals(path: Path, kind: str) -> bool:
-    """Whether an OBJ has 'vn' lines / a PLY header declares nx ny nz vertex properties."""
+def _scan(path: Path, kind: str) -> tuple[bool, bool]:
+    """Whether the file has vertex normals and faces: an OBJ's 'vn' and 'f' lines, a PLY header's nx property and
+    face element (a face count of 0 counts as none)."""
     try:
         if kind == "obj":
+            normals = faces = False
             with path.open("rb") as f:
-                return any(line.split()[:1] == [b"vn"] for line in f)
+                for line in f:
+                    word = line.split()[:1]
+                    normals, faces = normals or word == [b"vn"], faces or word == [b"f"]
+            return normals, faces
         with path.open("rb") as f:
             header = []
             for line in f:
@@ -235,8 +285,9 @@ def _file_has_normals(path: Path, kind: str) -> bool:
                 if line.strip() == b"end_header" or len(header) > 1000:
                     break
     except OSError as exc:
-        raise SceneError(f"filename: cannot read mesh file {path}: {exc.strerror}") from None
-    return any(line.split()[-1:] == [b"nx"] and line.startswith(b"property") for line in header)
+        raise SceneError(f"filename: cannot read mesh file {shown_path(path)}: {exc.strerror}") from None
+    normals = any(line.split()[-1:] == [b"nx"] and line.startswith(b"property") for line in header)
+    return normals, not any(line.split() == [b"element", b"face", b"0"] for line in header)
 
 
 def _mitsuba() -> Any:

@@ -17,6 +17,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from bench.limits import MAX_SCENE_FILE_BYTES, MAX_SHAPES
+from bench.messages import escape, listing, shown, shown_path
+from bench.messages import key as shown_key
 from bench.scene.model import (
     SHAPE_TYPES,
     Camera,
@@ -28,6 +31,7 @@ from bench.scene.model import (
     Shape,
     to_plain,
 )
+from bench.scene.ranges import check_ranges
 
 
 @cache
@@ -55,9 +59,10 @@ class _Reader:
 
     def __init__(self, path: Path | str):
         self.path = path
+        self.shown = shown_path(path)
 
     def fail(self, key: str, message: str) -> SceneError:
-        return SceneError(f"{self.path}: {key}: {message}")
+        return SceneError(f"{self.shown}: {key}: {message}")
 
     def table(self, value: Any, key: str) -> dict:
         if not isinstance(value, dict):
@@ -71,7 +76,7 @@ class _Reader:
         kwargs = {}
         for name, value in data.items():
             if name not in allowed:
-                raise self.fail(f"{key}.{name}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                raise self.fail(f"{key}.{shown_key(name)}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
             if name in fields:
                 kwargs[name] = self._typed(value, fields[name], f"{key}.{name}")
         kwargs.update(extra)
@@ -79,23 +84,26 @@ class _Reader:
             return cls(**kwargs)
         except SceneError as err:
             # The dataclass names the field; prefix file and table.
-            raise SceneError(f"{self.path}: {key}.{err}") from None
+            raise SceneError(f"{self.shown}: {key}.{err}") from None
 
     def _typed(self, value: Any, f: dataclasses.Field, key: str) -> Any:
         ann = str(f.type)
         if ann == "bool":
             if not isinstance(value, bool):
-                raise self.fail(key, f"expected true or false, got {value!r}")
+                raise self.fail(key, f"expected true or false, got {shown(value)}")
         elif ann == "int":
             if isinstance(value, bool) or not isinstance(value, int):
-                raise self.fail(key, f"expected an integer, got {value!r}")
+                raise self.fail(key, f"expected an integer, got {shown(value)}")
         elif ann == "float":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise self.fail(key, f"expected a number, got {value!r}")
-            value = float(value)
+                raise self.fail(key, f"expected a number, got {shown(value)}")
+            try:
+                value = float(value)
+            except OverflowError:
+                raise self.fail(key, f"expected a finite number, got {shown(value)}") from None
         elif ann == "str":
             if not isinstance(value, str):
-                raise self.fail(key, f"expected a string, got {value!r}")
+                raise self.fail(key, f"expected a string, got {shown(value)}")
         elif ann.startswith("tuple") or ann == "Color":
 
             def number(c: Any) -> bool:
@@ -103,7 +111,7 @@ class _Reader:
 
             scalar_scale = f.name == "scale" and number(value)
             if not scalar_scale and (not isinstance(value, list) or not all(number(c) for c in value)):
-                raise self.fail(key, f"expected a list of numbers, got {value!r}")
+                raise self.fail(key, f"expected a list of numbers, got {shown(value)}")
         return value
 
 
@@ -115,29 +123,43 @@ def load_scene(path: str | Path) -> Scene:
     OpenGL's ranges.
     """
     path = Path(path)
+    where = shown_path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        if path.stat().st_size > MAX_SCENE_FILE_BYTES:
+            raise SceneError(
+                f"{where}: the file is larger than {MAX_SCENE_FILE_BYTES >> 20} MiB; a scene is a few kB of TOML "
+                "(meshes belong in OBJ or PLY files)"
+            )
+        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))  # a UTF-8 byte-order mark is allowed
     except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise SceneError(f"{path}: cannot read: {err}") from None
+        raise SceneError(f"{where}: no such scene file") from None
+    except OSError as err:
+        raise SceneError(f"{where}: cannot read: {err.strerror or err}") from None
+    except UnicodeDecodeError as err:
+        raise SceneError(f"{where}: not UTF-8 text (byte {err.start}); save the scene file as UTF-8") from None
     except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{path}: malformed TOML: {err}") from None
+        raise SceneError(f"{where}: malformed TOML: {err}") from None
+    except RecursionError:
+        raise SceneError(f"{where}: malformed TOML: arrays or tables nested too deeply") from None
+    except ValueError as err:  # e.g. a NUL character in the file name
+        raise SceneError(f"{where}: cannot read: {err}") from None
     return scene_from_dict(data, path)
 
 
 def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
     """Build a ``Scene`` from already-parsed TOML data (see ``load_scene``)."""
     r = _Reader(path)
+    if not isinstance(data, dict):
+        raise r.fail("(top level)", f"expected a table, got {type(data).__name__}")
     for key in data:
         if key not in _TOP_KEYS:
-            raise r.fail(key, f"unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
-    name = data.get("name", Path(path).stem)
-    if not isinstance(name, str) or not name:
-        raise r.fail("name", f"expected a non-empty string, got {name!r}")
+            raise r.fail(shown_key(key), f"unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    name = data["name"] if "name" in data else (escape(Path(path).stem)[:200] or "scene")
+    if not isinstance(name, str) or not name or not name.isprintable() or len(name) > 200:
+        raise r.fail("name", f"expected one printable line of 1 to 200 characters, got {shown(name)}")
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise r.fail("description", "expected a string")
+        raise r.fail("description", f"expected a string, got {shown(description)}")
 
     camera = r.build(Camera, r.table(data.get("camera", {}), "camera"), "camera")
     model = r.build(LightModel, r.table(data.get("light_model", {}), "light_model"), "light_model")
@@ -145,25 +167,27 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
     lights_data = data.get("lights", [])
     if not isinstance(lights_data, list):
         raise r.fail("lights", "expected an array of tables ([[lights]])")
+    if len(lights_data) > model.max_lights:
+        raise r.fail(
+            "lights",
+            f"{len(lights_data)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
+            "set light_model.max_lights to lift the limit",
+        )
     lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
     for i, light in enumerate(lights):
         if light.position[3] not in (0.0, 1.0):
             w = light.position[3]
-            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {w}")
-    if len(lights) > model.max_lights:
-        raise r.fail(
-            "lights",
-            f"{len(lights)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
-            "set light_model.max_lights to lift the limit",
-        )
+            raise r.fail(f"lights[{i}].position", f"w must be 0 (directional) or 1 (positional), got {w:g}")
 
     named = dict(gl_materials())
     for mname, mdata in r.table(data.get("materials", {}), "materials").items():
-        named[mname] = _material(r, mdata, f"materials.{mname}", named, mname)
+        named[mname] = _material(r, mdata, f"materials.{shown_key(mname)}", named, mname)
 
     shapes_data = data.get("shapes", [])
     if not isinstance(shapes_data, list) or not shapes_data:
         raise r.fail("shapes", "expected at least one [[shapes]] table")
+    if len(shapes_data) > MAX_SHAPES:
+        raise r.fail("shapes", f"{len(shapes_data)} shapes, more than the limit {MAX_SHAPES}")
     shapes = []
     for i, sdata in enumerate(shapes_data):
         key = f"shapes[{i}]"
@@ -179,10 +203,14 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
             mesh_path = Path(shape.filename)
             if not mesh_path.is_absolute():
                 mesh_path = Path(path).parent / mesh_path
-            if not mesh_path.is_file():
-                raise r.fail(f"{key}.filename", f"mesh file not found: {mesh_path}")
+            try:
+                found = mesh_path.is_file()
+            except (OSError, ValueError):  # a NUL character or an over-long name
+                found = False
+            if not found:
+                raise r.fail(f"{key}.filename", f"mesh file not found: {shown_path(mesh_path)}")
         shapes.append(shape)
-    return Scene(
+    scene = Scene(
         name=name,
         camera=camera,
         lights=lights,
@@ -191,24 +219,31 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
         description=description,
         path=Path(path),
     )
+    try:
+        check_ranges(scene)
+    except SceneError as err:
+        raise SceneError(f"{r.shown}: {err}") from None
+    return scene
 
 
 def _material(r: _Reader, value: Any, key: str, named: dict[str, Material], name: str) -> Material:
     """A material given by name (the GL table or [materials]) or inline, optionally based on a named one."""
     if isinstance(value, str):
         if value not in named:
-            raise r.fail(key, f"unknown material {value!r} (known: {', '.join(sorted(named))})")
+            raise r.fail(key, f"unknown material {shown(value)} (known: {listing(sorted(named, key=str))})")
         return named[value]
     data = dict(r.table(value, key))
     base = Material()
     if "base" in data:
         base_name = data.pop("base")
         if not isinstance(base_name, str) or base_name not in named:
-            raise r.fail(f"{key}.base", f"unknown material {base_name!r}")
+            known = listing(sorted(named, key=str))
+            raise r.fail(f"{key}.base", f"unknown material {shown(base_name)} (known: {known})")
         base = named[base_name]
     for k in data:
         if k not in _MATERIAL_KEYS or k == "name":
-            raise r.fail(f"{key}.{k}", f"unknown key (allowed: {', '.join(sorted(_MATERIAL_KEYS - {'name'}))})")
+            allowed = ", ".join(sorted(_MATERIAL_KEYS - {"name"}))
+            raise r.fail(f"{key}.{shown_key(k)}", f"unknown key (allowed: {allowed})")
     merged = {f.name: getattr(base, f.name) for f in dataclasses.fields(Material)}
     checked = r.build(Material, data, key, allowed=_MATERIAL_KEYS, name=name or base.name)
     merged.update({k: getattr(checked, k) for k in data})
@@ -223,14 +258,21 @@ def with_overrides(
     shading: str | None = None,
     specular: str | None = None,
 ) -> Scene:
-    """The scene with command-line overrides applied (validated like the file's values)."""
+    """The scene with command-line overrides applied (validated like the file's values, named like them)."""
     camera, model = scene.camera, scene.light_model
-    if resolution is not None:
-        camera = dataclasses.replace(camera, resolution=tuple(resolution))
-    if shading is not None:
-        model = dataclasses.replace(model, shading=shading)
-    if specular is not None:
-        model = dataclasses.replace(model, specular=specular)
+    where = shown_path(scene.path) if scene.path is not None else "<scene>"
+    try:
+        if resolution is not None:
+            camera = dataclasses.replace(camera, resolution=resolution)  # Camera makes it a tuple
+    except SceneError as err:
+        raise SceneError(f"{where}: camera.{err}") from None
+    try:
+        if shading is not None:
+            model = dataclasses.replace(model, shading=shading)
+        if specular is not None:
+            model = dataclasses.replace(model, specular=specular)
+    except SceneError as err:
+        raise SceneError(f"{where}: light_model.{err}") from None
     return dataclasses.replace(scene, camera=camera, light_model=model)
 
 

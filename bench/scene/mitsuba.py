@@ -12,15 +12,35 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from bench.limits import MAX_TRIANGLES
+from bench.messages import shown_path
 from bench.scene.camera import sensor_dict
 from bench.scene.geometry import TriangleMesh, tessellate
-from bench.scene.model import Scene
+from bench.scene.model import Scene, SceneError
 
 
 def scene_meshes(scene: Scene) -> list[TriangleMesh]:
-    """Tessellate every shape of ``scene`` (world space)."""
+    """Tessellate every shape of ``scene`` (world space).
+
+    Raises SceneError naming the scene file and ``shapes[i]`` for a mesh file
+    that cannot be used, a shape float32 cannot hold, or more than
+    ``MAX_TRIANGLES`` triangles in all.
+    """
     base = scene.path.parent if scene.path is not None else None
-    return [tessellate(shape, base) for shape in scene.shapes]
+    where = shown_path(scene.path) if scene.path is not None else "<scene>"
+    meshes = []
+    for i, shape in enumerate(scene.shapes):
+        try:
+            meshes.append(tessellate(shape, base))
+        except SceneError as err:
+            raise SceneError(f"{where}: shapes[{i}].{err}") from None
+    triangles = sum(len(m.faces) for m in meshes)
+    if triangles > MAX_TRIANGLES:
+        raise SceneError(
+            f"{where}: shapes: {triangles} triangles in all, more than the limit {MAX_TRIANGLES}; "
+            "use coarser meshes or lower slices, stacks or subdivisions"
+        )
+    return meshes
 
 
 def mitsuba_mesh(

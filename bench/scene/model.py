@@ -23,9 +23,30 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from bench.limits import (
+    COORDINATE_LIMIT,
+    DIRECTION_MAX,
+    DIRECTION_MIN,
+    FOV_MAX,
+    FOV_MIN,
+    MAX_LIGHTS_LIMIT,
+    MAX_PIXELS,
+    MAX_RESOLUTION,
+    MAX_SHAPES,
+    MAX_SLICES,
+    MAX_STACKS,
+    MAX_SUBDIVISIONS,
+    SCALE_MAX,
+    SCALE_MIN,
+    TARGET_SEPARATION,
+    UP_SEPARATION,
+)
+from bench.messages import shown
 
 Color = tuple[float, float, float, float]
 
@@ -38,27 +59,72 @@ class SceneError(ValueError):
     """A scene file or scene value is invalid; the message names file and key."""
 
 
+def _is_number(c: Any) -> bool:
+    return isinstance(c, numbers.Real) and not isinstance(c, bool)
+
+
+def _floats(value: Any, what: str, expected: str) -> list[float]:
+    """The numbers of a list-like ``value`` as floats, or SceneError naming ``what``."""
+    try:
+        items = list(value) if not isinstance(value, (str, bytes, dict)) else None
+    except TypeError:
+        items = None
+    if items is None or not all(_is_number(c) for c in items):
+        raise SceneError(f"{what}: expected {expected}, got {shown(value)}")
+    try:
+        comps = [float(c) for c in items]
+    except OverflowError:  # an integer beyond float64
+        comps = [math.inf]
+    if not all(math.isfinite(c) for c in comps):
+        raise SceneError(f"{what}: expected {expected}, got {shown(value)}")
+    return comps
+
+
 def _color(value: Any, what: str = "colour") -> Color:
     """Turn 3 or 4 numbers into an RGBA tuple (alpha defaults to 1, as in GL)."""
-    try:
-        comps = [float(c) for c in value]
-    except TypeError:
-        raise SceneError(f"{what}: expected 3 or 4 numbers, got {value!r}") from None
+    comps = _floats(value, what, "3 or 4 finite numbers")
     if len(comps) == 3:
         comps.append(1.0)
-    if len(comps) != 4 or not all(math.isfinite(c) for c in comps):
-        raise SceneError(f"{what}: expected 3 or 4 finite numbers, got {value!r}")
+    if len(comps) != 4:
+        raise SceneError(f"{what}: expected 3 or 4 finite numbers, got {shown(value)}")
     return (comps[0], comps[1], comps[2], comps[3])
 
 
 def _vec(value: Any, n: int, what: str) -> tuple[float, ...]:
+    comps = _floats(value, what, f"{n} finite numbers")
+    if len(comps) != n:
+        raise SceneError(f"{what}: expected {n} finite numbers, got {shown(value)}")
+    return tuple(comps)
+
+
+def _scalar(value: Any, what: str) -> float:
+    """A finite number, or SceneError naming ``what``."""
+    if not _is_number(value):
+        raise SceneError(f"{what}: expected a number, got {shown(value)}")
     try:
-        comps = tuple(float(c) for c in value)
-    except TypeError:
-        raise SceneError(f"{what}: expected {n} numbers, got {value!r}") from None
-    if len(comps) != n or not all(math.isfinite(c) for c in comps):
-        raise SceneError(f"{what}: expected {n} finite numbers, got {value!r}")
-    return comps
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise SceneError(f"{what}: expected a finite number, got {shown(value)}")
+    return v
+
+
+def _coordinates(v: tuple[float, ...], what: str) -> None:
+    if max(abs(c) for c in v) > COORDINATE_LIMIT:
+        raise SceneError(
+            f"{what}: coordinates must be within +-{COORDINATE_LIMIT:g} (float32 must hold their squared distances), "
+            f"got {shown(list(v))}; scale the scene down"
+        )
+
+
+def _direction(v: tuple[float, ...], what: str) -> None:
+    length = math.hypot(*v)
+    if not DIRECTION_MIN <= length <= DIRECTION_MAX:
+        raise SceneError(
+            f"{what}: the direction's length must be in [{DIRECTION_MIN:g}, {DIRECTION_MAX:g}] to normalise it "
+            f"in float32, got {length:.3g}"
+        )
 
 
 @dataclass(frozen=True)
@@ -84,20 +150,27 @@ class Light:
     def __post_init__(self) -> None:
         pos = _vec(self.position, 4, "position")
         object.__setattr__(self, "position", pos)
+        if pos[3] == 0.0 and math.hypot(*pos[:3]) == 0.0:
+            raise SceneError("position: a directional light (w = 0) shines from direction xyz, which must not be zero")
+        if pos[3] != 0.0 and not all(math.isfinite(c / pos[3]) for c in pos[:3]):
+            raise SceneError(f"position: xyz / w overflows, got {shown(list(pos))}")
         for name in ("ambient", "diffuse", "specular"):
             object.__setattr__(self, name, _color(getattr(self, name), name))
         spot = _vec(self.spot_direction, 3, "spot_direction")
         object.__setattr__(self, "spot_direction", spot)
         if math.hypot(*spot) == 0.0:
             raise SceneError("spot_direction: must not be the zero vector")
+        for key in ("spot_exponent", "spot_cutoff", "constant_attenuation", "linear_attenuation",
+                    "quadratic_attenuation"):  # fmt: skip
+            object.__setattr__(self, key, _scalar(getattr(self, key), key))
         if not 0.0 <= self.spot_exponent <= 128.0:
-            raise SceneError(f"spot_exponent: must be in [0, 128], got {self.spot_exponent}")
+            raise SceneError(f"spot_exponent: must be in [0, 128], got {self.spot_exponent:g}")
         if not (0.0 <= self.spot_cutoff <= 90.0 or self.spot_cutoff == 180.0):
-            raise SceneError(f"spot_cutoff: must be in [0, 90] or exactly 180, got {self.spot_cutoff}")
+            raise SceneError(f"spot_cutoff: must be in [0, 90] or exactly 180, got {self.spot_cutoff:g}")
         atts = {k: getattr(self, k) for k in ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")}
         for key, a in atts.items():
-            if not (math.isfinite(a) and a >= 0.0):
-                raise SceneError(f"{key}: must be finite and >= 0, got {a}")
+            if a < 0.0:
+                raise SceneError(f"{key}: must be >= 0, got {a:g}")
         if all(a == 0.0 for a in atts.values()):
             raise SceneError("constant_attenuation: constant, linear and quadratic attenuation are all zero (1/0)")
 
@@ -137,8 +210,9 @@ class Material:
     def __post_init__(self) -> None:
         for key in ("ambient", "diffuse", "specular", "emission"):
             object.__setattr__(self, key, _color(getattr(self, key), key))
-        if not (math.isfinite(self.shininess) and 0.0 <= self.shininess <= 128.0):
-            raise SceneError(f"shininess: must be in [0, 128], got {self.shininess}")
+        object.__setattr__(self, "shininess", _scalar(self.shininess, "shininess"))
+        if not 0.0 <= self.shininess <= 128.0:
+            raise SceneError(f"shininess: must be in [0, 128], got {self.shininess:g}")
 
 
 @dataclass(frozen=True)
@@ -162,12 +236,19 @@ class LightModel:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ambient", _color(self.ambient, "ambient"))
+        for key in ("local_viewer", "two_side", "separate_specular", "clamp"):
+            if not isinstance(getattr(self, key), bool):
+                raise SceneError(f"{key}: expected true or false, got {shown(getattr(self, key))}")
         if self.specular not in ("blinn", "phong"):
-            raise SceneError(f"specular: must be 'blinn' or 'phong', got {self.specular!r}")
+            raise SceneError(f"specular: must be 'blinn' or 'phong', got {shown(self.specular)}")
         if self.shading not in ("fragment", "vertex"):
-            raise SceneError(f"shading: must be 'fragment' or 'vertex', got {self.shading!r}")
-        if isinstance(self.max_lights, bool) or not isinstance(self.max_lights, int) or self.max_lights < 1:
-            raise SceneError(f"max_lights: must be an integer >= 1, got {self.max_lights!r}")
+            raise SceneError(f"shading: must be 'fragment' or 'vertex', got {shown(self.shading)}")
+        m = self.max_lights
+        if isinstance(m, bool) or not isinstance(m, int) or not 1 <= m <= MAX_LIGHTS_LIMIT:
+            raise SceneError(
+                f"max_lights: must be an integer in [1, {MAX_LIGHTS_LIMIT}] (the kernel unrolls its light loop), "
+                f"got {shown(m)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -183,22 +264,40 @@ class Camera:
     def __post_init__(self) -> None:
         for key in ("eye", "target", "up"):
             object.__setattr__(self, key, _vec(getattr(self, key), 3, key))
-        if not 0.0 < self.fov < 180.0:
-            raise SceneError(f"fov: must be in (0, 180) degrees, got {self.fov}")
-        res = tuple(self.resolution)
-        if len(res) != 2 or not all(isinstance(r, int) and not isinstance(r, bool) and 1 <= r <= 16384 for r in res):
-            raise SceneError(f"resolution: expected [width, height], integers in [1, 16384], got {self.resolution!r}")
+        _coordinates(self.eye, "eye")
+        _coordinates(self.target, "target")
+        _direction(self.up, "up")
+        object.__setattr__(self, "fov", _scalar(self.fov, "fov"))
+        if not FOV_MIN <= self.fov <= FOV_MAX:
+            raise SceneError(f"fov: must be in [{FOV_MIN:g}, {FOV_MAX:g}] degrees, got {self.fov:g}")
+        try:
+            res = tuple(self.resolution)
+        except TypeError:
+            res = ()
+        if len(res) != 2 or not all(isinstance(r, int) and not isinstance(r, bool) and 1 <= r <= MAX_RESOLUTION
+                                    for r in res):  # fmt: skip
+            raise SceneError(
+                f"resolution: expected [width, height], integers in [1, {MAX_RESOLUTION}], got {shown(self.resolution)}"
+            )
+        if res[0] * res[1] > MAX_PIXELS:
+            raise SceneError(
+                f"resolution: {res[0]}x{res[1]} is more than {MAX_PIXELS} pixels (e.g. 4096x4096); render smaller"
+            )
         object.__setattr__(self, "resolution", res)
         forward = [t - e for t, e in zip(self.target, self.eye)]
-        if math.hypot(*forward) == 0.0:
-            raise SceneError("target: must differ from eye")
+        separation = TARGET_SEPARATION * max(1.0, *(abs(c) for c in (*self.eye, *self.target)))
+        if math.hypot(*forward) < separation:
+            raise SceneError(
+                f"target: must be at least {separation:.3g} away from eye (float32 tells them apart), "
+                f"got {math.hypot(*forward):.3g}"
+            )
         cross = (
             forward[1] * self.up[2] - forward[2] * self.up[1],
             forward[2] * self.up[0] - forward[0] * self.up[2],
             forward[0] * self.up[1] - forward[1] * self.up[0],
         )
-        if math.hypot(*cross) < 1e-9 * math.hypot(*forward) * max(math.hypot(*self.up), 1e-300):
-            raise SceneError("up: must not be parallel to the viewing direction")
+        if math.hypot(*cross) < UP_SEPARATION * math.hypot(*forward) * math.hypot(*self.up):
+            raise SceneError("up: must not be (nearly) parallel to the viewing direction target - eye")
 
 
 @dataclass(frozen=True)
@@ -232,33 +331,44 @@ class Shape:
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
+        for key in ("name", "filename", "normals"):
+            if not isinstance(getattr(self, key), str):
+                raise SceneError(f"{key}: expected a string, got {shown(getattr(self, key))}")
         if self.type not in SHAPE_TYPES:
-            raise SceneError(f"type: must be one of {', '.join(SHAPE_TYPES)}, got {self.type!r}")
+            raise SceneError(f"type: must be one of {', '.join(SHAPE_TYPES)}, got {shown(self.type)}")
         if self.normals and self.normals not in NORMAL_MODES:
-            raise SceneError(f"normals: must be one of {', '.join(NORMAL_MODES)}, got {self.normals!r}")
+            raise SceneError(f"normals: must be one of {', '.join(NORMAL_MODES)}, got {shown(self.normals)}")
         if self.normals == "analytic" and self.type not in ("sphere", "teapot"):
             raise SceneError(f"normals: 'analytic' exists for sphere and teapot only, not {self.type}")
         if self.normals == "file" and self.type != "mesh":
             raise SceneError("normals: 'file' exists for mesh shapes only")
         if self.type == "mesh" and not self.filename:
             raise SceneError("filename: a mesh shape needs an OBJ or PLY file")
-        if not (math.isfinite(self.radius) and self.radius > 0.0):
-            raise SceneError(f"radius: must be > 0, got {self.radius}")
-        for key, lo in (("slices", 3), ("stacks", 2), ("subdivisions", 1)):
+        object.__setattr__(self, "radius", _scalar(self.radius, "radius"))
+        if not SCALE_MIN <= self.radius <= SCALE_MAX:
+            raise SceneError(f"radius: must be in [{SCALE_MIN:g}, {SCALE_MAX:g}], got {self.radius:g}")
+        counts = (("slices", 3, MAX_SLICES), ("stacks", 2, MAX_STACKS), ("subdivisions", 1, MAX_SUBDIVISIONS))
+        for key, lo, hi in counts:
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= 4096:
-                raise SceneError(f"{key}: must be an integer in [{lo}, 4096], got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise SceneError(f"{key}: must be an integer in [{lo}, {hi}] (bounds the triangles), got {shown(v)}")
         object.__setattr__(self, "translate", _vec(self.translate, 3, "translate"))
+        _coordinates(self.translate, "translate")
         rot = _vec(self.rotate, 4, "rotate")
-        if rot[3] != 0.0 and math.hypot(*rot[:3]) == 0.0:
-            raise SceneError("rotate: the rotation axis must not be the zero vector")
+        if rot[3] != 0.0:
+            if math.hypot(*rot[:3]) == 0.0:
+                raise SceneError("rotate: the rotation axis must not be the zero vector")
+            _direction(rot[:3], "rotate")
         object.__setattr__(self, "rotate", rot)
         scale = self.scale
-        if isinstance(scale, (int, float)):
+        if _is_number(scale):
             scale = (scale, scale, scale)
         scale = _vec(scale, 3, "scale")
-        if any(s == 0.0 for s in scale):
-            raise SceneError(f"scale: components must be non-zero, got {scale}")
+        if not all(SCALE_MIN <= abs(s) <= SCALE_MAX for s in scale):
+            raise SceneError(
+                f"scale: components must be non-zero with magnitude in [{SCALE_MIN:g}, {SCALE_MAX:g}] "
+                f"(invertible in float32), got {shown(list(scale))}"
+            )
         object.__setattr__(self, "scale", scale)
 
     @property
@@ -284,6 +394,8 @@ class Scene:
     def __post_init__(self) -> None:
         object.__setattr__(self, "lights", tuple(self.lights))
         object.__setattr__(self, "shapes", tuple(self.shapes))
+        if len(self.shapes) > MAX_SHAPES:
+            raise SceneError(f"shapes: {len(self.shapes)} shapes, more than the limit {MAX_SHAPES}")
         if len(self.lights) > self.light_model.max_lights:
             raise SceneError(
                 f"lights: {len(self.lights)} lights but the light model allows {self.light_model.max_lights} "

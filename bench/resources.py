@@ -1,0 +1,73 @@
+"""Will a run fit the machine?  An estimate of a scene's peak memory, checked before rendering starts.
+
+``run_scene`` holds, per pixel, the G-buffer (float64), GL's terms, the
+physical terms with their standard errors (float64), the comparison's and
+the calibration's images, the ladder's rungs and the rounding allowance's
+shaded variants: about ``BYTES_PER_PIXEL`` in all (measured: 2.4 kB per pixel
+for eight-lights.toml at 128 x 128 to 384 x 384, peak resident memory).  The
+path tracer renders wavefronts of ``lanes`` samples (``render_samples``:
+``max(pixels, min(pixels x spp, MAX_LANES))``), each lane holding a ray, a
+sampler and the integrator's state in Dr.Jit's arrays; tessellation, the
+Mitsuba meshes and their BVH cost about ``BYTES_PER_TRIANGLE`` (measured:
+250 B for a 2-million-triangle sphere).  The estimate rounds each up.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from bench.physical.render import MAX_LANES
+from bench.scene import SceneError
+
+BASE_BYTES = 512 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled kernels
+BYTES_PER_PIXEL = 4 << 10
+BYTES_PER_LANE = 256
+BYTES_PER_TRIANGLE = 512
+
+
+class ResourceError(SceneError):
+    """A run would not fit the machine; the message names the scene file and says what to lower."""
+
+
+def lanes(pixels: int, spp: int) -> int:
+    """Samples per wavefront of ``render_samples``: k samples of every pixel at once, k >= 1."""
+    k = max(1, min(spp, MAX_LANES // max(pixels, 1)))
+    return pixels * k
+
+
+def estimate_bytes(resolution: tuple[int, int], spp: int, triangles: int) -> int:
+    """Peak memory of ``run_scene`` for a scene of ``triangles`` rendered at ``resolution`` with ``spp`` (bytes)."""
+    pixels = resolution[0] * resolution[1]
+    return BASE_BYTES + pixels * BYTES_PER_PIXEL + lanes(pixels, spp) * BYTES_PER_LANE + triangles * BYTES_PER_TRIANGLE
+
+
+def available_bytes() -> int | None:
+    """Memory a new allocation can have now: MemAvailable of /proc/meminfo, else physical memory (None if unknown)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(
+    where: str, resolution: tuple[int, int], spp: int, triangles: int, available: int | None = None
+) -> int:
+    """Raise ResourceError naming ``where`` (the scene file) if the run would not fit; returns the estimate."""
+    need = estimate_bytes(resolution, spp, triangles)
+    free = available_bytes() if available is None else available
+    if free is not None and need > free:
+        width, height = resolution
+        scale = (max(free - BASE_BYTES - triangles * BYTES_PER_TRIANGLE, 0) / max(need - BASE_BYTES, 1)) ** 0.5
+        hint = f"e.g. --resolution {max(int(width * scale), 1)}x{max(int(height * scale), 1)}"
+        raise ResourceError(
+            f"{where}: camera.resolution: rendering {width}x{height} ({triangles} triangles) needs about "
+            f"{need / 2**30:.1f} GiB of memory, {free / 2**30:.1f} GiB are available; render smaller ({hint})"
+        )
+    return need

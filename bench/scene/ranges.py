@@ -1,0 +1,95 @@
+"""The float32 ranges of a scene's lights, colours and tessellation (``bench.limits`` says why each).
+
+The dataclasses of ``bench.scene.model`` hold what is true in any frame and of
+any scene made from another (eye space, calibrated light colours, the
+mapping's conventions); ``check_ranges`` holds a scene as read from a file
+to the ranges both renderers can represent.  Messages name the key, e.g.
+``lights[0].position: ...``; ``load_scene`` adds the file.
+"""
+
+from __future__ import annotations
+
+import math
+
+from bench.limits import (
+    ATTENUATION_MAX,
+    ATTENUATION_MIN,
+    COLOUR_LIMIT,
+    COORDINATE_LIMIT,
+    DIRECTION_MAX,
+    DIRECTION_MIN,
+    MAX_TRIANGLES,
+)
+from bench.messages import shown
+from bench.scene.model import Color, Material, Scene, SceneError, Shape
+
+_ATTENUATIONS = ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")
+
+
+def check_ranges(scene: Scene) -> None:
+    """Raise SceneError, naming the key and the limit, for a value float32 rendering cannot represent."""
+    _colour(scene.light_model.ambient, "light_model.ambient")
+    for i, light in enumerate(scene.lights):
+        key = f"lights[{i}]"
+        *xyz, w = light.position
+        if w == 0.0:
+            _direction(xyz, f"{key}.position", "a directional light's xyz")
+        else:
+            where = [c / w for c in xyz]
+            if max(abs(c) for c in where) > COORDINATE_LIMIT:
+                raise SceneError(
+                    f"{key}.position: xyz / w must be within +-{COORDINATE_LIMIT:g} (float32 must hold the squared "
+                    f"distance), got {shown(where)}; scale the scene down"
+                )
+        _direction(light.spot_direction, f"{key}.spot_direction", "the spot direction")
+        for name in ("ambient", "diffuse", "specular"):
+            _colour(getattr(light, name), f"{key}.{name}")
+        for name in _ATTENUATIONS:
+            a = getattr(light, name)
+            if a != 0.0 and not ATTENUATION_MIN <= a <= ATTENUATION_MAX:
+                raise SceneError(
+                    f"{key}.{name}: must be 0 or in [{ATTENUATION_MIN:g}, {ATTENUATION_MAX:g}] (so that "
+                    f"1/(kc + kl d + kq d^2) stays finite and non-zero in float32), got {a:g}"
+                )
+    for i, shape in enumerate(scene.shapes):
+        for name in ("material", "back_material"):
+            material = getattr(shape, name)
+            if material is not None:
+                _material(material, f"shapes[{i}].{name}")
+    triangles = sum(triangle_count(shape) for shape in scene.shapes)
+    if triangles > MAX_TRIANGLES:
+        raise SceneError(
+            f"shapes: the shapes tessellate into {triangles} triangles, more than the limit {MAX_TRIANGLES}; "
+            "lower slices, stacks or subdivisions"
+        )
+
+
+def triangle_count(shape: Shape) -> int:
+    """The triangles ``shape`` tessellates into, before degenerate ones are dropped (0 for a mesh file: unknown)."""
+    if shape.type == "sphere":
+        return 2 * shape.slices * (shape.stacks - 1)
+    if shape.type == "teapot":
+        return 32 * 2 * shape.subdivisions**2
+    return {"rectangle": 2, "cube": 12}.get(shape.type, 0)
+
+
+def _material(material: Material, key: str) -> None:
+    for name in ("ambient", "diffuse", "specular", "emission"):
+        _colour(getattr(material, name), f"{key}.{name}")
+
+
+def _colour(c: Color, key: str) -> None:
+    if max(abs(v) for v in c) > COLOUR_LIMIT:
+        raise SceneError(
+            f"{key}: components must be within +-{COLOUR_LIMIT:g} (float32 must hold their squares), "
+            f"got {shown(list(c))}"
+        )
+
+
+def _direction(v, key: str, what: str) -> None:
+    length = math.hypot(*v)
+    if not DIRECTION_MIN <= length <= DIRECTION_MAX:
+        raise SceneError(
+            f"{key}: {what} must have a length in [{DIRECTION_MIN:g}, {DIRECTION_MAX:g}] to be normalised in "
+            f"float32, got {length:.3g}"
+        )
