@@ -244,6 +244,11 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                 f"and reference: use letters, digits, '.', '_' and '-' only, not at either end "
                 f"(e.g. {slug(path.stem, set())}.toml)"
             )
+    if args.update_references and args.resolution is not None:
+        raise references.ReferenceError(
+            f"--resolution: references are rendered at each scene's own resolution; drop --resolution to update "
+            f"{REFERENCE_DIR}/"
+        )
     if args.compare_references:
         for path, scene in zip(paths, scenes):
             own = load_scene(path)
