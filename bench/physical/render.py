@@ -53,21 +53,23 @@ def sample_radiance(
 
 def render_samples(
     scene: Scene,
-    passes: dict[str, Callable[[mi.RayDifferential3f, int, int], mi.Color3f]],
+    passes: dict[str, Callable[[mi.RayDifferential3f, int, int], mi.Color3f | dict[str, mi.Color3f]]],
     spp: int,
     seed: int,
 ) -> dict[str, Estimate]:
     """Per-pixel means and standard errors of sample-valued ``passes`` over ``spp`` samples per pixel.
 
-    Each pass maps (rays, seed, lanes) to one colour per lane; lanes are
-    pixel-major, ``k`` consecutive lanes per pixel.
+    Each pass maps (rays, seed, lanes) to one colour per lane, or to several
+    named colours computed from the same samples (one trace, several
+    estimates: the names are then the result's keys); lanes are pixel-major,
+    ``k`` consecutive lanes per pixel.
     """
     check_seed(seed)
     width, height = scene.camera.resolution
     n_pix = width * height
     k = max(1, min(spp, MAX_LANES // n_pix))
-    sums = {name: np.zeros((n_pix, 3)) for name in passes}
-    squares = {name: np.zeros((n_pix, 3)) for name in passes}
+    sums: dict[str, np.ndarray] = {}
+    squares: dict[str, np.ndarray] = {}
     done, chunk = 0, 0
     base = pixel_rays(scene)
     while done < spp:
@@ -78,15 +80,19 @@ def render_samples(
         chunk_seed = (seed * 1_000_003 + chunk) & 0xFFFFFFFF
         for name, fn in passes.items():
             value = fn(ray, chunk_seed, lanes)
-            s1 = dr.block_sum(value, k_now)
-            s2 = dr.block_sum(value * value, k_now)
-            dr.eval(s1, s2)
-            sums[name] += np.stack([np.asarray(s1[c], dtype=np.float64) for c in range(3)], axis=1)
-            squares[name] += np.stack([np.asarray(s2[c], dtype=np.float64) for c in range(3)], axis=1)
+            values = value if isinstance(value, dict) else {name: value}
+            dr.eval(*values.values())  # one kernel for every output and channel: a block sum each would re-trace
+            blocks = {key: (dr.block_sum(v, k_now), dr.block_sum(v * v, k_now)) for key, v in values.items()}
+            dr.eval(*[b for pair in blocks.values() for b in pair])
+            for key, (s1, s2) in blocks.items():
+                sums.setdefault(key, np.zeros((n_pix, 3)))
+                squares.setdefault(key, np.zeros((n_pix, 3)))
+                sums[key] += np.stack([np.asarray(s1[c], dtype=np.float64) for c in range(3)], axis=1)
+                squares[key] += np.stack([np.asarray(s2[c], dtype=np.float64) for c in range(3)], axis=1)
         done += k_now
         chunk += 1
     out = {}
-    for name in passes:
+    for name in sums:
         mean = sums[name] / spp
         if spp > 1:
             var = np.maximum(squares[name] / spp - mean * mean, 0.0) * spp / (spp - 1)
@@ -222,13 +228,12 @@ def render_terms(
     )
     full = path_integrator(options.max_depth, True)
 
-    def full_pass(ray, s, n):
-        return sample_radiance(full_scene, full, ray, s, n)
+    def paths(ray, s, n):
+        # one full path per sample; its direct-light prefix, traced with the same seed, pairs with it
+        total = sample_radiance(full_scene, full, ray, s, n)
+        return {"total": total, "indirect": total - sample_radiance(direct_scene, direct, ray, s, n)}
 
-    def indirect_pass(ray, s, n):
-        return sample_radiance(full_scene, full, ray, s, n) - sample_radiance(direct_scene, direct, ray, s, n)
-
-    both = render_samples(scene, {"total": full_pass, "indirect": indirect_pass}, spp, seed)
+    both = render_samples(scene, {"paths": paths}, spp, seed)
     out["indirect"] = both["indirect"]
     out["total"] = Estimate(both["total"].mean + out["emission"].mean, both["total"].stderr)
     return {term: out[term] for term in TERMS}
