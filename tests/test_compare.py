@@ -162,3 +162,31 @@ def test_the_noise_corrected_mse_is_unbiased_and_its_error_is_right():
     assert values.std(ddof=1) >= stated / np.sqrt(3) / 1.3
     raw = np.mean([rmse(t, mu + s * rng.standard_normal(mu.shape)) ** 2 for _ in range(20)])
     assert raw == pytest.approx(true + 0.1**2, rel=0.02)
+
+
+def test_four_flip_replicas_estimate_flips_noise_as_the_module_states():
+    """FLIP's standard error from FLIP_REPLICAS = 4 replicas has a relative error of 1/sqrt(2 x 3) = 41 % and
+    a mean of c4(4) = 0.921 times the true spread.  Averaged over 8 seeds the relative error is 41 % / sqrt(8) =
+    15 %: the average must be 0.921 +- 3 x 15 % of the spread measured with 32 replicas (itself within 13 %)."""
+    from bench.compare.metrics import FLIP_REPLICAS
+
+    assert FLIP_REPLICAS == 4
+    rng = np.random.default_rng(11)
+    h = w = 40
+    yy, xx = np.mgrid[0:h, 0:w] / h
+    ref = np.stack([0.3 + 0.4 * xx, 0.2 + 0.5 * yy, 0.4 + 0.1 * xx * yy], axis=-1)
+    gl = ref * 1.2 + 0.03
+    se = np.full_like(ref, 0.02)
+    mask = np.ones((h, w), dtype=bool)
+    estimates = [compare_term(gl, Estimate(ref, se), mask, seed).metrics["flip_mean"]["stderr"] for seed in range(8)]
+    values = [float(flip_map(gl.astype(np.float32), np.clip(ref + se * rng.standard_normal(ref.shape), 0, None)
+                             .astype(np.float32)).mean()) for _ in range(32)]  # fmt: skip
+    truth = float(np.std(values, ddof=1))
+    ratio = float(np.mean(estimates)) / truth
+    assert 0.921 - 3 * 0.15 - 0.13 <= ratio <= 0.921 + 3 * 0.15 + 0.13, (ratio, estimates, truth)
+
+
+def test_a_term_black_on_both_sides_costs_no_flip():
+    black = np.zeros((8, 8, 3))
+    out = compare_term(black, Estimate(black, black), np.ones((8, 8), dtype=bool))
+    assert out.metrics["flip_mean"] == {"value": 0.0, "stderr": 0.0}

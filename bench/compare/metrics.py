@@ -21,7 +21,14 @@ Conventions (all written into ``results.json`` by ``CONVENTIONS``):
 Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
 error s.  Each metric's standard error is the spread of the metric over
 ``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
-bootstrap); deterministic references (s = 0) give 0.  Squared-error metrics
+bootstrap); deterministic references (s = 0) give 0.  FLIP, which costs five
+LDR-FLIP evaluations of the whole image per call, takes the first
+``FLIP_REPLICAS`` (4) of them: its standard error is then itself uncertain by
+1/sqrt(2 (4 - 1)) = 41 % (a spread of n normal draws has relative error
+1/sqrt(2 (n - 1))), which is enough to say whether FLIP's noise matters next
+to its value; a term that is zero on both sides has FLIP 0 without an
+evaluation.  CIEDE2000's replicas keep the reference's normalisation scale
+and give its mean and 95th percentile from one colour difference each.  Squared-error metrics
 are biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2):
 ``rmse`` carries its noise floor sqrt(mean s^2) alongside, and
 ``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected``
@@ -54,6 +61,7 @@ from bench.limits import check_seed
 from bench.terms import Estimate
 
 REPLICAS = 16
+FLIP_REPLICAS = 4  # FLIP's standard error from 4 replicas is itself uncertain by 1/sqrt(2 x 3) = 41 %
 FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}
 CONVENTIONS = {
     "test": "GL (bench.gl); reference: path traced (bench.physical)",
@@ -68,7 +76,8 @@ CONVENTIONS = {
     "flip": "HDR-FLIP (flip-evaluator) on the normalised images; " + repr(FLIP_PARAMETERS),
     "mse_noise_corrected": "mean ((t - r)^2 - s^2), s the reference's per-pixel standard error",
     "relmse_noise_corrected": "mean ((t - r)^2 - s^2) / (r^2 + 0.01)",
-    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1); "
+    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1) ({FLIP_REPLICAS} for FLIP, "
+    "whose standard error is uncertain by 41 %; CIEDE2000 replicas keep the reference's scale); "
     "noise-corrected MSEs: delta method",
     "significance": "per-pixel z-test, Sidak-corrected at alpha 0.01 (>= 99.75 % must pass) and image-mean z-test",
     "rounding_allowance": "1e-5 relative + 1e-7 absolute added to the standard error",
@@ -116,17 +125,21 @@ def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(t, 0, None) / scale, np.clip(r, 0, None) / scale
 
 
-def ciede2000(t: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Per-pixel CIEDE2000 between normalised linear sRGB colours."""
+def _delta_e(tn: np.ndarray, rn: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 of two already normalised linear sRGB images."""
     with warnings.catch_warnings():  # colour-science warns about optional plotting packages
         warnings.simplefilter("ignore")
         import colour
 
-    tn, rn = _normalised(t, r)
     white = colour.RGB_COLOURSPACES["sRGB"].whitepoint
     lab_t = colour.XYZ_to_Lab(colour.RGB_to_XYZ(tn, "sRGB"), white)
     lab_r = colour.XYZ_to_Lab(colour.RGB_to_XYZ(rn, "sRGB"), white)
     return np.asarray(colour.delta_E(lab_t, lab_r, method="CIE 2000"), dtype=np.float64)
+
+
+def ciede2000(t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 between normalised linear sRGB colours."""
+    return _delta_e(*_normalised(t, r))
 
 
 def ciede2000_mean(t: np.ndarray, r: np.ndarray) -> float:
@@ -203,6 +216,32 @@ def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.
     return {"value": _json_number(value), "stderr": _json_number(stderr)}
 
 
+CIEDE_METRICS = ("ciede2000_mean", "ciede2000_p95")
+
+
+def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> dict:
+    """CIEDE2000 mean and 95th percentile, each replica's colour difference computed once for both.
+
+    Replicas are normalised with the reference's own scale (``_normalised``
+    of r), so their spread is the noise's effect on the colours, not on the
+    normalisation.
+    """
+    if len(t) == 0:
+        return {name: {"value": None, "stderr": None} for name in CIEDE_METRICS}
+    y = np.clip(r, 0, None) @ _LUMA
+    scale = float(np.percentile(y, 99))
+    scale = scale if scale > 0 else 1.0
+
+    def both(reference: np.ndarray) -> tuple[float, float]:
+        de = _delta_e(np.clip(t, 0, None) / scale, np.clip(reference, 0, None) / scale)
+        return float(np.mean(de)), float(np.percentile(de, 95))
+
+    values = both(r)
+    spreads = np.std([both(rr) for rr in replicas], axis=0, ddof=1) if replicas else (0.0, 0.0)
+    return {name: {"value": _json_number(v), "stderr": _json_number(float(e))}
+            for name, v, e in zip(CIEDE_METRICS, values, spreads)}  # fmt: skip
+
+
 def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0, flip: bool = True) -> TermComparison:
     """Compare one GL term image with its physical estimate (see the module docstring).
 
@@ -217,17 +256,24 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
 
     metrics = {}
     for name, fn in PIXEL_METRICS.items():
+        if name in CIEDE_METRICS:
+            continue
         value = fn(t, r) if len(t) else math.nan
         spread = float(np.std([fn(t, rr) for rr in replicas], ddof=1)) if replicas else 0.0
         metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
+    metrics.update(_ciede_metrics(t, r, replicas))
     metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
     metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + 0.01))
-    fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32)) if flip else np.zeros(mask.shape)
-    flip_value = float(fmap[mask].mean()) if mask.any() and flip else math.nan
+    black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: FLIP is 0, nothing to evaluate
+    if flip and not black:
+        fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32))
+    else:
+        fmap = np.zeros(mask.shape)
+    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
     flip_spread = math.nan if not flip else 0.0
-    if replicas and flip:
+    if replicas and flip and not black:
         vals = []
-        for rr in replicas[:8]:  # FLIP is the costly metric: 8 replicas
+        for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
             full = ref.copy()
             full[mask] = rr
             vals.append(float(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32))[mask].mean()))
