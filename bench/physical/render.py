@@ -7,12 +7,12 @@ G-buffer's rays), each term as a mean image and its per-pixel standard error:
 * ``diffuse`` / ``specular``: direct light from the GL lights through the
   diffuse / specular lobe alone, shadowed.  Delta lights make this
   deterministic: one light at a time, one sample per pixel, standard error 0;
-* ``ambient``: direct light from the environment (occluded), Monte Carlo;
-* ``indirect``: everything else: total minus the direct light from the GL
-  lights and the environment, computed sample by sample from two renders
-  with the same seed (the direct render is an exact prefix of the full one,
-  which keeps the variance of the difference low);
-* ``total``: the full path-traced image (plus ``emission``).
+* ``ambient`` and ``indirect``: one path per sample (``bench.physical.paths``)
+  whose light is split as it is traced: the environment reaching the first
+  vertex (occluded), and everything else (area emitters at the first vertex,
+  all light after the first bounce);
+* ``total``: emission + the GL lights' exact direct light (both lobes lit by
+  pi Ld) + ambient + indirect, whose error is that of ambient + indirect.
 
 Standard errors come from the per-pixel sample variance of independent
 samples (sum and sum of squares, not the ``moment`` integrator), so sums
@@ -29,6 +29,7 @@ import numpy as np
 
 from bench.limits import check_seed, check_spp
 from bench.physical.mapping import PhysicalOptions, build_scene, register_plugins
+from bench.physical.paths import trace_terms
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import pixel_rays, scene_meshes
 from bench.scene.model import Scene
@@ -177,7 +178,7 @@ def render_unoccluded_environment(
 
     def albedo_pass(ray: mi.RayDifferential3f, s: int, n: int) -> mi.Color3f:
         sampler = mi.load_dict({"type": "independent"})
-        sampler.seed(s ^ 0xA1BED0, n)
+        sampler.seed(s, n)  # the same first BSDF sample as trace_terms: the occlusion rung is paired
         si = mi_scene.ray_intersect(ray)
         hit = si.is_valid()
         _, weight = si.bsdf(ray).sample(mi.BSDFContext(), si, sampler.next_1d(hit), sampler.next_2d(hit), hit)
@@ -210,30 +211,26 @@ def render_terms(
     step("specular")
     out["specular"] = render_direct_lights(scene, meshes, "specular", "specular", options)
 
-    step("ambient")
-    env_scene = build_scene(scene, meshes, environment=ambient_rgb, options=options)
-    direct = path_integrator(2, True)
-    out["ambient"] = render_samples(
-        scene, {"v": lambda ray, s, n: sample_radiance(env_scene, direct, ray, s ^ 0x5EED, n)}, spp, seed
-    )["v"]
-
-    step("indirect")
+    step("paths")
     gl_lights = [(light, light.diffuse) for light in scene.lights]
-    direct_scene = build_scene(scene, meshes, lights=gl_lights, environment=ambient_rgb, options=options)
-    has_area = any(max(s.material.emission[:3]) > 0 for s in scene.shapes)
-    full_scene = (
-        build_scene(scene, meshes, lights=gl_lights, environment=ambient_rgb, emission=True, options=options)
-        if has_area
-        else direct_scene
-    )
-    full = path_integrator(options.max_depth, True)
+    full_scene = build_scene(scene, meshes, lights=gl_lights, environment=ambient_rgb, emission=True, options=options)
 
     def paths(ray, s, n):
-        # one full path per sample; its direct-light prefix, traced with the same seed, pairs with it
-        total = sample_radiance(full_scene, full, ray, s, n)
-        return {"total": total, "indirect": total - sample_radiance(direct_scene, direct, ray, s, n)}
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(s, n)
+        ambient, indirect = trace_terms(full_scene, sampler, ray, options.max_depth)
+        return {
+            "ambient": mi.Color3f(ambient),
+            "indirect": mi.Color3f(indirect),
+            "rest": mi.Color3f(ambient + indirect),
+        }
 
-    both = render_samples(scene, {"paths": paths}, spp, seed)
-    out["indirect"] = both["indirect"]
-    out["total"] = Estimate(both["total"].mean + out["emission"].mean, both["total"].stderr)
+    traced = render_samples(scene, {"paths": paths}, spp, seed)
+    out["ambient"], out["indirect"] = traced["ambient"], traced["indirect"]
+    if all(tuple(light.specular[:3]) == tuple(light.diffuse[:3]) for light in scene.lights):
+        direct = out["diffuse"].mean + out["specular"].mean  # both lobes lit by pi Ld already
+    else:
+        direct = render_direct_lights(scene, meshes, "full", "diffuse", options).mean
+    # The GL lights' direct light is exact, so the total's error is that of ambient + indirect, sample by sample.
+    out["total"] = Estimate(out["emission"].mean + direct + traced["rest"].mean, traced["rest"].stderr)
     return {term: out[term] for term in TERMS}
