@@ -24,6 +24,7 @@ from bench.compare import compare_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.gl import light_images, render_gbuffer, shade_image
+from bench.gl.opengl_check import check_against_mesa
 from bench.io import outdir, references
 from bench.io.exr import exr_layers, write_exr, write_png
 from bench.io.outdir import OutputError
@@ -84,6 +85,8 @@ def run_scene(
     gb = render_gbuffer(scene, meshes)
     step("GL terms")
     gl = shade_image(scene, gb, meshes=meshes)
+    step("real OpenGL")
+    opengl, mesa_image = check_against_mesa(scene, meshes, gb, gl["total"])
     step("physical terms")
     physical = render_terms(scene, spp, seed, options=options, meshes=meshes, progress=lambda t: step(f"physical {t}"))
     step("equivalence check")
@@ -91,6 +94,8 @@ def run_scene(
     sees_surface = bool(gb.hit.any())
 
     images = exr_layers(gl, physical)
+    if mesa_image is not None:
+        images["opengl.mesa"] = mesa_image  # the report's real-OpenGL section
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
     metrics, falloff, ladder, calibration, summary, withheld = None, [], None, None, None, None
     if not sees_surface:
@@ -145,6 +150,7 @@ def run_scene(
             "parameters": {"camera": scene.camera, "light_model": scene.light_model, "lights": list(scene.lights),
                            "shapes": list(scene.shapes)},
             "mapping_notes": mapping_notes(scene, options),
+            "opengl": opengl,
             "equivalence": {"passed": equivalence.passed,
                             "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
             "metrics": metrics,

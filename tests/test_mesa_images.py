@@ -234,3 +234,17 @@ def test_a_shader_that_does_not_compile_raises_with_the_compilers_first_line():
     with pytest.raises(ShaderError) as err:  # compiles, but reads a varying the vertex shader does not write
         render_scene(scene, "#version 120\nvarying vec3 colour;\nvoid main() { gl_FragColor = vec4(colour, 1.0); }\n")
     assert str(err.value).startswith("link: ")
+
+
+def test_every_run_compares_the_kernel_with_real_opengl():
+    """The pipeline's own check (bench.gl.opengl_check), as configured: per fragment through the GLSL shader."""
+    from bench.pipeline import run_scene
+
+    scene, _, gb = small("point-sphere")
+    result = run_scene(scene, "point-sphere", spp=2).result
+    assert result.opengl.compared and result.opengl.passed
+    assert result.opengl.interior_pixels >= 0.6 * gb.hit.sum()
+    assert result.opengl.max_abs_difference < 1e-4
+    vertex_phong = with_overrides(scene, shading="vertex", specular="phong")
+    other = run_scene(vertex_phong, "point-sphere", spp=2).result.opengl
+    assert not other.compared and "reflect-Phong" in other.reason

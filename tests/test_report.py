@@ -166,6 +166,15 @@ def synthetic_results() -> dict:
             "shapes": [{"type": "sphere", "radius": 1.0, "material": {"shininess": 32.0}}],
         },
         "mapping_notes": ["lights[0]: point light, intensity = diffuse colour", "shapes[0]: modified Phong BSDF"],
+        "opengl": {
+            "renderer": "GLSL 1.20 GL 2.1 shader, per fragment",
+            "compared": True,
+            "reason": None,
+            "interior_pixels": 3000,
+            "within_tolerance": 1.0,
+            "max_abs_difference": 2e-6,
+            "passed": True,
+        },
         "equivalence": {
             "passed": True,
             "checks": [

@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
+import numpy as np
+
 from bench.report.charts import falloff_charts, ladder_chart
 from bench.report.format import NA, compact, fmt, fmt_pm, number, script_json, shown
 from bench.report.images import (
@@ -203,6 +205,28 @@ def calibration_view(scene: SceneResult) -> dict[str, Any] | None:
     return {"method": cal.method, "rows": rows, "metrics": metrics_table(cal.metrics)}
 
 
+def opengl_view(scene: SceneResult, imgs: Mapping[str, Any]) -> dict[str, Any]:
+    """Real OpenGL (Mesa) against the kernel: the numbers, both images and the map of Mesa - kernel."""
+    check = scene.opengl
+    rows = [("renderer", check.renderer)]
+    if not check.compared:
+        rows.append(("compared", f"no: {check.reason}"))
+        return {"rows": rows, "figures": [], "badge": _badge(None)}
+    rows += [
+        ("interior pixels compared", compact(check.interior_pixels)),
+        ("within tolerance", f"{100 * check.within_tolerance:.2f} %" if check.within_tolerance is not None else NA),
+        ("max |Mesa - kernel|", fmt(check.max_abs_difference, 3)),
+    ]
+    figures = []
+    mesa, kernel = as_rgb(imgs.get("opengl.mesa")), as_rgb(imgs.get("gl.total"))
+    if mesa is not None and kernel is not None and mesa.shape == kernel.shape:
+        for label, rgb in (("Mesa (real OpenGL)", mesa), ("the kernel", kernel)):
+            figures.append({"label": label, "src": png_data_uri(framebuffer_bytes(shrink(rgb, 2 * THUMB_PX)))})
+        signed, _ = error_maps(mesa.astype(np.float64) - kernel)  # the map's "GL" is Mesa, its "physical" the kernel
+        figures.append({"label": "Mesa − kernel, signed", "src": signed.uri, "bar": signed.bar})
+    return {"rows": rows, "figures": figures, "badge": _badge(check.passed, "match", "differ")}
+
+
 def ladder_rows(ladder: Any) -> list[dict[str, Any]]:
     """The ladder's table: kind, contribution ± error, share of the physical mean, verdict, per rung."""
     rows, running = [], 0.0
@@ -322,6 +346,7 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
             "metric": scene.ladder.metric if scene.ladder else "",
         },
         "calibration": calibration_view(scene),
+        "opengl": opengl_view(scene, imgs),
         "summary": scene.summary,
         "parameters": parameter_tables(scene.parameters),
         "mapping_notes": list(scene.mapping_notes),

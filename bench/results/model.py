@@ -95,6 +95,21 @@ class EquivalenceResult(_Model):
     checks: list[TermCheckResult]
 
 
+# ------------------------------------------------------------------ real OpenGL (bench.gl.opengl_check)
+
+
+class OpenGLCheck(_Model):
+    """The kernel's total against Mesa's render of the scene as configured, on interior pixels."""
+
+    renderer: str = Field(description="fixed-function pipeline (per vertex) or the GLSL 1.20 shader (per fragment)")
+    compared: bool
+    reason: str | None = Field(description="why not compared, or null")
+    interior_pixels: int
+    within_tolerance: float | None = Field(description="share of interior pixels within the stated tolerance")
+    max_abs_difference: float | None
+    passed: bool | None
+
+
 # ------------------------------------------------------------------ falloff (bench.compare.falloff)
 
 
@@ -240,6 +255,7 @@ class SceneResult(_Model):
     parameters: SceneParameters
     mapping_notes: list[str] = Field(description="what the physical side cannot reproduce")
     equivalence: EquivalenceResult
+    opengl: OpenGLCheck = Field(description="the kernel's image against real OpenGL's (Mesa)")
     metrics: dict[str, TermMetrics] | None = Field(description="per GL term; null when withheld")
     falloff: list[FalloffAnalysis] = Field(description="per positional light that lights something")
     ladder: Ladder | None = Field(description="null when withheld")
