@@ -28,7 +28,7 @@ import mitsuba as mi
 import numpy as np
 
 from bench.limits import check_seed, check_spp
-from bench.physical.mapping import PhysicalOptions, build_scene, register_plugins
+from bench.physical.mapping import PhysicalOptions, build_scene
 from bench.physical.paths import trace_terms
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import pixel_rays, scene_meshes
@@ -126,16 +126,38 @@ def render_light_images(
 ) -> list[np.ndarray]:
     """Direct light from each GL light alone (emitting pi x its ``colour``) through one BSDF part: one image each.
 
-    Exact: one sample per pixel centre.  With shadows it is Mitsuba's ``path``
-    tracer at depth 2; without, ``gldirect`` (GL has no shadows).
+    Exact: GL's lights are delta lights, so each light's next-event sample at
+    the pixel centre's hit is its whole direct light (what Mitsuba's ``path``
+    at depth 2 computes for a scene of that light alone), with the shadow ray
+    or without it (GL has no shadows).  All lights share one scene and one
+    trace, one image per light.
     """
-    register_plugins()  # gldirect is loaded before the first build_scene below
-    integrator = path_integrator(2, True) if shadows else mi.load_dict({"type": "gldirect", "shadows": False})
-    images = []
-    for light in scene.lights:
-        mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour))], part=part, options=options)
-        images.append(render_pass(scene, mi_scene, integrator, 1, 0).mean)
-    return images
+    mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour)) for light in scene.lights],
+                           part=part, options=options)  # fmt: skip
+    emitters = {e.id(): e for e in mi_scene.emitters()}
+    keys = [f"light_{i:02d}" for i in range(len(scene.lights))]  # build_scene's ids; a black light has none
+
+    def each_light(ray: mi.RayDifferential3f, _seed: int, _lanes: int) -> dict[str, mi.Color3f]:
+        si = mi_scene.ray_intersect(mi.Ray3f(ray))
+        bsdf = si.bsdf(ray)
+        out = {}
+        for key in keys:
+            emitter = emitters.get(key)
+            if emitter is None:
+                out[key] = mi.Color3f(0.0)
+                continue
+            ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), si.is_valid())
+            lit = si.is_valid() & (ds.pdf != 0)
+            if shadows:
+                lit &= ~mi_scene.ray_test(si.spawn_ray_to(ds.p), lit)
+            value = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), lit) * weight
+            out[key] = mi.Color3f(dr.select(lit, value, 0.0))
+        return out
+
+    if not keys:
+        return []
+    images = render_samples(scene, {"lights": each_light}, 1, 0)
+    return [images[key].mean for key in keys]
 
 
 def render_direct_lights(
