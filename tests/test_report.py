@@ -61,6 +61,7 @@ def synthetic_images(seed: int = 0) -> dict[str, np.ndarray]:
         images[f"signed.{term}"] = (gl - phys).astype(np.float32)  # GL - physical, as bench.compare
     images["phys.indirect"] = (0.05 * np.stack([xx, xx, yy], axis=-1)).astype(np.float32)
     images["flip.total"] = np.clip(np.abs(images["signed.total"]).mean(axis=-1), 0, 1).astype(np.float32)
+    images["opengl.mesa"] = (images["gl.total"] * 1.001).astype(np.float32)  # the real-OpenGL section's image
     return images
 
 
@@ -666,3 +667,11 @@ def test_index_page_in_the_browser(browser, report, tmp_path):
     open_page(browser, report / "point-sphere" / "index.html")
     assert browser.current_url.endswith("/point-sphere/index.html")
     assert_page_is_sound(browser)
+
+
+def test_the_real_opengl_section_shows_both_images_and_the_map(report):
+    page = (report / "point-sphere" / "index.html").read_text()
+    section = page[page.index('<section id="opengl">') : page.index('<section id="equivalence">')]
+    assert "Mesa (real OpenGL)" in section and "the kernel" in section and "Mesa − kernel, signed" in section
+    assert section.count("<img ") >= 4  # two images, the map and its colour bar
+    assert "100.00 %" in section

@@ -221,7 +221,8 @@ def opengl_view(scene: SceneResult, imgs: Mapping[str, Any]) -> dict[str, Any]:
     mesa, kernel = as_rgb(imgs.get("opengl.mesa")), as_rgb(imgs.get("gl.total"))
     if mesa is not None and kernel is not None and mesa.shape == kernel.shape:
         for label, rgb in (("Mesa (real OpenGL)", mesa), ("the kernel", kernel)):
-            figures.append({"label": label, "src": png_data_uri(framebuffer_bytes(shrink(rgb, 2 * THUMB_PX)))})
+            figures.append({"label": label, "src": png_data_uri(framebuffer_bytes(shrink(rgb, 2 * THUMB_PX))),
+                            "bar": None})  # fmt: skip
         signed, _ = error_maps(mesa.astype(np.float64) - kernel)  # the map's "GL" is Mesa, its "physical" the kernel
         figures.append({"label": "Mesa − kernel, signed", "src": signed.uri, "bar": signed.bar})
     return {"rows": rows, "figures": figures, "badge": _badge(check.passed, "match", "differ")}
