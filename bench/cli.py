@@ -172,6 +172,10 @@ def main(argv: list[str] | None = None) -> int:
         from bench.shader import main as shader_main
 
         return shader_main(argv[1:])
+    if argv[:1] == ["compare-image"]:
+        from bench.compare_image import main as compare_image_main
+
+        return compare_image_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -11,7 +11,7 @@ functions count too):
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
     run       bench.pipeline, bench.console, bench.resources
-    tools     bench.perf.*, bench.shader.*
+    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.pytest_plugin
     cli       bench.cli
 """
 
@@ -35,7 +35,7 @@ STAGES = [
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
     ("run", ("bench.pipeline", "bench.console", "bench.resources")),
-    ("tools", ("bench.perf", "bench.shader")),
+    ("tools", ("bench.perf", "bench.shader", "bench.compare_image", "bench.pytest_plugin")),
     ("cli", ("bench.cli",)),
 ]
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}
@@ -84,7 +84,7 @@ def test_imports_only_earlier_stages(name):
         assert SIBLINGS.get(group(name)) != group(target), f"{name} imports its sibling {target}"
 
 
-@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith(NO_RENDERING)))
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in NO_RENDERING))  # not bench.compare_image
 def test_the_comparison_renders_nothing(name):
     assert not {t.split(".")[0] for t in imports(name)} & set(RENDERERS), f"{name} imports a renderer"
 

@@ -1,4 +1,11 @@
-"""Renders against the committed references in reference/ (GL: tight tolerance; path traced: z-tests)."""
+"""Renders against the committed references in reference/ (GL: tight tolerance; path traced: z-tests).
+
+The comparisons go through the project's pytest plugin (``bench.pytest_plugin``,
+the ``image_regression`` fixture), with ``compare_with_reference``'s statistics
+and the rounding allowance.  ``pytest tests/test_references.py --image-regen``
+rewrites the references as ``run-bench --update-references`` does (512 spp,
+seed 0) and fails those tests, so that a run with it never passes unnoticed.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import bench
+from bench.cli import REFERENCE_SPP
 from bench.gl import render_gbuffer, rounding_variants, shade_image
 from bench.io.exr import exr_layers
 from bench.io.references import (
@@ -33,11 +42,11 @@ SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 TEST_SPP = 32
 
 
-def render_layers(scene, with_allowance=False):
+def render_layers(scene, with_allowance=False, spp=TEST_SPP, seed=12345):
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
     gl = shade_image(scene, gb, meshes=meshes)
-    physical = render_terms(scene, TEST_SPP, 12345, meshes=meshes)
+    physical = render_terms(scene, spp, seed, meshes=meshes)
     layers = exr_layers(gl, physical)
     return (layers, rounding_allowance(scene, meshes, gb, physical)) if with_allowance else layers
 
@@ -51,17 +60,20 @@ def test_every_default_scene_has_a_reference():
 
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
-def test_render_matches_reference(path):
+def test_render_matches_reference(path, image_regression):
     # GL layers within rtol GL_RTOL + atol GL_ATOL; path-traced layers by z-tests against the reference's variance,
-    # rendered here at 32 spp with another seed.
+    # rendered here at 32 spp with another seed.  With --image-regen: rendered as run-bench --update-references does.
     scene = load_scene(path)
-    layers, allowance = render_layers(scene, with_allowance=True)
-    check = compare_with_reference(path.stem, layers, REFERENCE, scene_hash(scene), TEST_SPP, allowance=allowance)
-    assert check.passed, "\n".join(check.failures())
+    spp, seed = (REFERENCE_SPP, 0) if image_regression.regenerating else (TEST_SPP, 12345)
+    layers, allowance = render_layers(scene, with_allowance=True, spp=spp, seed=seed)
+    check = image_regression.check(layers, name=path.stem, reference_dir=REFERENCE, spp=spp,
+                                   scene_hash=scene_hash(scene), allowance=allowance,
+                                   attributes={"seed": seed, "variant": bench.variant()})  # fmt: skip
+    assert check.passed and {c.layer for c in check.checks} == {n for n in layers if not n.endswith(".stderr")}
     assert GL_RTOL <= 1e-5 and GL_ATOL <= 1e-6
 
 
-def test_rounding_allowance_covers_another_cpu_and_still_catches_a_1e3_change(tmp_path):
+def test_rounding_allowance_covers_another_cpu_and_still_catches_a_1e3_change(tmp_path, image_regression):
     # Another CPU rounds the float32 hits differently within the intersection error bound: simulate it by moving
     # every hit to a random point inside the bound, shade again, and compare with a reference made from the exact
     # render. The allowance must cover that, and a 1e-3 change must still fail.
@@ -87,11 +99,11 @@ def test_rounding_allowance_covers_another_cpu_and_still_catches_a_1e3_change(tm
     other = dataclasses.replace(gb, barycentric=moved("barycentric"), position=moved("position"), normal=normal)
     other_layers = exr_layers(shade_image(scene, other, meshes=meshes), physical)
     assert np.abs(other_layers["gl.diffuse"] - layers["gl.diffuse"]).max() > GL_ATOL  # the move shows
-    check = compare_with_reference("t", other_layers, tmp_path, "h", 4, allowance=allowance)
+    compare = dict(name="t", reference_dir=tmp_path, scene_hash="h", spp=4, allowance=allowance)
+    check = image_regression.compare(other_layers, **compare)  # compare: a reference of this test's own making
     assert check.passed, "\n".join(check.failures())
     changed = dict(other_layers, **{"gl.diffuse": other_layers["gl.diffuse"] * 1.001})
-    failed = {c.layer for c in compare_with_reference("t", changed, tmp_path, "h", 4, allowance=allowance).checks
-              if not c.passed}  # fmt: skip
+    failed = {c.layer for c in image_regression.compare(changed, **compare).checks if not c.passed}
     assert failed == {"gl.diffuse"}
 
 
@@ -104,12 +116,13 @@ def copy_references(tmp_path: Path, stem: str) -> Path:
     return ref
 
 
-def test_a_changed_render_is_caught(tmp_path):
+def test_a_changed_render_is_caught(image_regression):
     scene = load_scene(ROOT / "scenes" / "point-sphere.toml")
     layers = render_layers(scene)
     layers["gl.diffuse"] = layers["gl.diffuse"] * 1.001
     layers["phys.total"] = layers["phys.total"] * 1.05
-    check = compare_with_reference("point-sphere", layers, REFERENCE, scene_hash(scene), TEST_SPP)
+    check = image_regression.compare(layers, name="point-sphere", reference_dir=REFERENCE, spp=TEST_SPP,
+                                     scene_hash=scene_hash(scene))  # fmt: skip
     failed = {c.layer for c in check.checks if not c.passed}
     assert {"gl.diffuse", "phys.total"} <= failed
 

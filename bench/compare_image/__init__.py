@@ -1,0 +1,177 @@
+"""``run-bench compare-image IMAGE --scene S``: an image from any renderer against the GL kernel and the path tracer.
+
+The image (EXR, or PNG with ``--transfer srgb|linear``: ``bench.compare_image.load``)
+must be rendered with the scene's camera at its resolution.  It is compared
+with the kernel's image of the scene (GL's equation with the scene's light
+model, ``--shading`` / ``--specular`` override it) on the pixels every
+rasteriser draws alike (``bench.compare_image.pixels``) within the tolerance
+of ``bench.compare_image.check``, and set beside the path-traced total at
+``--spp`` samples per pixel (``compare_term``'s metrics, for information).
+The report goes under ``--out`` (default ``reports/compare-image``;
+``bench.compare_image.page``).
+
+Exit status: 0 the image matches the kernel within the tolerance; 1 it does
+not (the report shows where); 2 bad input (a missing or unreadable file, a
+PNG without ``--transfer``, an image whose size is not the scene's, a bad
+scene or option, ``--out`` in use), one line naming the file and the key or
+option, nothing written; 130 and 143 interrupted by SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import NoReturn
+
+DEFAULT_OUT = Path("reports") / "compare-image"
+PROG = "run-bench compare-image"
+EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = 0, 1, 2
+DEFAULT_SPP = 64
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line (``run-bench compare-image: --scene: ...``) with exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        from bench.messages import one_line
+
+        message = message.replace("argument ", "", 1) if message.startswith("argument ") else message
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def _count(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog=PROG,
+        description=(
+            "Compare an image from any renderer, rendered with a scene's camera, with the GL kernel's image of the "
+            "scene (and set it beside the path-traced total). Tolerance per compared pixel and channel, k the "
+            "kernel's value: EXR |image - k| <= 1e-5 + 2e-5 |k| + 1/128 (|dk/dx| + |dk/dy|) (half floats: plus "
+            "2^-11 |image| + 2^-25); PNG: k clamped to "
+            "[0, 1] within the linear values that round to the stored code (half a code, 0.5/255 for 8 bits, "
+            "carried through the transfer function), widened by the same float tolerance. Compared are the pixels "
+            "whose eight neighbours see the same shape and no silhouette, crease or mesh boundary within 1/128 pixel. "
+            "Exit 0: it matches; 1: it differs (see the report); 2: bad input."
+        ),
+    )
+    p.add_argument("image", type=Path, metavar="IMAGE", help="the image: OpenEXR (linear) or PNG (give --transfer)")
+    p.add_argument("--scene", required=True, metavar="S", help="the scene file, or the name of a scene in ./scenes")
+    p.add_argument(
+        "--transfer",
+        choices=("srgb", "linear"),
+        help="how a PNG's values are encoded (required for PNG): srgb (IEC 61966-2-1) or linear (the "
+        "framebuffer's values, e.g. run-bench's own gl.png)",
+    )
+    p.add_argument("--layer", metavar="NAME", help="the EXR layer to read when the file holds several (e.g. gl.total)")
+    p.add_argument("--shading", choices=("vertex", "fragment"), help="override the scene's shading")
+    p.add_argument("--specular", choices=("blinn", "phong"), help="override the scene's specular choice")
+    p.add_argument(
+        "--spp",
+        type=_count,
+        default=DEFAULT_SPP,
+        help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
+    )
+    p.add_argument("--seed", type=_count, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
+    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Compare the image; the exit status of the module docstring."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from bench.limits import check_seed, check_spp
+    from bench.messages import one_line
+
+    def fail(message: object) -> int:
+        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    try:
+        if args.spp:
+            check_spp(args.spp)
+        check_seed(args.seed)
+    except ValueError as err:  # 'spp: ...', 'seed: ...'
+        return fail(f"--{err}")
+    try:
+        import bench  # noqa: F401  (selects the Dr.Jit variant)
+    except ImportError as err:  # no usable LLVM
+        return fail(err)
+    from bench.compare_image.check import check_size
+    from bench.compare_image.load import read_image
+    from bench.files import Interrupted, interrupts_raise
+    from bench.scene import SceneError, load_scene, with_overrides
+    from bench.shader import resolve_scenes
+
+    try:
+        path = resolve_scenes([args.scene])[0]
+        scene = with_overrides(load_scene(path), shading=args.shading, specular=args.specular)
+        image = read_image(args.image, args.transfer, args.layer)
+        check_size(image, scene, path.stem)
+    except (SceneError, OSError, ValueError) as err:
+        return fail(err)
+    try:
+        with interrupts_raise():
+            return _run(args, path, scene, image)
+    except Interrupted as err:
+        print(f"{PROG}: {err}; temporary files removed", file=sys.stderr)
+        return err.exit_code
+    except (SceneError, OSError, ValueError, RuntimeError) as err:
+        return fail(err)
+
+
+def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
+    import time
+
+    from bench.compare_image.check import check_image
+    from bench.compare_image.page import write_report
+    from bench.io import outdir
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, flush=True)
+
+    stem = path.stem
+    if outdir.reserved_name(stem):
+        raise outdir.OutputError(f"{path}: the scene name {stem!r} is taken by the report's own files")
+    names = [stem, "results.json", "index.html"]
+
+    def waiting(pid: int | None) -> None:
+        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
+
+    with outdir.lock_outputs(args.out, wait=args.wait, on_wait=waiting):
+        outdir.check_replaceable(args.out, names)  # before rendering, not after
+        start = time.perf_counter()
+        check = check_image(scene, stem, image, spp=args.spp, seed=args.seed)
+        with outdir.staging(args.out) as stage:
+            written = write_report(stage.path, check)
+            stage.commit(written)
+    n = check.numbers()
+    say(
+        f"{stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['compared_pixels']:6d} px  "
+        f"max |Δ| {_g(n['max_abs_difference'])}  RMSE {_g(n['rmse'])}  "
+        f"within {100.0 * n['within_tolerance']:6.2f} %  ({time.perf_counter() - start:.1f} s)"
+        + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
+    )
+    say(
+        f"{args.image}: {'matches' if n['passed'] else 'differs from'} the kernel on scene {stem}; "
+        f"report: {(args.out / 'index.html').resolve()}"
+    )
+    return EXIT_OK if n["passed"] else EXIT_DIFFERS
+
+
+def _g(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.2e}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

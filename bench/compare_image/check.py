@@ -1,0 +1,210 @@
+"""An image from another renderer against the GL kernel's image of the same scene, and against the path tracer.
+
+The kernel's image is the scene's total (``shade_image``: its light model,
+its shading unless overridden).  Compared are the pixels of
+``bench.compare_image.pixels.compared_pixels``.  The tolerance, per pixel and
+channel, with k the kernel's value:
+
+* float (EXR): |image - k| <= 1e-5 + 2e-5 |k| + (1/128) (|dk/dx| + |dk/dy|).
+  The first two terms are two float32 evaluations of the same equation
+  (``bench.gl.mesa_render.ATOL``, ``RTOL``: the vertex-by-vertex conformance
+  bound); the last is the sample point moved by ``SUBPIXEL`` = 1/128 pixel, a
+  rasteriser's vertex snapping (and the other triangle across a continuous
+  edge), times the kernel's gradient by central differences.  A half-float
+  value stands for those within 2^-11 |value| + 2^-25 of it (its rounding):
+  k must lie in that interval widened by the same tolerance.
+* quantised (PNG, N bits, transfer f): the stored code e = v / (2^N - 1)
+  stands for the linear values [f(e - q), f(e + q)], q = 0.5 / (2^N - 1) (half
+  a code, carried through the transfer function), and k, clamped to [0, 1]
+  as a framebuffer holds it, must lie in that interval widened on both sides
+  by the float tolerance above (of the clamped k).
+
+A value that is not a finite number is outside any tolerance.  The path
+tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
+standard error) is compared with both the image and the kernel by
+``bench.compare.metrics.compare_term`` (the metrics and z-tests of a normal
+run), on the same pixels; that comparison is information and no verdict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bench.compare.metrics import compare_term
+from bench.compare_image.load import InputImage
+from bench.compare_image.pixels import SUBPIXEL, compared_pixels
+from bench.gl import render_gbuffer, shade_image
+from bench.gl.mesa_render import ATOL, RTOL, gradient_bound
+from bench.messages import shown_path
+from bench.scene import Scene
+from bench.scene.mitsuba import scene_meshes
+from bench.terms import Estimate
+
+TOLERANCE = (
+    f"per compared pixel and channel, k the kernel's value: EXR |image − k| <= {ATOL:g} + {RTOL:g} |k| + 1/128 "
+    "(|dk/dx| + |dk/dy|) (float32 evaluation of the same equation by two implementations, and a sample point moved "
+    "by 1/128 pixel, a rasteriser's 1/256-pixel vertex snapping with a margin), half floats widened by their rounding "
+    "2^-11 |value| + 2^-25; PNG (N bits): k clamped to [0, 1] within the linear values that round to the stored "
+    "code, f(e ± 0.5 / (2^N − 1)) through the transfer function f, widened by that float tolerance"
+)
+WORST = 5  # pixels listed in the report
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def float_tolerance(kernel: np.ndarray, compared: np.ndarray) -> np.ndarray:
+    """(H, W, 3): ATOL + RTOL |k| + SUBPIXEL x gradient on the compared pixels, 0 elsewhere (module docstring)."""
+    k = np.asarray(kernel, dtype=np.float64)
+    tol = ATOL + RTOL * np.abs(k) + SUBPIXEL * gradient_bound(k)
+    return np.where(compared[..., None], tol, 0.0)
+
+
+@dataclass(frozen=True)
+class ImageCheck:
+    """The images, the bounds the kernel must lie in, and the numbers of the comparison (``numbers``)."""
+
+    stem: str
+    scene: Scene
+    image: InputImage
+    kernel: np.ndarray  # (H, W, 3) float64: the kernel's total, clamped to [0, 1] for a PNG
+    compared: np.ndarray  # (H, W) bool
+    low: np.ndarray  # (H, W, 3): the kernel's value must be >= low ...
+    high: np.ndarray  # ... and <= high (compared pixels; finite)
+    visible: int  # pixels whose ray hits a surface
+    physical: Estimate | None = None
+    physical_spp: int = 0
+    seed: int = 0
+    physical_numbers: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def outside(self) -> np.ndarray:
+        """(H, W) bool: compared pixels where a channel is outside the tolerance (or not a finite number)."""
+        within = (self.kernel >= self.low) & (self.kernel <= self.high) & np.isfinite(self.image.rgb)
+        return self.compared & ~within.all(axis=-1)
+
+    @property
+    def passed(self) -> bool:
+        return not self.outside.any()
+
+    @property
+    def difference(self) -> np.ndarray:
+        """(H, W, 3) image − kernel (NaN where the image is not a number)."""
+        return self.image.rgb - self.kernel
+
+    def numbers(self) -> dict[str, Any]:
+        """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""
+        m = self.compared
+        n = int(m.sum())
+        diff = self.difference
+        d = diff[m]
+        finite = np.isfinite(d).all(axis=-1)
+        out = self.outside
+        # how far each channel lies from the middle of its interval, in half widths (beyond 1: outside)
+        half = np.maximum((self.high - self.low) / 2.0, 1e-300)
+        ratio = np.abs(self.kernel - (self.low + self.high) / 2.0) / half
+        ratio = np.nan_to_num(np.where(np.isfinite(self.image.rgb), ratio, np.inf), nan=np.inf)
+        ratio = np.where(m, ratio.max(axis=-1), -1.0)
+        worst = []
+        for flat in np.argsort(-ratio, axis=None, kind="stable")[: min(WORST, n)]:
+            y, x = divmod(int(flat), self.kernel.shape[1])
+            worst.append(
+                {
+                    "x": x,
+                    "y": y,
+                    "image": [_finite(v) for v in self.image.rgb[y, x]],
+                    "kernel": [float(v) for v in self.kernel[y, x]],
+                    "low": [float(v) for v in self.low[y, x]],
+                    "high": [float(v) for v in self.high[y, x]],
+                    "times_tolerance": _finite(float(ratio[y, x])),
+                }
+            )
+        ok = bool(n) and bool(finite.all())
+        result: dict[str, Any] = {
+            "scene": self.scene.name,
+            "resolution": list(self.scene.camera.resolution),
+            "shading": self.scene.light_model.shading,
+            "specular": self.scene.light_model.specular,
+            "input": {
+                "file": str(self.image.path),
+                "format": self.image.format,
+                "layer": self.image.layer,
+                "transfer": self.image.transfer,
+                "bits": self.image.bits,
+            },
+            "visible_pixels": self.visible,
+            "compared_pixels": n,
+            "max_abs_difference": _finite(float(np.abs(d).max())) if ok else (None if n else 0.0),
+            "rmse": _finite(float(np.sqrt(np.mean(d**2)))) if ok else (None if n else 0.0),
+            "mean_signed_difference": _finite(float(d.mean())) if ok else None,
+            "within_tolerance": float(1.0 - out.sum() / n) if n else 1.0,
+            "pixels_outside": int(out.sum()),
+            "non_finite_pixels": int((~finite).sum()),
+            "worst_pixels": worst,
+            "passed": self.passed,
+        }
+        if self.physical is not None:
+            result["physical"] = {"spp": self.physical_spp, "seed": self.seed, **self.physical_numbers}
+        return result
+
+
+def bounds(image: InputImage, kernel: np.ndarray, compared: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high): the interval the kernel's value must lie in per pixel and channel (module docstring)."""
+    tol = float_tolerance(kernel, compared)
+    with np.errstate(invalid="ignore"):
+        return image.low - tol, image.high + tol
+
+
+def physical_comparison(
+    image: np.ndarray, kernel: np.ndarray, physical: Estimate, compared: np.ndarray, seed: int
+) -> dict[str, Any]:
+    """``compare_term`` of the image and of the kernel against the path-traced total, on the compared pixels."""
+    out: dict[str, Any] = {}
+    if not compared.any():
+        return {"note": "no pixel compared"}
+    for name, test in (("image", image), ("kernel", kernel)):
+        finite = bool(np.isfinite(test[compared]).all())
+        c = compare_term(np.nan_to_num(test, nan=0.0, posinf=0.0, neginf=0.0), physical, compared, seed, flip=finite)
+        out[name] = {"metrics": c.metrics, "significance": c.significance}
+        if not finite:
+            out[name]["note"] = "values that are not finite numbers counted as 0; FLIP not computed"
+    m = compared
+    out["physical_mean"] = float(physical.mean[m].mean())
+    out["physical_mean_stderr"] = float(np.sqrt(np.sum(physical.stderr[m] ** 2)) / physical.stderr[m].size)
+    return out
+
+
+def check_size(image: InputImage, scene: Scene, stem: str) -> None:
+    """ValueError naming the file and both sizes unless ``image`` has the scene's resolution."""
+    if image.size != tuple(scene.camera.resolution):
+        w, h = scene.camera.resolution
+        where = f"scene {stem} ({shown_path(scene.path)})" if scene.path is not None else f"scene {stem}"
+        raise ValueError(
+            f"{shown_path(image.path)}: the image is {image.size[0]}x{image.size[1]}, {where} renders "
+            f"{w}x{h} (camera.resolution); render it with the scene's camera"
+        )
+
+
+def check_image(scene: Scene, stem: str, image: InputImage, *, spp: int = 0, seed: int = 0) -> ImageCheck:
+    """Compare ``image`` (rendered with ``scene``'s camera: ``image.size`` must be its resolution, ValueError
+    otherwise) with the kernel's image and, with ``spp`` > 0, the path tracer's total."""
+    check_size(image, scene, stem)
+    meshes = scene_meshes(scene)
+    gb = render_gbuffer(scene, meshes)
+    kernel = shade_image(scene, gb, meshes=meshes)["total"].astype(np.float64)
+    if image.format == "png":
+        kernel = np.clip(kernel, 0.0, 1.0)
+    compared = compared_pixels(scene, meshes, gb)
+    low, high = bounds(image, kernel, compared)
+    physical, numbers = None, {}
+    if spp:
+        from bench.physical import render_terms
+
+        physical = render_terms(scene, spp, seed, meshes=meshes)["total"]
+        numbers = physical_comparison(image.rgb, kernel, physical, compared, seed)
+    return ImageCheck(stem, scene, image, kernel, compared, low, high, int(gb.hit.sum()), physical, spp, seed, numbers)
