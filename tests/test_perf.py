@@ -1,6 +1,8 @@
-"""run-bench perf: the quick run writes a complete report; the NumPy baseline equals the kernel.
+"""run-bench perf: the quick run writes a complete report; the NumPy baseline equals the kernel; the sides of a
+ratio are timed interleaved, and the ratios and their spread are computed pair by pair.
 
-No timing assertions: the numbers depend on the machine and on what else runs on it.
+No timing assertions: the numbers depend on the machine and on what else runs on it (the pairing tests run
+on a fake clock).
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ import pytest
 
 from bench.gl import TERMS, light_vertices
 from bench.perf import CHECK_TOL, compare, ir_flops, main, numpy_light_vertices, unambiguous, workload
+from bench.perf import timing as perf_timing
+from bench.perf.renders import _stage_seconds
+from bench.perf.timing import pair_ratios, ratio_stats, time_pair, time_rounds
 
 ROOT = Path(__file__).parent.parent
 
@@ -65,13 +70,81 @@ suffix:
     assert ir_flops(ir) == 3  # fmul 1 + fma 2; compare, select, integer add and code outside the body: 0
 
 
+class FakeClock:
+    """A clock that only the fake callables move: each call takes the seconds it was made with."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.calls: list[str] = []
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def callable(self, name: str, seconds: list[float]):
+        it = iter(seconds)
+
+        def fn():
+            self.calls.append(name)
+            self.now += next(it)
+
+        return fn
+
+
+def test_time_pair_interleaves(monkeypatch):
+    clock = FakeClock()
+    monkeypatch.setattr(perf_timing, "time", clock)
+    a = clock.callable("A", [9.0, 2.0, 4.0, 6.0])  # the first call (the warm-up) is the slow one
+    b = clock.callable("B", [5.0, 1.0, 1.0, 2.0])
+    pair = time_pair(a, b, 3)
+    assert clock.calls == ["A", "B"] * 4
+    assert (pair.a.first_s, pair.a.runs_s, pair.a.median_s) == (9.0, [2.0, 4.0, 6.0], 4.0)
+    assert (pair.b.first_s, pair.b.runs_s, pair.b.median_s) == (5.0, [1.0, 1.0, 2.0], 1.0)
+    assert pair.ratios == [2.0, 4.0, 3.0]  # round by round, not the ratio of the medians (4.0)
+    assert pair.stats["median"] == 3.0 and (pair.stats["min"], pair.stats["max"]) == (2.0, 4.0)
+
+
+def test_time_rounds_without_warmup_and_with_three_sides(monkeypatch):
+    clock = FakeClock()
+    monkeypatch.setattr(perf_timing, "time", clock)
+    fns = [clock.callable(n, [1.0, 2.0]) for n in "ABC"]
+    timings = time_rounds(fns, 2, warmup=False)
+    assert clock.calls == ["A", "B", "C", "A", "B", "C"]
+    assert [t.runs_s for t, _ in timings] == [[1.0, 2.0]] * 3 and timings[0][0].first_s == 1.0
+
+
+def test_ratio_arithmetic():
+    assert pair_ratios([2.0, 4.0, 6.0], [1.0, 2.0, 2.0]) == [2.0, 2.0, 3.0]
+    with pytest.raises(ValueError):
+        pair_ratios([1.0], [1.0, 2.0])
+    s = ratio_stats([4.0, 1.0, 10.0, 3.0, 2.0])
+    assert (s["median"], s["min"], s["max"], s["q1"], s["q3"], s["pairs"]) == (3.0, 1.0, 10.0, 2.0, 4.0, 5)
+    assert s["per_pair"] == [4.0, 1.0, 10.0, 3.0, 2.0]  # in round order
+    two = ratio_stats([1.0, 3.0])
+    assert (two["median"], two["q1"], two["q3"]) == (2.0, 1.5, 2.5)
+    one = ratio_stats([1.5])
+    assert one["median"] == one["min"] == one["max"] == one["q1"] == one["q3"] == 1.5
+    with pytest.raises(ValueError):
+        ratio_stats([])
+
+
+def test_stage_seconds_from_progress_marks():
+    marks = [("G-buffer", 1.0), ("comparison", 3.0), ("falloff", 7.0), ("comparison", 8.0)]
+    assert _stage_seconds(marks, 0.5, 10.0) == {"setup": 0.5, "G-buffer": 2.0, "comparison": 6.0, "falloff": 1.0}
+
+
+def test_unknown_scene_is_refused_before_measuring(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)
+    assert main(["--quick", "--out", str(tmp_path), "--e2e-scene", "no-such-scene"]) == 2
+    assert "no-such-scene" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
 def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     assert main(["--quick", "--out", str(tmp_path), "--json"]) == 0
     report = json.loads((tmp_path / "perf.json").read_text())
     assert json.loads(capsys.readouterr().out) == report  # --json: the report alone on stdout
     for key in ("machine", "settings", "checks", "lighting", "flops", "analysis", "image", "cold_start", "physical",
-                "targets", "elapsed_s", "cpu_contention"):  # fmt: skip
+                "terms", "end_to_end", "targets", "elapsed_s", "cpu_contention"):  # fmt: skip
         assert key in report, key
     assert report["machine"]["peak_gflops"] > 0 and report["machine"]["cores"] >= 1
     assert report["checks"]["numpy"]["passed"]
@@ -80,10 +153,28 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     assert all(r["lights"] <= 8 for r in report["lighting"] if r["impl"] == "mesa")
     assert report["flops"]["8"]["per_vertex_light"] > 10
     assert all("over_numpy" in r for r in report["analysis"]["ratios"])
+    for r in report["analysis"]["ratios"]:
+        spread = r["over_numpy_spread"]
+        assert spread["min"] <= spread["q1"] <= r["over_numpy"] <= spread["q3"] <= spread["max"]
+    for r in (r for r in report["lighting"] if r["impl"] != "drjit"):
+        assert len(r["kernel_over"]["per_pair"]) == r["runs"]  # one ratio per interleaved round
+    assert report["image"]["chunked_over_whole"]["pairs"] == report["settings"]["runs"]
     assert report["image"]["whole"]["median_s"] > 0 and report["image"]["chunked"]["median_s"] > 0
     assert report["cold_start"]["empty_cache"]["first_s"] > 0
     phys = report["physical"][0]
     assert phys["custom"]["msamples_per_s"] > 0 and phys["builtin"]["msamples_per_s"] > 0
+    assert phys["custom_over_builtin"] == phys["custom_over_builtin_pairs"]["median"]
+    terms = report["terms"][0]
+    assert terms["scene"] == "point-sphere" and terms["max_depth"] == 16
+    assert terms["render_terms"]["median_s"] > 0 and terms["plain_render"]["median_s"] > 0
+    assert terms["ratio"]["pairs"] == report["settings"]["terms_runs"] and terms["ratio"]["median"] > 0
+    e2e = report["end_to_end"]
+    assert e2e["ratio"]["pairs"] == len(e2e["calls"]) == report["settings"]["e2e_runs"]
+    assert 0 < e2e["comparison_share"]["median"] < 1 and 0 < e2e["comparison_stage_share"]["median"] < 1
+    assert all(c["compare_calls"] == 2 and c["report_s"] > 0 for c in e2e["calls"])  # comparison, calibrated
+    assert e2e["whole"]["run_scene_median_s"] < e2e["whole"]["median_s"]
+    names = {t["target"].split(",")[0] for t in report["targets"]}
+    assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render"} <= names
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
     svg = (tmp_path / "perf.svg").read_text()
     assert svg.startswith("<svg") and "<polyline" in svg

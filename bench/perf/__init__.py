@@ -4,7 +4,11 @@ One run measures, each as a ratio within the same run: the Dr.Jit kernel
 ``bench.gl.light_vertices`` against its NumPy float32 copy (``baseline``) and
 Mesa's fixed-function pipeline on the same vertices; the kernel on a synthetic
 G-buffer; its JIT start-up; Mitsuba path tracing with the testbench's plugins
-against Mitsuba's own; and the peak memory each call adds.  Throughput is in
+against Mitsuba's own; the physical terms (``render_terms``) and a whole scene
+(``run_scene`` and its files) against one plain ``mi.render`` of the same scene,
+and the share of that scene's time spent comparing; and the peak memory each
+call adds.  The two sides of every ratio are timed interleaved (A B A B ...),
+and each ratio is the median of the per-pair ratios, with their spread.  Throughput is in
 M vertex-lights / s (vertices x lights / median wall time), path tracing in
 M samples / s, times in s, memory in MiB.  docs/perf.md says how flops and the
 arithmetic peak are counted, and what was tried in the kernel.
@@ -12,8 +16,9 @@ arithmetic peak are counted, and what was tried in the kernel.
 The modules, in the order a run uses them: ``config`` (what is measured),
 ``machine`` and ``memory`` (the machine, peak memory), ``workloads`` (what is
 lit), ``baseline`` (NumPy, and the comparison with the kernel), ``timing``
-(timers, flop count), ``measure`` (the measurements), ``analysis`` (ratios,
-peak, targets), ``output`` (perf.json, perf.svg) and ``tables`` (the console).
+(timers, interleaved pairs and their ratios, flop count), ``renders`` (the
+renders against a plain ``mi.render``), ``measure`` (the other measurements),
+``analysis`` (ratios, peak, targets), ``output`` (perf.json, perf.svg) and ``tables`` (the console).
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from bench.perf.measure import (
 )
 from bench.perf.output import FILES as OUTPUT_FILES
 from bench.perf.output import report_json, write_outputs
+from bench.perf.renders import measure_end_to_end, measure_terms
 from bench.perf.timing import ir_flops
 from bench.perf.workloads import workload
 
@@ -93,6 +99,10 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     progress("JIT start-up in new processes")
     report["cold_start"] = measure_cold_start(cfg)
     report["physical"] = measure_physical(cfg, progress)
+    report["terms"] = measure_terms(cfg, progress)
+    e2e_started = time.perf_counter()
+    report["end_to_end"] = measure_end_to_end(cfg, progress)
+    report["end_to_end"]["elapsed_s"] = time.perf_counter() - e2e_started
     report["targets"] = targets(report, cfg)
     report["elapsed_s"] = time.perf_counter() - started
     report["cpu_contention"] = cpu.result()
@@ -100,8 +110,47 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     return report
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT, got {text!r}")
+    return _positive(parts[0]), _positive(parts[1])
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("no scene names")
+    return names
+
+
+def config_from(args: argparse.Namespace) -> Config:
+    """``Config()`` (or ``Config.quick()`` with ``--quick``) with the options given on the command line."""
+    cfg = Config.quick() if args.quick else Config()
+    given = {"terms_scenes": args.terms_scenes, "terms_spp": args.terms_spp, "e2e_scene": args.e2e_scene,
+             "e2e_resolution": args.e2e_resolution, "e2e_spp": args.e2e_spp, "e2e_runs": args.e2e_pairs}  # fmt: skip
+    return dataclasses.replace(cfg, **{k: v for k, v in given.items() if v is not None})
+
+
+def missing_scenes(cfg: Config) -> list[Path]:
+    """The scene files ``cfg`` names that ./scenes lacks: checked before a run, not minutes into it."""
+    names = (*(cfg.scenes or ()), *cfg.terms_scenes, cfg.e2e_scene)
+    return [p for p in (Path("scenes") / f"{n}.toml" for n in names) if not p.is_file()]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The options of ``run-bench perf`` (``--cold-start-child`` is the hidden entry of the start-up measurement)."""
+    d = Config()
     p = argparse.ArgumentParser(
         prog="run-bench perf",
         description="Benchmark the GL kernel against NumPy and Mesa, and the Mitsuba renders; "
@@ -111,6 +160,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout (tables go to stderr)")
     p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
+    p.add_argument("--terms-scenes", type=_names, metavar="A,B", help="scenes whose render_terms is timed against "
+                   f"a plain mi.render (default: {','.join(d.terms_scenes)})")  # fmt: skip
+    p.add_argument("--terms-spp", type=_positive, metavar="N", help=f"their samples per pixel (default: {d.terms_spp})")
+    p.add_argument("--e2e-scene", metavar="NAME", help=f"the scene run end to end (default: {d.e2e_scene})")
+    p.add_argument(
+        "--e2e-resolution",
+        type=_resolution,
+        metavar="WxH",
+        help="its resolution (default: {}x{})".format(*d.e2e_resolution),
+    )
+    p.add_argument("--e2e-spp", type=_positive, metavar="N", help=f"its samples per pixel (default: {d.e2e_spp})")
+    p.add_argument("--e2e-pairs", type=_positive, metavar="N",
+                   help=f"interleaved pairs of it and the plain render (default: {d.e2e_runs})")  # fmt: skip
     p.add_argument("--cold-start-child", nargs=2, type=int, metavar=("N", "LIGHTS"), help=argparse.SUPPRESS)
     return p
 
@@ -133,7 +195,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     err_console = Console(stderr=True)
     console = err_console if args.json else Console(width=None if sys.stdout.isatty() else 150)
-    cfg = Config.quick() if args.quick else Config()
+    cfg = config_from(args)
+    if missing := missing_scenes(cfg):
+        print(f"run-bench perf: no such scene file: {', '.join(map(str, missing))}", file=sys.stderr)
+        return 2
     from bench.files import Interrupted, interrupts_raise
     from bench.io.outdir import check_replaceable, lock_outputs
 

@@ -8,6 +8,9 @@ import numpy as np
 
 from bench.perf.config import Config
 
+TERMS_GOAL = 1.5  # render_terms' time over one plain mi.render of the same scene, at most
+E2E_GOAL = 2.5  # run_scene and its files over the plain render, at most
+
 
 def find_record(records: list[dict], impl: str, n: int, lights: int) -> dict | None:
     """The lighting record of ``impl`` at ``n`` vertices and ``lights`` lights, or None if it was not measured."""
@@ -26,19 +29,30 @@ def analyse(records: list[dict], flops: dict[int, dict], machine: dict, cfg: Con
 
 
 def _ratios(records: list[dict]) -> list[dict]:
-    """The kernel's throughput over NumPy's and Mesa's, wherever both were measured on the same workload."""
+    """The kernel's speed-up over NumPy and Mesa wherever both were measured on the same workload.
+
+    Each is the median of the per-pair ratios of the interleaved runs
+    (``kernel_over`` in NumPy's and Mesa's records), with its spread.
+    """
     ratios = []
     for r in records:
         if r["impl"] != "drjit":
             continue
-        row = {"n": r["n"], "lights": r["lights"]}
-        for other in ("numpy", "mesa"):
+        row: dict[str, Any] = {"n": r["n"], "lights": r["lights"]}
+        for other, key, name in (("numpy", "kernel_over", "numpy"), ("mesa", "kernel_over", "mesa"),
+                                 ("mesa", "kernel_over_in_gl", "mesa_in_gl")):  # fmt: skip
             o = find_record(records, other, r["n"], r["lights"])
-            if o:
-                row[f"over_{other}"] = r["mvl_per_s"] / o["mvl_per_s"]
+            if o and key in o:
+                row[f"over_{name}"] = o[key]["median"]
+                row[f"over_{name}_spread"] = spread(o[key])
         if len(row) > 2:
             ratios.append(row)
     return ratios
+
+
+def spread(stats: dict[str, Any]) -> dict[str, float]:
+    """The spread of ``ratio_stats``' per-pair ratios: min, quartiles, max."""
+    return {k: stats[k] for k in ("min", "q1", "q3", "max")}
 
 
 def _peak(records: list[dict], flops: dict[int, dict], machine: dict) -> list[dict]:
@@ -113,6 +127,22 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
             slope,
             "0.9 .. 1.1",
             0.9 <= slope <= 1.1,
+        )
+    for r in report.get("terms", []):
+        v = r["ratio"]["median"]
+        add(
+            f"render_terms / plain mi.render, {r['scene']} ({r['width']}x{r['height']}, {r['spp']} spp)",
+            v,
+            f"<= {TERMS_GOAL:g}x",
+            v <= TERMS_GOAL,
+        )
+    if e2e := report.get("end_to_end"):
+        v = e2e["ratio"]["median"]
+        add(
+            f"run_scene + files / plain mi.render, {e2e['scene']} ({e2e['width']}x{e2e['height']}, {e2e['spp']} spp)",
+            v,
+            f"<= {E2E_GOAL:g}x",
+            v <= E2E_GOAL,
         )
     img = report["image"]
     add(

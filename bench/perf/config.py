@@ -27,6 +27,17 @@ class Config:
     spp: int = 16
     physical_runs: int = 5
     cold_start: tuple[int, int] = (100_000, 8)
+    # render_terms against one plain mi.render of the same scene (bench.perf.renders), per scene
+    terms_scenes: tuple[str, ...] = ("teapot-gold", "eight-lights")
+    terms_resolution: tuple[int, int] | None = None  # None: each scene's own
+    terms_spp: int = 64  # run-bench's default
+    terms_runs: int = 5  # interleaved pairs, after a first call of each
+    # run_scene and its files against the plain render, and the comparison's share of run_scene (one scene)
+    e2e_scene: str = "eight-lights"
+    e2e_resolution: tuple[int, int] = (512, 512)
+    e2e_spp: int = 256
+    e2e_runs: int = 3  # interleaved pairs; each costs about a minute at 512x512 and 256 spp on 2 cores
+    e2e_warmup_resolution: tuple[int, int] | None = (64, 64)  # compiles the kernels cheaply; None: no warm-up
 
     @classmethod
     def quick(cls) -> Config:
@@ -47,4 +58,13 @@ class Config:
             spp=4,
             physical_runs=2,
             cold_start=(1_000, 8),
+            terms_scenes=("point-sphere",),
+            terms_resolution=(32, 32),
+            terms_spp=4,
+            terms_runs=2,
+            e2e_scene="point-sphere",
+            e2e_resolution=(32, 32),
+            e2e_spp=4,
+            e2e_runs=1,
+            e2e_warmup_resolution=None,
         )

@@ -6,7 +6,6 @@ median wall time of repeated calls, measured in this run.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import math
@@ -16,7 +15,6 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +22,8 @@ import numpy as np
 from bench.perf.baseline import compare, numpy_light_vertices
 from bench.perf.config import Config
 from bench.perf.memory import peak_memory_mib
-from bench.perf.timing import ir_flops, mesa_in_gl, time_calls
+from bench.perf.renders import load_at, scene_files
+from bench.perf.timing import ir_flops, mesa_in_gl, pair_ratios, ratio_stats, time_calls, time_pair, time_rounds
 from bench.perf.workloads import benchmark_lights, synthetic_gbuffer, workload
 from bench.terms import GL_TERMS
 
@@ -55,7 +54,13 @@ def _kernel_flops(k: dict, n_lights: int) -> dict[str, Any]:
 
 
 def measure_lighting(cfg: Config, progress: Progress) -> tuple[list[dict], dict[int, dict]]:
-    """Throughput records of the kernel, NumPy and Mesa, and the kernel's flops per light count."""
+    """Throughput records of the kernel, NumPy and Mesa, and the kernel's flops per light count.
+
+    On each workload the implementations measured there are timed interleaved
+    (kernel, NumPy, Mesa, kernel, ...: ``time_rounds``), and NumPy's and
+    Mesa's records keep the kernel's speed-up over them round by round
+    (``kernel_over``: ``ratio_stats`` of their time over the kernel's).
+    """
     from bench.gl import light_vertices
     from bench.gl.mesa import mesa_available, mesa_light_vertices
 
@@ -69,17 +74,23 @@ def measure_lighting(cfg: Config, progress: Progress) -> tuple[list[dict], dict[
     for size in sorted({s for _, sizes, _ in impls.values() for s in sizes}):
         for n_lights in cfg.light_counts:
             w = workload(size, n_lights, seed=size + n_lights)
-            for impl, (fn, sizes, max_lights) in impls.items():
-                if size not in sizes or n_lights > max_lights or size * n_lights > cfg.max_work.get(impl, math.inf):
-                    continue
-                progress(f"{impl}: {size:.0e} vertices x {n_lights} lights")
-                call = functools.partial(fn, *w.args)
-                in_gl: list[float] = []
-                if impl == "mesa":
-                    timed, in_gl = mesa_in_gl(call)
-                    timing, jit = time_calls(timed, cfg.runs)
-                else:
-                    timing, jit = time_calls(call, cfg.runs, history=impl == "drjit")
+            here = [
+                impl
+                for impl, (_, sizes, max_lights) in impls.items()
+                if size in sizes and n_lights <= max_lights and size * n_lights <= cfg.max_work.get(impl, math.inf)
+            ]
+            if not here:
+                continue
+            progress(f"{' / '.join(here)}: {size:.0e} vertices x {n_lights} lights")
+            calls = {impl: functools.partial(impls[impl][0], *w.args) for impl in here}
+            in_gl: list[float] = []
+            timed = dict(calls)
+            if "mesa" in timed:
+                timed["mesa"], in_gl = mesa_in_gl(calls["mesa"])
+            timings = dict(zip(here, time_rounds(list(timed.values()), cfg.runs, [i == "drjit" for i in here])))
+            kernel = timings["drjit"][0] if "drjit" in timings else None
+            for impl in here:
+                timing, jit = timings[impl]
                 rec = {
                     "impl": impl,
                     "n": size,
@@ -89,7 +100,7 @@ def measure_lighting(cfg: Config, progress: Progress) -> tuple[list[dict], dict[
                     "min_s": min(timing.runs_s),
                     "runs": len(timing.runs_s),
                     "mvl_per_s": size * n_lights / timing.median_s / 1e6,
-                    "peak_mib": peak_memory_mib(call),
+                    "peak_mib": peak_memory_mib(calls[impl]),
                 }
                 if impl == "drjit":
                     rec["exec_median_s"] = statistics.median(timing.exec_s)
@@ -98,9 +109,13 @@ def measure_lighting(cfg: Config, progress: Progress) -> tuple[list[dict], dict[
                         rec["first_call"] = _compile_record(k)
                         if n_lights not in flops:
                             flops[n_lights] = _kernel_flops(k, n_lights)
-                if in_gl:
+                elif kernel is not None:
+                    rec["kernel_over"] = ratio_stats(pair_ratios(timing.runs_s, kernel.runs_s))
+                if impl == "mesa" and in_gl:
                     rec["in_gl_median_s"] = statistics.median(in_gl[1:])
                     rec["in_gl_mvl_per_s"] = size * n_lights / rec["in_gl_median_s"] / 1e6
+                    if kernel is not None:
+                        rec["kernel_over_in_gl"] = ratio_stats(pair_ratios(in_gl[1:], kernel.runs_s))
                 records.append(rec)
     return records, flops
 
@@ -150,9 +165,9 @@ def measure_image(cfg: Config, progress: Progress) -> dict[str, Any]:
         "lights": cfg.image_lights,
         "input_mib": 2 * positions.nbytes / 2**20,
     }
-    for name, fn in (("whole", whole), ("chunked", chunked)):
-        progress(f"image {width}x{height}, {name}")
-        timing, _ = time_calls(fn, cfg.runs)
+    progress(f"image {width}x{height}, whole and in chunks")
+    pair = time_pair(chunked, whole, cfg.runs)
+    for name, fn, timing in (("whole", whole, pair.b), ("chunked", chunked, pair.a)):
         out[name] = {
             "first_s": timing.first_s,
             "median_s": timing.median_s,
@@ -161,6 +176,7 @@ def measure_image(cfg: Config, progress: Progress) -> dict[str, Any]:
             "peak_mib": peak_memory_mib(fn),
         }
     out["chunked"]["chunk_rows"] = cfg.image_chunk_rows
+    out["chunked_over_whole"] = pair.stats  # time in chunks over the whole frame's, per pair
     out["chunked"]["frame_buffers_mib"] = sum(v.nbytes for v in images.values()) / 2**20
     return out
 
@@ -209,27 +225,18 @@ def measure_physical(cfg: Config, progress: Progress) -> list[dict]:
     'builtin' is Mitsuba's (``diffuse`` of reflectance Kd, ``spot``): their
     ratio is what the testbench's plugins cost.
     """
+    import mitsuba as mi
+
     from bench.physical import PhysicalOptions, build_scene, path_integrator, render_samples, sample_radiance
-    from bench.scene import load_scene
+    from bench.scene import Scene
     from bench.scene.mitsuba import scene_meshes
 
-    paths = (
-        sorted(Path("scenes").glob("*.toml"))
-        if cfg.scenes is None
-        else [Path("scenes") / f"{s}.toml" for s in cfg.scenes]
-    )
-    if not paths:
-        raise FileNotFoundError("scenes/: no scene files; run from the project folder")
     plugins = {"custom": PhysicalOptions(), "builtin": PhysicalOptions(spot="mitsuba", bsdf="diffuse")}
     max_depth = plugins["custom"].max_depth
     integrator = path_integrator(max_depth, True)
     out = []
-    for path in paths:
-        scene = load_scene(path)
-        if cfg.scene_resolution:
-            scene = dataclasses.replace(
-                scene, camera=dataclasses.replace(scene.camera, resolution=cfg.scene_resolution)
-            )
+    for path in scene_files(cfg.scenes):
+        scene = load_at(path, cfg.scene_resolution)
         meshes = scene_meshes(scene)
         ambient = scene.light_model.ambient[:3]
         has_area = any(max(s.material.emission[:3]) > 0 for s in scene.shapes)
@@ -246,20 +253,23 @@ def measure_physical(cfg: Config, progress: Progress) -> list[dict]:
             "lights": len(scene.lights),
             "max_depth": max_depth,
         }
-        for name, mi_scene in variants.items():
-            progress(f"physical: {path.stem}, {name} plugins")
+        progress(f"physical: {path.stem}, custom and builtin plugins")
 
-            def render(mi_scene=mi_scene, scene=scene):
-                passes = {"total": lambda ray, seed, lanes: sample_radiance(mi_scene, integrator, ray, seed, lanes)}
-                return render_samples(scene, passes, cfg.spp, 0)
+        def render(mi_scene: mi.Scene, scene: Scene = scene) -> Callable[[], Any]:
+            passes = {"total": lambda ray, seed, lanes: sample_radiance(mi_scene, integrator, ray, seed, lanes)}
+            return lambda: render_samples(scene, passes, cfg.spp, 0)
 
-            timing, _ = time_calls(render, cfg.physical_runs)
+        calls = {name: render(mi_scene) for name, mi_scene in variants.items()}
+        pair = time_pair(calls["builtin"], calls["custom"], cfg.physical_runs)
+        for name, timing in (("custom", pair.b), ("builtin", pair.a)):
             rec[name] = {
                 "first_s": timing.first_s,
                 "median_s": timing.median_s,
                 "msamples_per_s": width * height * cfg.spp / timing.median_s / 1e6,
-                "peak_mib": peak_memory_mib(render),
+                "peak_mib": peak_memory_mib(calls[name]),
             }
-        rec["custom_over_builtin"] = rec["custom"]["msamples_per_s"] / rec["builtin"]["msamples_per_s"]
+        # custom's throughput over builtin's: builtin's time over custom's, pair by pair
+        rec["custom_over_builtin_pairs"] = pair.stats
+        rec["custom_over_builtin"] = pair.stats["median"]
         out.append(rec)
     return out

@@ -8,7 +8,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bench.perf.analysis import find_record
+from bench.perf.analysis import E2E_GOAL, TERMS_GOAL, find_record
 
 _IMPLS = (("drjit", "Dr.Jit kernel"), ("numpy", "NumPy float32"), ("mesa", "Mesa (whole call)"))
 
@@ -25,7 +25,8 @@ def _table(title: str, columns: tuple[str, ...], justify: str = "right") -> Tabl
 
 
 def print_report(report: dict[str, Any], console: Console) -> None:
-    """The rich tables: throughput, ratios and peak, 4K image, JIT start-up, physical side, targets."""
+    """The rich tables: throughput, ratios and peak, 4K image, JIT start-up, physical side, the renders against a
+    plain ``mi.render``, targets."""
     console.print(_machine_line(report))
     share = report["cpu_contention"]["other_share"]
     if share > 0.05:
@@ -42,6 +43,10 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     console.print(image_table(report["image"]))
     console.print(cold_start_table(report["cold_start"]))
     console.print(physical_table(report["physical"]))
+    if report.get("terms"):
+        console.print(terms_table(report["terms"]))
+    if report.get("end_to_end"):
+        console.print(end_to_end_table(report["end_to_end"]))
     console.print(targets_table(report))
 
 
@@ -52,7 +57,8 @@ def _machine_line(report: dict[str, Any]) -> str:
         f"[bold]{m['cpu']}[/bold]: {m['cores']} cores, {m['isa']} ({m['float32_lanes']} float32 lanes), "
         f"{m['clock_mhz']:.0f} MHz, peak {m['peak_gflops']:.1f} GFLOP/s "
         f"({m['cores']} x {m['float32_lanes']} x 2 FMA x {m['fma_units_per_core']} units x clock); "
-        f"variant {report['versions']['variant']}, medians of {cfg['runs']} runs after a first call"
+        f"variant {report['versions']['variant']}, medians of {cfg['runs']} runs after a first call, the sides "
+        "of each ratio interleaved (A B A B ...), ratios the medians of per-pair ratios"
     )
 
 
@@ -72,30 +78,45 @@ def throughput_table(rec: list[dict], impl: str, title: str) -> Table:
 
 
 def ratio_table(report: dict[str, Any]) -> Table:
-    """At the headline light count: every implementation's throughput, the kernel's ratios and its share of peak."""
+    """At the headline light count: every implementation's throughput, the kernel's ratios and its share of peak.
+
+    The ratios are medians of per-pair ratios (interleaved runs), their min .. max in brackets.
+    """
     cfg, rec = report["settings"], report["lighting"]
     lights = cfg["headline_lights"]
     columns = ("N", "Dr.Jit", "Dr.Jit exec", "NumPy", "Mesa", "Mesa in-GL",
                "Dr.Jit/NumPy", "Dr.Jit/Mesa", "Dr.Jit/Mesa in-GL", "GFLOP/s", "% peak")  # fmt: skip
-    t = _table(f"Ratios and peak at {lights} lights", columns)
+    t = _table(f"Ratios (median of pairs, min-max) and peak at {lights} lights", columns)
     for r in (r for r in rec if r["impl"] == "drjit" and r["lights"] == lights):
         npy, mesa = find_record(rec, "numpy", r["n"], lights), find_record(rec, "mesa", r["n"], lights)
         pk = next((p for p in report["analysis"]["peak"] if (p["n"], p["lights"]) == (r["n"], lights)), None)
-        gl = mesa.get("in_gl_mvl_per_s") if mesa else None
+        ratio = next((x for x in report["analysis"]["ratios"] if (x["n"], x["lights"]) == (r["n"], lights)), {})
         t.add_row(
             f"{r['n']:.0e}",
             f"{r['mvl_per_s']:.1f}",
             f"{r['n'] * lights / r['exec_median_s'] / 1e6:.1f}",
             _fmt(npy and npy["mvl_per_s"]),
             _fmt(mesa and mesa["mvl_per_s"]),
-            _fmt(gl),
-            _fmt(npy and r["mvl_per_s"] / npy["mvl_per_s"]),
-            _fmt(mesa and r["mvl_per_s"] / mesa["mvl_per_s"]),
-            _fmt(gl and r["mvl_per_s"] / gl),
+            _fmt(mesa and mesa.get("in_gl_mvl_per_s")),
+            *(_ratio(ratio, f"over_{name}") for name in ("numpy", "mesa", "mesa_in_gl")),
             _fmt(pk and pk["gflops"]),
             _fmt(pk and 100 * pk["fraction"]),
         )
     return t
+
+
+def _ratio(row: dict[str, Any], key: str, spec: str = ".1f") -> str:
+    """``row[key]`` with the min-max of its per-pair ratios (``row[key + '_spread']``), or '-'."""
+    if key not in row:
+        return "-"
+    lo, hi = row[f"{key}_spread"]["min"], row[f"{key}_spread"]["max"]
+    return f"{row[key]:{spec}} ({lo:{spec}}-{hi:{spec}})"
+
+
+def _stats(stats: dict[str, Any], spec: str = ".2f", scale: float = 1.0) -> str:
+    """A ``ratio_stats`` dictionary as 'median (min-max)'."""
+    m, lo, hi = (scale * stats[k] for k in ("median", "min", "max"))
+    return f"{m:{spec}} ({lo:{spec}}-{hi:{spec}})"
 
 
 def _kernel_lines(report: dict[str, Any]) -> list[str]:
@@ -119,13 +140,13 @@ def _kernel_lines(report: dict[str, Any]) -> list[str]:
 def image_table(img: dict[str, Any]) -> Table:
     """The synthetic G-buffer, shaded whole and in chunks of rows."""
     title = f"Image: {img['width']}x{img['height']} synthetic G-buffer, {img['lights']} lights"
-    t = _table(title, ("mode", "first s", "median s", "M vertex-lights/s", "peak MiB"))
+    t = _table(title, ("mode", "first s", "median s", "M vertex-lights/s", "time / whole's", "peak MiB"))
     for mode in ("whole", "chunked"):
         r = img[mode]
         label = mode if mode == "whole" else f"chunks of {r['chunk_rows']} rows"
-        t.add_row(
-            label, f"{r['first_s']:.3f}", f"{r['median_s']:.3f}", f"{r['mvl_per_s']:.0f}", _fmt(r["peak_mib"], ".0f")
-        )
+        ratio = _stats(img["chunked_over_whole"]) if mode == "chunked" and "chunked_over_whole" in img else "-"
+        t.add_row(label, f"{r['first_s']:.3f}", f"{r['median_s']:.3f}", f"{r['mvl_per_s']:.0f}", ratio,
+                  _fmt(r["peak_mib"], ".0f"))  # fmt: skip
     return t
 
 
@@ -150,7 +171,7 @@ def cold_start_table(cs: dict[str, Any]) -> Table:
 def physical_table(physical: list[dict]) -> Table:
     """Path-traced samples per second per scene, the testbench's plugins against Mitsuba's own."""
     columns = ("scene", "pixels x spp", "custom first s", "custom", "builtin first s", "builtin",
-               "custom/builtin", "peak MiB")  # fmt: skip
+               "custom/builtin (min-max)", "peak MiB")  # fmt: skip
     depths = sorted({r["max_depth"] for r in physical})
     t = _table(f"Physical: full path-traced total (max_depth {', '.join(map(str, depths))}), M samples / s", columns)
     for r in physical:
@@ -163,9 +184,48 @@ def physical_table(physical: list[dict]) -> Table:
             f"{c['msamples_per_s']:.2f}",
             f"{b['first_s']:.2f}",
             f"{b['msamples_per_s']:.2f}",
-            f"{r['custom_over_builtin']:.2f}",
+            _stats(r["custom_over_builtin_pairs"])
+            if "custom_over_builtin_pairs" in r
+            else f"{r['custom_over_builtin']:.2f}",
             _fmt(peak, ".0f"),
         )
+    return t
+
+
+def terms_table(terms: list[dict]) -> Table:
+    """``render_terms`` against one plain ``mi.render`` of the same scene, per scene."""
+    columns = ("scene", "pixels x spp", "render_terms s", "plain mi.render s", "ratio (min-max)", "IQR", "pairs")
+    t = _table(f"Physical terms against one plain mi.render (time ratio, goal <= {TERMS_GOAL:g}x)", columns)
+    for r in terms:
+        q = r["ratio"]
+        t.add_row(
+            r["scene"],
+            f"{r['width']}x{r['height']} x {r['spp']}",
+            f"{r['render_terms']['median_s']:.3f}",
+            f"{r['plain_render']['median_s']:.3f}",
+            _stats(q),
+            f"{q['q1']:.2f}-{q['q3']:.2f}",
+            str(q["pairs"]),
+        )
+    return t
+
+
+def end_to_end_table(e2e: dict[str, Any]) -> Table:
+    """One scene end to end (``run_scene`` and its files) against the plain render; the comparison's share."""
+    title = (f"End to end: {e2e['scene']}, {e2e['width']}x{e2e['height']}, {e2e['spp']} spp, "
+             f"{e2e['ratio']['pairs']} interleaved pairs (median, min-max)")  # fmt: skip
+    t = _table(title, ("what", "value", "goal"), justify="left")
+    w = e2e["whole"]
+    t.add_row("run_scene + files and report, s", f"{w['median_s']:.2f}", "")
+    t.add_row("  of which writing files and report, s", f"{w['report_median_s']:.2f}", "")
+    t.add_row("plain mi.render, s", f"{e2e['plain_render']['median_s']:.2f}", "")
+    t.add_row("ratio (time)", _stats(e2e["ratio"]), f"<= {E2E_GOAL:g}x")
+    t.add_row("compare_terms' share of run_scene, %", _stats(e2e["comparison_share"], ".1f", 100), "")
+    t.add_row("comparison + calibration steps' share, %", _stats(e2e["comparison_stage_share"], ".1f", 100), "")
+    stages = e2e["calls"][0]["stages_s"] if e2e["calls"] else {}
+    if stages:
+        top = sorted(stages.items(), key=lambda kv: -kv[1])[:6]
+        t.add_row("run_scene steps (first pair), s", ", ".join(f"{k} {v:.1f}" for k, v in top), "")
     return t
 
 
@@ -183,7 +243,10 @@ def targets_table(report: dict[str, Any]) -> Table:
         v = tg["value"]
         shown = "-" if v is None else f"{100 * v:.1f} %" if "peak" in tg["target"] else f"{v:.3g}"
         t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
-    t.add_row("whole run", f"{report['elapsed_s']:.0f} s", "< 180 s", "yes" if report["elapsed_s"] < 180 else "NO")
+    e2e_s = report.get("end_to_end", {}).get("elapsed_s", 0.0)
+    rest = report["elapsed_s"] - e2e_s  # the end-to-end run renders at full size: it has no share in this budget
+    t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s", "yes" if rest < 180 else "NO")
+    t.add_row("end to end measurement", f"{e2e_s:.0f} s", "", "-")
     cpu = report["cpu_contention"]
     t.add_row("CPU time used by other processes during the run", f"{100 * cpu['other_share']:.0f} %", "~0 %", "-")
     return t

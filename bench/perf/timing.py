@@ -1,4 +1,5 @@
-"""Instruments for one call: its wall times, Dr.Jit's kernel records, the kernel's flops, Mesa's time inside GL."""
+"""Instruments: wall times of calls timed alone or interleaved (and their ratios), Dr.Jit's kernel records, the
+kernel's flops, Mesa's time inside GL."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import dataclasses
 import re
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 
@@ -24,31 +25,98 @@ class Timing:
         return statistics.median(self.runs_s)
 
 
-def time_calls(fn: Callable[[], Any], runs: int, history: bool = False) -> tuple[Timing, list[dict]]:
-    """Time a first call, then ``runs`` more; with ``history`` also Dr.Jit's kernel records of each call."""
+def time_rounds(
+    fns: Sequence[Callable[[], Any]], runs: int, history: Sequence[bool] = (), warmup: bool = True
+) -> list[tuple[Timing, list[dict]]]:
+    """Time ``fns`` interleaved: a first call of each (``warmup``), then ``runs`` rounds of one call each, in order.
+
+    Round-robin (A B A B ..., or A B C A B C ...) so that whatever else the
+    machine does slows every side alike, and the calls of a round can be
+    divided pairwise (``pair_ratios``).  ``history[i]`` also keeps Dr.Jit's
+    kernel records of ``fns[i]`` (its first call's, and each call's kernel
+    execution time).  Without ``warmup`` the first round is timed like the
+    others and ``first_s`` is that round's.
+    """
     import drjit as dr
 
-    records: list[dict] = []
-    walls, execs = [], []
-    if history:
+    keep = [i < len(history) and bool(history[i]) for i in range(len(fns))]
+    walls: list[list[float]] = [[] for _ in fns]
+    execs: list[list[float]] = [[] for _ in fns]
+    records: list[list[dict]] = [[] for _ in fns]
+    if any(keep):
         dr.set_flag(dr.JitFlag.KernelHistory, True)
-        dr.kernel_history()
+        dr.kernel_history()  # drop what came before
     try:
-        out = None
-        for i in range(runs + 1):
-            start = time.perf_counter()
-            out = fn()
-            walls.append(time.perf_counter() - start)
-            if history:
-                jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
-                execs.append(sum(k["execution_time"] for k in jit) / 1e3)  # ms -> s
-                if i == 0:
-                    records = jit
-        del out
+        for r in range(runs + int(warmup)):
+            for i, fn in enumerate(fns):
+                start = time.perf_counter()
+                out = fn()
+                walls[i].append(time.perf_counter() - start)
+                del out
+                if any(keep):
+                    jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]  # drained every call
+                    if keep[i]:
+                        execs[i].append(sum(k["execution_time"] for k in jit) / 1e3)  # ms -> s
+                        if r == 0:
+                            records[i] = jit
     finally:
-        if history:
+        if any(keep):
             dr.set_flag(dr.JitFlag.KernelHistory, False)
-    return Timing(walls[0], walls[1:], execs[1:]), records
+    skip = int(warmup)
+    return [(Timing(w[0], w[skip:], e[skip:]), rec) for w, e, rec in zip(walls, execs, records)]
+
+
+def time_calls(fn: Callable[[], Any], runs: int, history: bool = False) -> tuple[Timing, list[dict]]:
+    """Time a first call, then ``runs`` more; with ``history`` also Dr.Jit's kernel records of each call."""
+    return time_rounds([fn], runs, [history])[0]
+
+
+@dataclasses.dataclass
+class PairTiming:
+    """Two callables timed interleaved (``time_pair``): each one's timing and the per-pair time ratios a / b."""
+
+    a: Timing
+    b: Timing
+
+    @property
+    def ratios(self) -> list[float]:
+        """Wall time of a over that of b, round by round."""
+        return pair_ratios(self.a.runs_s, self.b.runs_s)
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """``ratio_stats`` of the per-pair ratios."""
+        return ratio_stats(self.ratios)
+
+
+def time_pair(a: Callable[[], Any], b: Callable[[], Any], runs: int, warmup: bool = True) -> PairTiming:
+    """``a`` and ``b`` timed A B A B ... (``time_rounds``): both medians, and per-pair ratios a / b."""
+    (ta, _), (tb, _) = time_rounds([a, b], runs, warmup=warmup)
+    return PairTiming(ta, tb)
+
+
+def pair_ratios(num_s: Sequence[float], den_s: Sequence[float]) -> list[float]:
+    """``num_s[i] / den_s[i]``: times of the same round divided, so that a slow round slows both."""
+    if len(num_s) != len(den_s):
+        raise ValueError(f"pair_ratios: {len(num_s)} against {len(den_s)} times")
+    return [n / d for n, d in zip(num_s, den_s)]
+
+
+def ratio_stats(ratios: Sequence[float]) -> dict[str, Any]:
+    """The median of per-pair ratios and their spread: min, max and quartiles (``statistics.quantiles``, inclusive)."""
+    if not ratios:
+        raise ValueError("ratio_stats: no ratios")
+    values = sorted(float(r) for r in ratios)
+    q1, _, q3 = statistics.quantiles(values, n=4, method="inclusive") if len(values) > 1 else values * 3
+    return {
+        "median": statistics.median(values),
+        "min": values[0],
+        "max": values[-1],
+        "q1": q1,
+        "q3": q3,
+        "pairs": len(values),
+        "per_pair": [float(r) for r in ratios],  # in round order
+    }
 
 
 _FLOP_WEIGHTS = {"fadd": 1, "fsub": 1, "fmul": 1, "fdiv": 1, "llvm.fma": 2, "llvm.sqrt": 1, "llvm.x86.avx.rsqrt": 1}
