@@ -248,3 +248,18 @@ def test_every_run_compares_the_kernel_with_real_opengl():
     vertex_phong = with_overrides(scene, shading="vertex", specular="phong")
     other = run_scene(vertex_phong, "point-sphere", spp=2).result.opengl
     assert not other.compared and "reflect-Phong" in other.reason
+
+
+def test_separate_specular_per_vertex_interpolates_both_colours():
+    """GL_SEPARATE_SPECULAR_COLOR: the vertex stage clamps the primary and the secondary colour apart, the
+    rasteriser interpolates each, the fragment sums them (and clamps).  Clamping the sum per vertex, then
+    interpolating, differs where a highlight saturates (up to 0.23 on point-sphere)."""
+    scene, meshes, gb = small("point-sphere")
+    model = dataclasses.replace(scene.light_model, separate_specular=True, specular="blinn")
+    bright = dataclasses.replace(scene.lights[0], diffuse=(1.5, 1.5, 1.5, 1.0))
+    scene = dataclasses.replace(scene, light_model=model, lights=(bright,))
+    image, want, interior = compare(scene, meshes, gb, None, "vertex")
+    # Mesa's float framebuffer keeps the colour sum above 1 (measured: 1.43 at the highlight); a GL 2.1
+    # fixed-point framebuffer, what the kernel's clamped total stands for, clamps it on writing.
+    assert image.rgb[interior].max() > 1.2
+    check(np.minimum(image.rgb, 1.0), want, interior, gb)

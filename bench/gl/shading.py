@@ -99,6 +99,12 @@ def shade_image(
                 lit = light_vertices(p_eye, n_eye, lights, back_facing=back, visibility=vis, **kwargs)
                 for term in TERMS:
                     images[term][pix[sel]] = (w[sel] * lit[term][tri[sel]]).sum(axis=1)
+                if model.clamp and model.separate_specular:
+                    # GL interpolates the clamped primary and secondary colours apart and sums them per fragment
+                    primary = np.clip(lit["emission"] + lit["ambient"] + lit["diffuse"], 0.0, 1.0)
+                    secondary = np.clip(lit["specular"], 0.0, 1.0)
+                    both = (w[sel] * primary[tri[sel]]).sum(axis=1) + (w[sel] * secondary[tri[sel]]).sum(axis=1)
+                    images["total"][pix[sel]] = np.clip(both, 0.0, 1.0)
     return {term: img.reshape(height, width, 3) for term, img in images.items()}
 
 
