@@ -91,7 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
             "term. With no arguments: every scene in ./scenes, report in reports/index.html. "
-            "'run-bench perf --help' describes the benchmarks."
+            "Subcommands: 'run-bench perf' (benchmarks), 'run-bench shader FRAG' (check a GLSL fragment shader), "
+            "'run-bench compare-image IMAGE --scene S' (check another renderer's image); each has --help."
         ),
     )
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
