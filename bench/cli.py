@@ -67,6 +67,14 @@ def _integer(text: str) -> int:
     return int(text)
 
 
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {_shown(text)}") from None
+    return value
+
+
 def check_options(args: argparse.Namespace) -> str | None:
     """The first option outside its documented range (``bench.limits``) as 'option: message', or None."""
     from bench.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, SEED_BOUND
@@ -74,6 +82,10 @@ def check_options(args: argparse.Namespace) -> str | None:
     if args.spp is not None and not MIN_SPP <= args.spp <= MAX_SPP:
         return (f"--spp: expected an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least 2 samples "
                 f"per pixel), got {_shown(str(args.spp))}")  # fmt: skip
+    if args.target_error is not None and not 0 < args.target_error < 1:
+        return f"--target-error: expected a relative error in (0, 1) such as 0.02, got {_shown(str(args.target_error))}"
+    if args.time_budget is not None and not 0 < args.time_budget <= 86400:
+        return f"--time-budget: expected seconds in (0, 86400], got {_shown(str(args.time_budget))}"
     if not 0 <= args.seed < SEED_BOUND:
         return (f"--seed: expected an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in "
                 f"EXR headers), got {_shown(str(args.seed))}")  # fmt: skip
@@ -106,6 +118,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=_integer, default=None, help="path-traced samples per pixel, 2 to 65536 (default 64)")
     p.add_argument(
         "--seed", type=_integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
+    )
+    p.add_argument(
+        "--target-error",
+        type=_number,
+        metavar="E",
+        help="add samples (from --spp, doubling) until the physical total's median relative standard error is <= E,"
+        " in (0, 1), e.g. 0.02; the results give the spp reached",
+    )
+    p.add_argument(
+        "--time-budget",
+        type=_number,
+        metavar="SECONDS",
+        help="with or without --target-error: stop adding samples before a scene's physical side overruns SECONDS",
     )
     p.add_argument(
         "--variant",
@@ -249,6 +274,11 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                 f"and reference: use letters, digits, '.', '_' and '-' only, not at either end "
                 f"(e.g. {slug(path.stem, set())}.toml)"
             )
+    adaptive = "--target-error" if args.target_error is not None else "--time-budget" if args.time_budget else None
+    if adaptive and (args.update_references or args.compare_references):
+        raise references.ReferenceError(
+            f"{adaptive}: references are rendered and compared at a fixed spp; drop {adaptive} (or use --spp)"
+        )
     if args.update_references and args.resolution is not None:
         raise references.ReferenceError(
             f"--resolution: references are rendered at each scene's own resolution; drop --resolution to update "
@@ -320,10 +350,12 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
             for path, scene in zip(paths, scenes):
                 runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
                                                progress=lambda what, stem=path.stem: step(stem, what),
-                                               allowance=args.compare_references))  # fmt: skip
+                                               allowance=args.compare_references, target_error=args.target_error,
+                                               time_budget=args.time_budget))  # fmt: skip
                 step(path.stem, "done")
         settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
-                    "specular": args.specular, "spot": args.spot, "variant": bench.variant()}  # fmt: skip
+                    "specular": args.specular, "spot": args.spot, "variant": bench.variant(),
+                    "target_error": args.target_error, "time_budget": args.time_budget}  # fmt: skip
         results = build_results([r.result for r in runs], settings)
         index = pipeline.write_outputs(runs, results, args.out)
 

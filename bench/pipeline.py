@@ -31,7 +31,8 @@ from bench.io.outdir import OutputError
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
 from bench.limits import check_seed, check_spp
-from bench.physical import PhysicalOptions, mapping_notes, render_light_images, render_terms
+from bench.physical import PhysicalOptions, mapping_notes, render_light_images
+from bench.physical.adaptive import median_relative_stderr, render_terms_to_target
 from bench.report import write_report
 from bench.report.format import slug
 from bench.results import Results, SceneResult, parse_scene_result, write_json
@@ -66,8 +67,15 @@ def run_scene(
     options: PhysicalOptions | None = None,
     progress: Callable[[str], None] | None = None,
     allowance: bool = False,
+    target_error: float | None = None,
+    time_budget: float | None = None,
 ) -> SceneRun:
     """Render both sides of ``scene``, check the mapping, compare term by term, analyse falloff and the ladder.
+
+    With ``target_error`` or ``time_budget`` (seconds) the physical side adds
+    samples to ``spp`` until the total's median relative standard error
+    reaches the target or the budget is spent (``render_terms_to_target``);
+    ``result.spp`` is the spp reached.
 
     When the equivalence self-check fails the comparison is meaningless: the
     metrics, falloff and ladder are withheld (``result.withheld`` says why).
@@ -88,7 +96,9 @@ def run_scene(
     step("real OpenGL")
     opengl, mesa_image = check_against_mesa(scene, meshes, gb, gl["total"])
     step("physical terms")
-    physical = render_terms(scene, spp, seed, options=options, meshes=meshes, progress=lambda t: step(f"physical {t}"))
+    physical, spp = render_terms_to_target(scene, gb.hit, spp=spp, seed=seed, target_error=target_error,
+                                           time_budget=time_budget, options=options, meshes=meshes,
+                                           progress=lambda t: step(f"physical {t}"))  # fmt: skip
     step("equivalence check")
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)  # vacuous if nothing is seen
     sees_surface = bool(gb.hit.any())
@@ -146,6 +156,7 @@ def run_scene(
             "resolution": scene.camera.resolution,
             "spp": spp,
             "seed": seed,
+            "physical_total_relative_stderr": median_relative_stderr(physical["total"], gb.hit),
             "physical_options": dataclasses.asdict(options),
             "parameters": {"camera": scene.camera, "light_model": scene.light_model, "lights": list(scene.lights),
                            "shapes": list(scene.shapes)},
@@ -209,7 +220,8 @@ def exr_attributes(run: SceneRun, results: Results) -> dict[str, str | int]:
     """The provenance in a scene's EXR header: scene hash, spp, seed, variant and software versions."""
     s = results.settings
     versions = {f"version_{k}": v for k, v in results.software.items() if k != "variant"}
-    return {"scene_hash": run.result.scene_hash, "spp": s.spp, "seed": s.seed, "variant": s.variant, **versions}
+    return {"scene_hash": run.result.scene_hash, "spp": run.result.spp, "seed": s.seed, "variant": s.variant,
+            **versions}  # fmt: skip
 
 
 REPORT_FILES = ("results.json", "index.html")  # moved into place after the folders, the index last: it links to them

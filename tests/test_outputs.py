@@ -314,7 +314,7 @@ def tiny_run():
 
     def results(seed: int = 0):
         settings = {"spp": 2, "seed": seed, "resolution": (16, 16), "shading": None, "specular": None, "spot": "gl",
-                    "variant": bench.variant()}  # fmt: skip
+                    "variant": bench.variant(), "target_error": None, "time_budget": None}  # fmt: skip
         return build_results([run.result], settings)
 
     return [run], results

@@ -159,6 +159,7 @@ def synthetic_results() -> dict:
         "resolution": [W, H],
         "spp": 64,
         "seed": 0,
+        "physical_total_relative_stderr": 0.031,
         "physical_options": {"spot": "gl", "bsdf": "modphong", "max_depth": 16},
         "parameters": {
             "camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "fov": 40.0, "resolution": [W, H]},
@@ -268,6 +269,8 @@ def synthetic_results() -> dict:
             "specular": None,
             "spot": "gl",
             "variant": "llvm_ad_rgb",
+            "target_error": None,
+            "time_budget": None,
         },
         "conventions": {"exposure": "0", "tone_map": "none (clamp)", "relmse_epsilon": "0.01"},
         "scenes": [full, hostile],

@@ -19,7 +19,7 @@ from bench.terms import Estimate
 ROOT = Path(__file__).parent.parent
 SCHEMA_FILE = ROOT / "docs" / "results.schema.json"
 SETTINGS = {"spp": 4, "seed": 0, "resolution": [24, 24], "shading": None, "specular": None, "spot": "gl",
-            "variant": "llvm_ad_rgb"}  # fmt: skip
+            "variant": "llvm_ad_rgb", "target_error": None, "time_budget": None}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

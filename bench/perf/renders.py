@@ -178,7 +178,8 @@ def measure_end_to_end(cfg: Config, progress: Progress) -> dict[str, Any]:
 
     def whole(scene: Scene, folder: Path) -> Callable[[], None]:
         settings = {"spp": spp, "seed": seed, "resolution": scene.camera.resolution, "shading": None,
-                    "specular": None, "spot": PhysicalOptions().spot, "variant": bench.variant()}  # fmt: skip
+                    "specular": None, "spot": PhysicalOptions().spot, "variant": bench.variant(),
+                    "target_error": None, "time_budget": None}  # fmt: skip
 
         def call() -> None:
             marks: list[tuple[str, float]] = []

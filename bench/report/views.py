@@ -329,6 +329,10 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         ("scene hash", shown(scene.scene_hash)),
         ("resolution", f"{width} × {height}"),
         ("samples per pixel", shown(scene.spp)),
+        (
+            "physical total, median relative error",
+            f"{100 * scene.physical_total_relative_stderr:.2f} %" if scene.physical_total_relative_stderr else NA,
+        ),
         ("seed", shown(scene.seed)),
     ]
     return {

@@ -249,8 +249,11 @@ class SceneResult(_Model):
     file: str | None
     scene_hash: str = Field(description="digest of everything that determines the renders")
     resolution: tuple[int, int]
-    spp: int
+    spp: int = Field(description="samples per pixel of the physical render (reached, with --target-error)")
     seed: int
+    physical_total_relative_stderr: float | None = Field(
+        description="median over the pixels that see a surface of the physical total's stderr / mean"
+    )
     physical_options: PhysicalOptionsResult
     parameters: SceneParameters
     mapping_notes: list[str] = Field(description="what the physical side cannot reproduce")
@@ -275,6 +278,8 @@ class Settings(_Model):
     specular: str | None
     spot: str
     variant: str
+    target_error: float | None = Field(description="--target-error, or null")
+    time_budget: float | None = Field(description="--time-budget in seconds per scene, or null")
 
 
 class Results(_Model):

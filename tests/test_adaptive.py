@@ -1,0 +1,73 @@
+"""Rendering to a target error: pooled batches equal one render's statistics, the target is reached, bad options."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.cli import main
+from bench.gl import render_gbuffer
+from bench.physical.adaptive import median_relative_stderr, pool, render_terms_to_target
+from bench.scene import load_scene, with_overrides
+from bench.scene.mitsuba import scene_meshes
+from bench.terms import Estimate
+
+ROOT = Path(__file__).parent.parent
+
+
+def test_pooling_is_exact_for_sample_means_and_variances():
+    """Two batches' means and standard errors pooled equal those of all samples at once (float64 rounding)."""
+    rng = np.random.default_rng(2)
+    samples = rng.gamma(2.0, 0.1, size=(40, 5, 3))  # 40 samples of a 5-pixel image
+
+    def estimate(x):
+        return Estimate(x.mean(axis=0), x.std(axis=0, ddof=1) / np.sqrt(len(x)))
+
+    pooled = pool(estimate(samples[:16]), 16, estimate(samples[16:]), 24)
+    whole = estimate(samples)
+    np.testing.assert_allclose(pooled.mean, whole.mean, rtol=1e-12)
+    np.testing.assert_allclose(pooled.stderr, whole.stderr, rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    scene = with_overrides(load_scene(ROOT / "scenes" / "point-sphere.toml"), resolution=(24, 24))
+    meshes = scene_meshes(scene)
+    return scene, meshes, render_gbuffer(scene, meshes).hit
+
+
+def test_samples_are_added_until_the_target_is_reached(sphere):
+    scene, meshes, hit = sphere
+    start, _ = render_terms_to_target(scene, hit, spp=4, seed=1, meshes=meshes)  # no target: one batch
+    first = median_relative_stderr(start["total"], hit)
+    target = first / 3  # needs about 9x the samples: 4 -> 8 -> 16 -> 32 -> 64
+    terms, spp = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=target, meshes=meshes)
+    assert median_relative_stderr(terms["total"], hit) <= target
+    assert spp in (32, 64, 128) and spp & (spp - 1) == 0  # doubling batches
+    again, spp_again = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=target, meshes=meshes)
+    assert spp_again == spp and np.array_equal(again["total"].mean, terms["total"].mean)  # reproducible
+    _, tight = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=1e-6, time_budget=1e-3, meshes=meshes)
+    assert tight == 4  # the budget stops it before the first extra batch
+
+
+@pytest.mark.parametrize(
+    "option, value, key",
+    [("--target-error", "0", "--target-error"), ("--target-error", "2", "--target-error"),
+     ("--target-error", "x", "--target-error"), ("--time-budget", "-1", "--time-budget")],
+)  # fmt: skip
+def test_bad_target_options_are_one_line(option, value, key, tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main([str(ROOT / "scenes" / "point-sphere.toml"), option, value, "--out", str(tmp_path / "out")])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and key in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_references_refuse_a_target_error(tmp_path, capsys):
+    code = main([str(ROOT / "scenes" / "point-sphere.toml"), "--compare-references", "--target-error", "0.05",
+                 "--out", str(tmp_path / "out")])  # fmt: skip
+    assert code == 2
+    assert "--target-error" in capsys.readouterr().err
