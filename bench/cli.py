@@ -166,26 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_scenes(names: list[str]) -> list[Path]:
-    """Scene paths from command-line names: files, or stems of files in ./scenes."""
-    if not names:
-        found = sorted(DEFAULT_SCENES.glob("*.toml"))
-        if not found:
-            raise FileNotFoundError(f"{DEFAULT_SCENES}/: no scene files (*.toml); run from the project folder")
-        return found
-    paths = []
-    for name in names:
-        path = Path(name)
-        try:
-            if not path.exists() and not path.suffix:
-                path = DEFAULT_SCENES / f"{name}.toml"
-            found = path.is_file()
-        except OSError:  # e.g. a name too long for the file system
-            found = False
-        if not found:
-            shown = _one_line(name, 160)
-            raise FileNotFoundError(f"{shown}: no such scene file (nor {DEFAULT_SCENES}/{shown}.toml)")
-        paths.append(path)
-    return paths
+    """Scene paths from command-line names (``bench.scene.loader.resolve_scenes``, with ./scenes)."""
+    from bench.scene.loader import resolve_scenes as resolve
+
+    return resolve(names, DEFAULT_SCENES)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -285,3 +285,34 @@ def scene_hash(scene: Scene) -> str:
             mesh = mesh if mesh.is_absolute() else scene.path.parent / mesh
             text += hashlib.sha256(mesh.read_bytes()).hexdigest()
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+DEFAULT_SCENES = Path("scenes")
+
+
+def resolve_scenes(names: list[str], folder: Path = DEFAULT_SCENES) -> list[Path]:
+    """Scene paths from command-line names: files, or stems of files in ``folder`` (FileNotFoundError naming it).
+
+    No names: every ``*.toml`` in ``folder``.
+    """
+    from bench.messages import one_line
+
+    if not names:
+        found = sorted(folder.glob("*.toml"))
+        if not found:
+            raise FileNotFoundError(f"{folder}/: no scene files (*.toml); run from the project folder")
+        return found
+    paths = []
+    for name in names:
+        path = Path(name)
+        try:
+            if not path.exists() and not path.suffix:
+                path = folder / f"{name}.toml"
+            found = path.is_file()
+        except OSError:  # e.g. a name too long for the file system
+            found = False
+        if not found:
+            shown = one_line(name, 160)
+            raise FileNotFoundError(f"{shown}: no such scene file (nor {folder}/{shown}.toml)")
+        paths.append(path)
+    return paths

@@ -70,21 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_scenes(names: list[str]) -> list[Path]:
-    """Scene paths from command-line names: files, or stems of files in ./scenes (FileNotFoundError naming it)."""
-    if not names:
-        found = sorted(DEFAULT_SCENES.glob("*.toml"))
-        if not found:
-            raise FileNotFoundError(f"{DEFAULT_SCENES}/: no scene files (*.toml); run from the project folder")
-        return found
-    paths = []
-    for name in names:
-        path = Path(name)
-        if not path.exists() and not path.suffix:
-            path = DEFAULT_SCENES / f"{name}.toml"
-        if not path.is_file():
-            raise FileNotFoundError(f"{name}: no such scene file (nor {DEFAULT_SCENES / (name + '.toml')})")
-        paths.append(path)
-    return paths
+    """Scene paths from command-line names (``bench.scene.loader.resolve_scenes``, with ./scenes)."""
+    from bench.scene.loader import resolve_scenes as resolve
+
+    return resolve(names, DEFAULT_SCENES)
 
 
 def read_source(path: Path) -> str:
