@@ -38,6 +38,7 @@ from bench.report.format import slug
 from bench.results import Results, SceneResult, parse_scene_result, write_json
 from bench.scene import Scene, scene_hash
 from bench.scene.mitsuba import scene_meshes
+from bench.scene.ranges import check_ranges
 from bench.story import what_dominates
 from bench.terms import Estimate
 
@@ -85,6 +86,7 @@ def run_scene(
     """
     check_seed(seed)
     check_spp(spp)
+    check_ranges(scene)  # what a file is held to, a scene built in code is too
     started = time.perf_counter()
     options = options or PhysicalOptions()
     step = progress or (lambda _what: None)

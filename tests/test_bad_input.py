@@ -182,3 +182,16 @@ def test_messages_stay_bounded_and_printable():
     assert key("shapes") == "shapes" and key("a b") == '"a b"' and key("a\nb") == '"a\\nb"'
     assert shown_path("/x/" + "d" * 1000 + "/scene.toml").endswith("/scene.toml")
     assert one_line("a\nb\x1b" + "c" * 1000).startswith("a\\nb\\x1bccc") and len(one_line("c" * 1000)) == LINE_LIMIT
+
+
+def test_a_scene_built_in_code_is_held_to_the_same_ranges():
+    """run_scene checks what the loader checks: a light at 1e30 gave NaN images and a full report."""
+    import dataclasses
+
+    from bench.pipeline import run_scene
+    from bench.scene import SceneError, load_scene, with_overrides
+
+    scene = with_overrides(load_scene(ROOT / "scenes" / "point-sphere.toml"), resolution=(8, 8))
+    far = dataclasses.replace(scene.lights[0], position=(1e30, 0.0, 0.0, 1.0))
+    with pytest.raises(SceneError, match=r"lights\[0\]\.position"):
+        run_scene(dataclasses.replace(scene, lights=(far,)), "point-sphere", spp=2)
