@@ -161,8 +161,10 @@ def error_ladder(
     se_unoccluded, se_ambient, se_total = mean_se(unoccluded), mean_se(physical["ambient"]), mean_se(physical["total"])
     errors = dict.fromkeys(STEPS, 0.0)
     errors["cos theta_i and the normalised specular lobe"] = se_unoccluded
+    # Both environment renders share their first BSDF sample: hypot bounds the error of their paired difference.
     errors["environment occlusion"] = float(np.hypot(se_unoccluded, se_ambient))
-    errors["indirect light"] = float(np.hypot(se_ambient, se_total))
+    # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample
+    errors["indirect light"] = mean_se(physical["indirect"])
     physical_mean = mean(total)
     steps = []
     for i, (name, img) in enumerate(zip(STEPS, rungs, strict=True)):
