@@ -19,60 +19,17 @@ them in (``bench.io.outdir``).  ``run-bench perf`` runs the benchmarks
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from pathlib import Path
-from typing import NoReturn
+
+from bench.messages import one_line
+from bench.options import OneLineParser, integer, number, resolution, shown
 
 DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-
-def _one_line(text: object, limit: int = 500) -> str:
-    """``text`` as one printable line of at most ``limit`` characters (controls escaped, the cut marked ...).
-
-    ``bench.messages.one_line`` does the same, but importing ``bench`` selects
-    the Dr.Jit variant, and option errors come before that.
-    """
-    line = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-    return line if len(line) <= limit else line[: limit - 3] + "..."
-
-
-def _shown(text: str) -> str:
-    """An option's value as a message quotes it: repr (printable), cut to 40 characters."""
-    return repr(text[:40]) + ("..." if len(text) > 40 else "")
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line, ``run-bench: --spp: expected ...``, with exit status 2."""
-
-    def error(self, message: str) -> NoReturn:
-        message = re.sub(r"^argument (?:[^ :]+/)?([^ :]+): ", r"\1: ", message)  # "argument -o/--out: " -> "--out: "
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {_one_line(message)} (see {self.prog} --help)\n")
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"([0-9]{1,9})[xX]([0-9]{1,9})", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 256x256, got {_shown(text)}")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _integer(text: str) -> int:
-    if not re.fullmatch(r"[+-]?[0-9]{1,4000}", text.strip()):  # Python's int() reads at most 4300 digits
-        raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}")
-    return int(text)
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {_shown(text)}") from None
-    return value
 
 
 def check_options(args: argparse.Namespace) -> str | None:
@@ -81,14 +38,14 @@ def check_options(args: argparse.Namespace) -> str | None:
 
     if args.spp is not None and not MIN_SPP <= args.spp <= MAX_SPP:
         return (f"--spp: expected an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least 2 samples "
-                f"per pixel), got {_shown(str(args.spp))}")  # fmt: skip
+                f"per pixel), got {shown(str(args.spp))}")  # fmt: skip
     if args.target_error is not None and not 0 < args.target_error < 1:
-        return f"--target-error: expected a relative error in (0, 1) such as 0.02, got {_shown(str(args.target_error))}"
+        return f"--target-error: expected a relative error in (0, 1) such as 0.02, got {shown(str(args.target_error))}"
     if args.time_budget is not None and not 0 < args.time_budget <= 86400:
-        return f"--time-budget: expected seconds in (0, 86400], got {_shown(str(args.time_budget))}"
+        return f"--time-budget: expected seconds in (0, 86400], got {shown(str(args.time_budget))}"
     if not 0 <= args.seed < SEED_BOUND:
         return (f"--seed: expected an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in "
-                f"EXR headers), got {_shown(str(args.seed))}")  # fmt: skip
+                f"EXR headers), got {shown(str(args.seed))}")  # fmt: skip
     if args.resolution is not None:
         w, h = args.resolution
         if not (1 <= w <= MAX_RESOLUTION and 1 <= h <= MAX_RESOLUTION and w * h <= MAX_PIXELS):
@@ -98,7 +55,7 @@ def check_options(args: argparse.Namespace) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="run-bench",
         description=(
             "Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
@@ -114,21 +71,21 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="if another run-bench is writing to --out, wait for it to finish (default: exit 2 at once)",
     )
-    p.add_argument("--resolution", type=_resolution, metavar="WxH", help="override every scene's resolution")
-    p.add_argument("--spp", type=_integer, default=None, help="path-traced samples per pixel, 2 to 65536 (default 64)")
+    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every scene's resolution")
+    p.add_argument("--spp", type=integer, default=None, help="path-traced samples per pixel, 2 to 65536 (default 64)")
     p.add_argument(
-        "--seed", type=_integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
+        "--seed", type=integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
     )
     p.add_argument(
         "--target-error",
-        type=_number,
+        type=number,
         metavar="E",
         help="add samples (from --spp, doubling) until the physical total's median relative standard error is <= E,"
         " in (0, 1), e.g. 0.02; the results give the spp reached",
     )
     p.add_argument(
         "--time-budget",
-        type=_number,
+        type=number,
         metavar="SECONDS",
         help="with or without --target-error: stop adding samples before a scene's physical side overruns SECONDS",
     )
@@ -194,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.variant:
             bench.use_variant(args.variant)  # before anything renders (plugins register per variant)
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
-        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
+        print(f"run-bench: {one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     problem = check_options(args)
     if problem:
@@ -221,14 +178,14 @@ def _load_and_run(args: argparse.Namespace) -> int:
         ]
         precheck(args, paths, scenes)  # what can be refused is refused before anything renders
     except (SceneError, ExrError, FileNotFoundError) as err:
-        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
+        print(f"run-bench: {one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         if args.check_equivalence:
             return _check_equivalence(args, paths, scenes)
         return _run(args, paths, scenes)
     except (SceneError, ExrError, OSError) as err:
-        print(f"run-bench: {_one_line(err)}", file=sys.stderr)
+        print(f"run-bench: {one_line(err)}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
@@ -308,7 +265,7 @@ def _warn_no_surface(out, path: Path) -> None:
     """The one warning line of a scene whose camera sees no surface (the run goes on; not with --quiet)."""
     from bench.pipeline import NO_SURFACE
 
-    out.print(f"run-bench: warning: {_one_line(path)}: camera: {NO_SURFACE}", markup=False, highlight=False,
+    out.print(f"run-bench: warning: {one_line(path)}: camera: {NO_SURFACE}", markup=False, highlight=False,
               soft_wrap=True)  # fmt: skip
 
 

@@ -26,7 +26,16 @@ ROOT = Path(__file__).parent.parent / "bench"
 STAGES = [
     (
         "base",
-        ("bench", "bench.backend", "bench.files", "bench.terms", "bench.glmath", "bench.limits", "bench.messages"),
+        (
+            "bench",
+            "bench.backend",
+            "bench.files",
+            "bench.terms",
+            "bench.glmath",
+            "bench.limits",
+            "bench.messages",
+            "bench.options",
+        ),
     ),
     ("scene", ("bench.scene",)),
     ("sides", ("bench.gl", "bench.physical")),

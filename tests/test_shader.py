@@ -162,3 +162,15 @@ def test_run_bench_dispatches_the_subcommand(tmp_path):
     argv = ["shader", str(EXAMPLES / "gl21-blinn.frag"), "point-sphere", "--physical", "0", "--out", str(out)]
     assert run_bench([*argv, "--quiet"]) == 0
     assert json.loads((out / "results.json").read_text())["passed"]
+
+
+@pytest.mark.parametrize("command", [["shader", "x.frag", "--physical", "many"],
+                                     ["compare-image", "x.exr", "--scene", "point-sphere", "--seed", "1.5"]])  # fmt: skip
+def test_every_subcommand_reports_a_bad_option_in_one_line(command, capsys):
+    from bench.cli import main as run_bench
+
+    with pytest.raises(SystemExit) as info:
+        run_bench(command)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ("--physical" in err[0] or "--seed" in err[0]), err

@@ -22,7 +22,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import NoReturn
+
+from bench.options import OneLineParser, integer
 
 DEFAULT_OUT = Path("reports") / "compare-image"
 PROG = "run-bench compare-image"
@@ -30,25 +31,8 @@ EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_SPP = 64
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line (``run-bench compare-image: --scene: ...``) with exit status 2."""
-
-    def error(self, message: str) -> NoReturn:
-        from bench.messages import one_line
-
-        message = message.replace("argument ", "", 1) if message.startswith("argument ") else message
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
-
-
-def _count(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog=PROG,
         description=(
             "Compare an image from any renderer, rendered with a scene's camera, with the GL kernel's image of the "
@@ -74,11 +58,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scene's specular choice")
     p.add_argument(
         "--spp",
-        type=_count,
+        type=integer,
         default=DEFAULT_SPP,
         help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
     )
-    p.add_argument("--seed", type=_count, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    p.add_argument("--seed", type=integer, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
     p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")

@@ -15,9 +15,10 @@ compiler's first message), a file is missing, a scene or option is bad, or
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
+
+from bench.options import OneLineParser, integer, resolution
 
 DEFAULT_SCENES = Path("scenes")
 DEFAULT_OUT = Path("reports") / "shader"
@@ -27,23 +28,8 @@ PHYSICAL_SPP = 16  # enough for a bias to a per cent or so in a fraction of a se
 MAX_SOURCE_BYTES = 1 << 20  # a fragment shader is text; anything larger is a wrong file
 
 
-def _resolution(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 128x128, got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _spp(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of samples per pixel, got {text!r}") from None
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog=PROG,
         description=(
             "Render scenes through your GLSL 1.20 fragment shader under Mesa (with the testbench's vertex shader) "
@@ -55,11 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("fragment", type=Path, metavar="FRAG", help="the fragment shader (GLSL 1.20 source)")
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
-    p.add_argument("--resolution", type=_resolution, metavar="WxH", help="override every scene's resolution")
+    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scenes' specular choice")
     p.add_argument(
         "--physical",
-        type=_spp,
+        type=integer,
         default=PHYSICAL_SPP,
         metavar="SPP",
         help=f"path-trace each scene at SPP samples per pixel to set beside it; 0: do not (default: {PHYSICAL_SPP})",
