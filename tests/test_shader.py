@@ -164,8 +164,13 @@ def test_run_bench_dispatches_the_subcommand(tmp_path):
     assert json.loads((out / "results.json").read_text())["passed"]
 
 
-@pytest.mark.parametrize("command", [["shader", "x.frag", "--physical", "many"],
-                                     ["compare-image", "x.exr", "--scene", "point-sphere", "--seed", "1.5"]])  # fmt: skip
+BAD_OPTIONS = [
+    ["shader", "x.frag", "--physical", "many"],
+    ["compare-image", "x.exr", "--scene", "point-sphere", "--seed", "1.5"],
+]
+
+
+@pytest.mark.parametrize("command", BAD_OPTIONS)
 def test_every_subcommand_reports_a_bad_option_in_one_line(command, capsys):
     from bench.cli import main as run_bench
 
