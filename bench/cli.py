@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
             "term. With no arguments: every scene in ./scenes, report in reports/index.html. "
             "Subcommands: 'run-bench perf' (benchmarks), 'run-bench shader FRAG' (check a GLSL fragment shader), "
-            "'run-bench compare-image IMAGE --scene S' (check another renderer's image); each has --help."
+            "'run-bench compare-image IMAGE --scene S' (check another renderer's image), "
+            "'run-bench sweep GRID' (a parameter sweep over scene variants and its atlas); each has --help."
         ),
     )
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
@@ -143,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         from bench.compare_image import main as compare_image_main
 
         return compare_image_main(argv[1:])
+    if argv[:1] == ["sweep"]:
+        from bench.sweep import main as sweep_main
+
+        return sweep_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -2,7 +2,7 @@
 
 Ownership.  Every folder run-bench writes under --out holds a marker,
 ``.run-bench``, listing the files it wrote there; the top-level files it
-writes (``index.html``, ``results.json``, ``perf.json``, ``perf.svg``) are
+writes (``index.html``, ``results.json``, ``perf.json``, ``perf.svg``, ``sweep.json``) are
 listed in ``run-bench.json`` in --out.  ``check_replaceable`` refuses
 (``OutputError``, naming it) anything in the way of an output that is not
 one of these: a folder without the marker or holding anything the marker
@@ -47,7 +47,7 @@ MARKER = ".run-bench"  # in each folder run-bench wrote: the files it wrote ther
 MANIFEST = "run-bench.json"  # in --out: the top-level files run-bench wrote
 LOCK = ".run-bench.lock"
 STAGING_PREFIX = ".run-bench.tmp."
-TOP_LEVEL_FILES = ("index.html", "results.json", "perf.json", "perf.svg")
+TOP_LEVEL_FILES = ("index.html", "results.json", "perf.json", "perf.svg", "sweep.json")
 MARKER_FORMAT, MANIFEST_FORMAT = "run-bench-folder/1", "run-bench-outputs/1"
 _REMOVE_HINT = "remove it or choose another --out"
 

@@ -123,27 +123,36 @@ def load_scene(path: str | Path) -> Scene:
     OpenGL's ranges.
     """
     path = Path(path)
+    return scene_from_dict(read_toml(path), path)
+
+
+def read_toml(path: str | Path, kind: str = "scene") -> dict:
+    """A TOML file's data; ``SceneError`` (one line naming the file) when it is missing, too large or malformed.
+
+    ``kind`` names the file in messages ("scene", "grid"): other TOML inputs get the scene files' errors.
+    """
+    path = Path(path)
     where = shown_path(path)
     try:
         if path.stat().st_size > MAX_SCENE_FILE_BYTES:
+            hint = " (meshes belong in OBJ or PLY files)" if kind == "scene" else ""
             raise SceneError(
-                f"{where}: the file is larger than {MAX_SCENE_FILE_BYTES >> 20} MiB; a scene is a few kB of TOML "
-                "(meshes belong in OBJ or PLY files)"
+                f"{where}: the file is larger than {MAX_SCENE_FILE_BYTES >> 20} MiB; a {kind} is a few kB of TOML"
+                + hint
             )
-        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))  # a UTF-8 byte-order mark is allowed
+        return tomllib.loads(path.read_bytes().decode("utf-8-sig"))  # a UTF-8 byte-order mark is allowed
     except FileNotFoundError:
-        raise SceneError(f"{where}: no such scene file") from None
+        raise SceneError(f"{where}: no such {kind} file") from None
     except OSError as err:
         raise SceneError(f"{where}: cannot read: {err.strerror or err}") from None
     except UnicodeDecodeError as err:
-        raise SceneError(f"{where}: not UTF-8 text (byte {err.start}); save the scene file as UTF-8") from None
+        raise SceneError(f"{where}: not UTF-8 text (byte {err.start}); save the {kind} file as UTF-8") from None
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{where}: malformed TOML: {err}") from None
     except RecursionError:
         raise SceneError(f"{where}: malformed TOML: arrays or tables nested too deeply") from None
     except ValueError as err:  # e.g. a NUL character in the file name
         raise SceneError(f"{where}: cannot read: {err}") from None
-    return scene_from_dict(data, path)
 
 
 def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:

@@ -1,0 +1,260 @@
+"""``run-bench sweep GRID.toml``: many variants of one scene, each a full run, and an atlas of their figures.
+
+The grid (``bench.sweep.grid``) names a base scene and axes over its fields; every point is a whole
+``run-bench`` run of that variant (``bench.sweep.run``: here, in a process pool, or as Ray tasks),
+written under ``--out`` (default ``reports/sweep/<grid stem>``) as ``point-<key>/`` with its scene page,
+``sweep.json`` with every point's figures, and ``index.html``, the atlas (``bench.sweep.atlas``).
+Finished points are cached (``bench.sweep.store``); ``docs/sweep.md`` describes it all.
+
+Exit status: 0 every point ran or came from the cache, and passed its equivalence self-check; 1 a
+point failed or failed the self-check (the others still run; sweep.json says which); 2 bad input, one
+line naming the file and key (the grid, its base scene, an option), or --out in use; 130 and 143
+interrupted by SIGINT and SIGTERM (the finished points are kept, and a rerun skips them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from bench.options import OneLineParser, integer, resolution
+
+PROG = "run-bench sweep"
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+DEFAULT_SPP = 64
+MAX_WORKERS = 1024
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog=PROG,
+        description=(
+            "Run every point of a parameter grid over a base scene (each a full run-bench run of that variant) and "
+            "write sweep.json and an atlas of the figures over the axes. GRID's format: docs/sweep.md."
+        ),
+    )
+    p.add_argument("grid", type=Path, metavar="GRID", help="the grid file (TOML: a base scene and axes)")
+    p.add_argument("--out", type=Path, help="output folder (default: reports/sweep/<GRID's stem>)")
+    p.add_argument(
+        "--workers",
+        type=integer,
+        metavar="N",
+        help="points run at once: 1 runs them in this process; default: the CPU count",
+    )
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run each point as a Ray task: 'auto' starts a local Ray instance of --workers CPUs, "
+        "an address (host:port, ray://host:10001) joins that cluster",
+    )
+    p.add_argument(
+        "--spp", type=integer, help=f"samples per pixel of every point (default: the grid's, or {DEFAULT_SPP})"
+    )
+    p.add_argument("--seed", type=integer, help="the path tracer's seed for every point (default: the grid's, or 0)")
+    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every point's resolution")
+    p.add_argument("--spot", choices=("gl", "mitsuba"), default="gl", help="physical spot profile (default: gl)")
+    p.add_argument(
+        "--variant",
+        choices=("llvm_ad_rgb", "cuda_ad_rgb"),
+        help="Dr.Jit/Mitsuba variant (default: $BENCH_VARIANT or llvm_ad_rgb)",
+    )
+    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweep; the exit status of the module docstring."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from bench.messages import one_line
+
+    def fail(message: object) -> int:
+        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        parser.error(f"--workers: expected an integer in [1, {MAX_WORKERS}], got {args.workers}")
+    try:
+        import bench
+
+        if args.variant:
+            bench.use_variant(args.variant)
+    except ImportError as err:  # no usable LLVM, or no GPU for cuda_ad_rgb
+        return fail(err)
+    from bench.files import Interrupted, interrupts_raise
+    from bench.limits import check_seed, check_spp
+    from bench.scene import SceneError
+    from bench.sweep.grid import expand, load_grid
+
+    try:
+        grid = load_grid(args.grid)
+        for name, check in (("spp", check_spp), ("seed", check_seed)):
+            if getattr(args, name) is not None:
+                try:
+                    check(getattr(args, name))
+                except ValueError as err:
+                    parser.error(f"--{err}")
+        res = args.resolution or grid.run.get("resolution")
+        points = expand(grid, res)
+    except (SceneError, OSError) as err:
+        return fail(err)
+    try:
+        with interrupts_raise():
+            return _sweep(args, grid, points)
+    except Interrupted as err:
+        print(f"{PROG}: {err}; the finished points are kept, a rerun skips them", file=sys.stderr)
+        return err.exit_code
+    except (SceneError, OSError) as err:  # SweepError (Ray), OutputError (--out), a mesh read where it is checked
+        return fail(err)
+
+
+def _sweep(args: argparse.Namespace, grid, points: list) -> int:
+    import bench
+    from bench import resources
+    from bench.io import outdir
+    from bench.messages import shown_path
+    from bench.results import software_versions
+    from bench.sweep import store
+    from bench.sweep.atlas import render_atlas
+    from bench.sweep.grid import GridError, describe
+    from bench.sweep.run import Task, execute
+
+    out = args.out or Path("reports") / "sweep" / grid.path.stem
+    spp = args.spp if args.spp is not None else grid.run.get("spp", DEFAULT_SPP)
+    seed = args.seed if args.seed is not None else grid.run.get("seed", 0)
+    workers = args.workers or os.cpu_count() or 1
+    if outdir.reserved_name(grid.stem):
+        raise GridError(f"{shown_path(grid.path)}: scene: the name {grid.stem!r} is taken by run-bench's own files")
+    settings = {"spp": spp, "seed": seed, "spot": args.spot, "variant": bench.variant()}
+    software = software_versions()
+    keys = [store.point_key(p.scene_hash, settings, software) for p in points]
+    largest = max((p.scene.camera.resolution for p in points), key=lambda r: r[0] * r[1])
+    free = resources.available_bytes()
+    at_once = 1 if args.ray and args.ray != "auto" else min(workers, len(set(keys)))
+    resources.check_memory(shown_path(grid.path), largest, spp, 0, None if free is None else free // at_once)
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, flush=True)
+
+    def waiting(pid: int | None) -> None:
+        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {out} to finish")
+
+    with outdir.lock_outputs(out, wait=args.wait, on_wait=waiting):
+        outdir.check_replaceable(out, store.output_names(dict.fromkeys(keys)))  # before anything renders
+        entries = [_entry(p, k, grid.stem, store.cached(out, k, grid.stem)) for p, k in zip(points, keys)]
+        header: dict[str, Any] = {
+            "grid": str(grid.path),
+            "name": grid.name,
+            "description": grid.description,
+            "base_scene": str(grid.base),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "settings": {**settings, "resolution": list(args.resolution or grid.run.get("resolution") or []) or None},
+            "software": software,
+            "combine": grid.combine,
+            "axes": describe(grid),
+            "execution": {
+                "mode": "ray" if args.ray else "serial" if workers == 1 else "pool",
+                "workers": workers,
+                "ray_address": args.ray,
+                "points_run": 0,
+                "seconds": 0.0,
+                "points_per_second": None,
+            },
+        }
+        todo = {}
+        for p, k, e in zip(points, keys, entries):
+            if e["status"] == "pending" and k not in todo:
+                todo[k] = Task(p.index, k, grid.stem, p.data, str(grid.base), spp, seed, args.spot, bench.variant())
+        say(
+            f"{grid.path}: {len(points)} points, {len(points) - sum(e['status'] == 'pending' for e in entries)} "
+            f"cached, {len(todo)} to run ({header['execution']['mode']}, {workers} workers) into {out}"
+        )
+        started, finished = time.perf_counter(), []
+
+        def on_done(result: dict[str, Any]) -> None:
+            mine = [e for e, k in zip(entries, keys) if k == result["key"]]
+            for e in mine:
+                if "error" in result:
+                    e.update(status="failed", error=result["error"])
+                else:
+                    e.update(status="done", figures=result["figures"], seconds=result["seconds"])
+            finished.append(result["key"])
+            text = store.sweep_document(header, entries)
+            if "error" in result:
+                store.store_sweep(out, text, None)
+            else:
+                cache = {
+                    "key": result["key"],
+                    "scene_hash": result["scene_hash"],
+                    "settings": settings,
+                    "software": software,
+                    "labels": mine[0]["labels"],
+                    "values": mine[0]["values"],
+                    "figures": result["figures"],
+                    "seconds": result["seconds"],
+                }
+                store.store_point(out, result, cache, text)
+            e = mine[0]
+            say(
+                f"[{len(finished)}/{len(todo)}] {', '.join(e['labels'])}: "
+                + (f"FAILED: {e['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)")
+            )
+
+        mode = execute(list(todo.values()), on_done, workers=workers, ray_address=args.ray)
+        seconds = time.perf_counter() - started
+        header["execution"].update(
+            mode=mode,
+            points_run=len(todo),
+            seconds=seconds,
+            points_per_second=len(todo) / seconds if todo and seconds > 0 else None,
+        )
+        store.prune(out, keys)
+        text = store.sweep_document(header, entries)
+        store.store_sweep(out, text, render_atlas(_plain(text), grid.figures))
+    failed = [e for e in entries if e["status"] != "done"]
+    unequal = [e for e in entries if e["status"] == "done" and not e["figures"]["equivalence_passed"]]
+    rate = header["execution"]["points_per_second"]
+    cached = sum(e["cached"] for e in entries)
+    say(
+        f"{len(points)} points: {len(points) - len(failed)} done ({cached} cached), {len(failed)} failed; "
+        f"{len(todo)} run in {seconds:.1f} s"
+        + (f" ({rate:.2f} points/s)" if rate else "")
+        + f"; atlas: {(out / 'index.html').resolve()}"
+    )
+    for e in unequal:
+        say(f"warning: {', '.join(e['labels'])}: the equivalence self-check failed; its comparison is withheld")
+    return EXIT_FAILED if failed or unequal else EXIT_OK
+
+
+def _entry(point, key: str, stem: str, cached: dict[str, Any] | None) -> dict[str, Any]:
+    """A point's record in sweep.json; from the cache when it holds the point."""
+    from bench.sweep.store import folder
+
+    return {
+        "index": point.index,
+        "coords": list(point.coords),
+        "labels": list(point.labels),
+        "values": point.values,
+        "scene_hash": point.scene_hash,
+        "key": key,
+        "folder": folder(key),
+        "page": f"{folder(key)}/{stem}/index.html",
+        "status": "done" if cached else "pending",
+        "cached": cached is not None,
+        "error": None,
+        "figures": cached["figures"] if cached else None,
+        "seconds": cached.get("seconds") if cached else None,
+    }
+
+
+def _plain(text: str) -> dict[str, Any]:
+    import json
+
+    return json.loads(text)
