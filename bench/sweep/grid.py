@@ -143,8 +143,8 @@ def set_value(data: dict[str, Any], segments: list[str | int], value: Any) -> No
                 raise ValueError(f"{key_text(segments[:i])} is not an array in the base scene")
             if seg >= len(here):
                 owner = key_text(segments[:i])
-                what = {"lights": "lights", "shapes": "shapes"}.get(owner, "entries")
-                raise ValueError(f"{where} does not exist: the base scene has {len(here)} {what}")
+                noun = {"lights": ("light", "lights"), "shapes": ("shape", "shapes")}.get(owner, ("entry", "entries"))
+                raise ValueError(f"{where} does not exist: the base scene has {len(here)} {noun[len(here) != 1]}")
             if last:
                 here[seg] = value
                 return
@@ -190,8 +190,11 @@ def load_grid(path: str | Path) -> Grid:
             "scene",
             f"the file name {shown(base.stem)} names each point's folder: use letters, digits, '.', '_' and '-' only",
         )
-    base_data = read_toml(base)
-    scene_from_dict(copy.deepcopy(base_data), base)  # the base scene itself must load (its own errors)
+    try:
+        base_data = read_toml(base)
+        scene_from_dict(copy.deepcopy(base_data), base)  # the base scene itself must load
+    except SceneError as err:
+        raise fail("scene", str(err)) from None
     combine = data.get("combine", "cross")
     if combine not in ("cross", "zip"):
         raise fail("combine", f"must be 'cross' (every combination) or 'zip' (side by side), got {shown(combine)}")
@@ -296,11 +299,14 @@ def _axis(data: dict[str, Any], at: str, fail) -> Axis:
         raw = data["values"]
         if not isinstance(raw, list) or not raw:
             raise fail(f"{at}.values", f"expected a non-empty array, got {shown(raw)}")
-        if len(keys) == 1:
+        if "key" in data:  # one key: each value is the value itself
             raw = [[v] for v in raw]
         for j, v in enumerate(raw):
             if not isinstance(v, list) or len(v) != len(keys):
-                raise fail(f"{at}.values[{j}]", f"expected {len(keys)} values, one per key, got {shown(v)}")
+                raise fail(
+                    f"{at}.values[{j}]",
+                    f"expected a list of {len(keys)} value{'s' * (len(keys) > 1)} (one per key), got {shown(v)}",
+                )
     if len(raw) > MAX_POINTS:
         raise fail(f"{at}.values", f"{len(raw)} values, more than the limit {MAX_POINTS}")
     labels = data.get("labels")
