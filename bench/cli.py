@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
             "term. With no arguments: every scene in ./scenes, report in reports/index.html. "
             "Subcommands: 'run-bench perf' (benchmarks), 'run-bench shader FRAG' (check a GLSL fragment shader), "
             "'run-bench compare-image IMAGE --scene S' (check another renderer's image), "
-            "'run-bench sweep GRID' (a parameter sweep over scene variants and its atlas); each has --help."
+            "'run-bench sweep GRID' (a parameter sweep over scene variants and its atlas), 'run-bench fit SCENE' "
+            "(the GL settings that best imitate physical light); each has --help."
         ),
     )
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
@@ -132,6 +133,10 @@ def resolve_scenes(names: list[str]) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["fit"]:
+        from bench.fit import main as fit_main
+
+        return fit_main(argv[1:])
     if argv[:1] == ["perf"]:
         from bench.perf import main as perf_main
 

@@ -11,7 +11,7 @@ functions count too):
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
     run       bench.pipeline, bench.console, bench.resources
-    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.sweep.*, bench.pytest_plugin
+    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.pytest_plugin
     cli       bench.cli
 """
 
@@ -44,7 +44,7 @@ STAGES = [
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
     ("run", ("bench.pipeline", "bench.console", "bench.resources")),
-    ("tools", ("bench.perf", "bench.shader", "bench.compare_image", "bench.sweep", "bench.pytest_plugin")),
+    ("tools", ("bench.perf", "bench.shader", "bench.compare_image", "bench.sweep", "bench.fit", "bench.pytest_plugin")),
     ("cli", ("bench.cli",)),
 ]
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}

@@ -100,8 +100,11 @@ def rmse(t: np.ndarray, r: np.ndarray) -> float:
     return float(np.sqrt(np.mean((t - r) ** 2)))
 
 
+RELMSE_EPSILON = 0.01  # relMSE's floor in the denominator, as in Mitsuba's and Rousselle et al.'s relMSE
+
+
 def relmse(t: np.ndarray, r: np.ndarray) -> float:
-    return float(np.mean((t - r) ** 2 / (r * r + 0.01)))
+    return float(np.mean((t - r) ** 2 / (r * r + RELMSE_EPSILON)))
 
 
 def smape(t: np.ndarray, r: np.ndarray) -> float:
@@ -263,7 +266,7 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
         metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
     metrics.update(_ciede_metrics(t, r, replicas))
     metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
-    metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + 0.01))
+    metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON))
     black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: FLIP is 0, nothing to evaluate
     if flip and not black:
         fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32))

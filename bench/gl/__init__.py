@@ -6,17 +6,19 @@ pixel centre sees, ``shading`` a scene's per-term images (``shade_image``),
 """
 
 from bench.gl.gbuffer import GBuffer, light_visibility, render_gbuffer, rounding_variants
-from bench.gl.kernel import TERMS, light_vertices
-from bench.gl.shading import eye_space_lights, light_images, shade_image
+from bench.gl.kernel import TERMS, light_terms, light_vertices
+from bench.gl.shading import eye_space_lights, light_images, shade_image, shade_pixels
 
 __all__ = [
     "TERMS",
     "GBuffer",
     "eye_space_lights",
     "light_images",
+    "light_terms",
     "light_vertices",
     "light_visibility",
     "render_gbuffer",
     "rounding_variants",
     "shade_image",
+    "shade_pixels",
 ]

@@ -37,7 +37,7 @@ analyses.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import drjit as dr
 import mitsuba as mi
@@ -90,6 +90,68 @@ def _sided(front, back, is_back: mi.Bool | None):
     return value
 
 
+def _colour_value(value) -> mi.Color3f:
+    """A value given for a colour: a Dr.Jit Color3f as it is, an RGB(A) sequence as an opaque constant."""
+    return value if dr.is_array_v(value) else _opaque_color(value)
+
+
+def _scalar_value(value) -> mi.Float:
+    return value if dr.is_array_v(value) else _opaque(value)
+
+
+def _same(a, b) -> bool:
+    """Whether two per-side values are known on the host to be equal (the same Dr.Jit value, or equal numbers)."""
+    return a is b or (not dr.is_array_v(a) and not dr.is_array_v(b) and a == b)
+
+
+def _sided_product(front_a, front_b, back_a, back_b, is_back: mi.Bool | None):
+    """The colour product a b per side, or None if it is zero on both sides and nothing in it is a Dr.Jit value.
+
+    Plain numbers are multiplied on the host in float64; a product with a
+    Dr.Jit factor (a parameter being differentiated) is formed in the kernel.
+    """
+    factors = (front_a, front_b, back_a, back_b)
+    if not any(dr.is_array_v(f) for f in factors):
+        front, back = _product(front_a, front_b), _product(back_a, back_b)
+        return _sided(front, back, is_back) if any(front) or any(back) else None
+    value = _colour_value(front_a) * _colour_value(front_b)
+    if is_back is not None and not (_same(front_a, back_a) and _same(front_b, back_b)):
+        value = dr.select(is_back, _colour_value(back_a) * _colour_value(back_b), value)
+    return value
+
+
+def _sided_scalar(front, back, is_back: mi.Bool | None):
+    """A scalar per side (``_sided``), either of which may be a Dr.Jit value."""
+    if not dr.is_array_v(front) and not dr.is_array_v(back):
+        return _sided(float(front), float(back), is_back)
+    value = _scalar_value(front)
+    if is_back is not None and not _same(front, back):
+        value = dr.select(is_back, _scalar_value(back), value)
+    return value
+
+
+class _Values:
+    """The kernel's inputs by the scene's keys: a scene's own numbers, or Dr.Jit values given in their place.
+
+    ``values`` maps keys relative to one call, ``lights[i].<field>``,
+    ``material.<field>``, ``back_material.<field>`` and
+    ``light_model.ambient``, to Dr.Jit arrays (``mi.Color3f`` for a colour,
+    ``mi.Float`` for a number) that replace the scene's: with gradients
+    enabled on them the kernel runs in AD mode (``bench.fit``).
+    """
+
+    def __init__(self, values: Mapping[str, object] | None):
+        self.values = dict(values or {})
+
+    def get(self, key: str, own):
+        return self.values.get(key, own)
+
+    def colour(self, key: str, own):
+        """A colour as RGB: the given Dr.Jit value or the scene's first three components."""
+        value = self.values.get(key)
+        return value if value is not None else _rgb(own)
+
+
 class _LightParams:
     """One light's values as opaque Dr.Jit scalars, and the structure the kernel is specialised on.
 
@@ -97,25 +159,37 @@ class _LightParams:
     zero on both sides is left out of the kernel (``None``).
     """
 
-    def __init__(self, light: Light, front: Material, back: Material, is_back: mi.Bool | None):
+    def __init__(
+        self, light: Light, index: int, front: Material, back: Material, is_back: mi.Bool | None, values: _Values
+    ):
+        key = f"lights[{index}]."
         x, y, z, w = light.position
         self.positional = w != 0.0
         if self.positional:
             self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w])
-            coefficients = (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
-            self.k0, self.k1, self.k2 = (_opaque(v) for v in coefficients)
+            names = ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")
+            self.k0, self.k1, self.k2 = (_scalar_value(values.get(key + name, getattr(light, name))) for name in names)
         else:
             self.direction = dr.opaque(mi.Vector3f, _unit((x, y, z)))
         self.is_spot = light.is_spot
         if self.is_spot:
             self.spot_direction = dr.opaque(mi.Vector3f, _unit(light.spot_direction))
-            self.cos_cutoff = _opaque(spot_cutoff_cosine(light.spot_cutoff))
-            self.spot_exponent = _opaque(light.spot_exponent)
+            cutoff = values.get(key + "spot_cutoff", None)
+            if cutoff is None:
+                self.cos_cutoff = _opaque(spot_cutoff_cosine(light.spot_cutoff))
+            else:  # a Dr.Jit value in degrees: its cosine in the kernel
+                self.cos_cutoff = dr.maximum(dr.cos(cutoff * (math.pi / 180.0)), 0.0)
+            self.spot_exponent = _scalar_value(values.get(key + "spot_exponent", light.spot_exponent))
         for term in ("ambient", "diffuse", "specular"):
-            front_product = _product(getattr(front, term), getattr(light, term))
-            back_product = _product(getattr(back, term), getattr(light, term))
-            used = any(front_product) or any(back_product)
-            setattr(self, term, _sided(front_product, back_product, is_back) if used else None)
+            light_colour = values.colour(key + term, getattr(light, term))
+            product = _sided_product(
+                values.colour(f"material.{term}", getattr(front, term)),
+                light_colour,
+                values.colour(f"back_material.{term}", getattr(back, term)),
+                light_colour,
+                is_back,
+            )
+            setattr(self, term, product)
 
 
 def light_vertices(
@@ -144,44 +218,99 @@ def light_vertices(
     arrays for N = 0.
     """
     p_eye = _vector3(positions, "positions")
-    n = dr.normalize(_vector3(normals, "normals"))
+    n = _vector3(normals, "normals")
     count = dr.width(p_eye)
     if dr.width(n) != count:
         raise ValueError(f"normals: {dr.width(n)} rows but positions has {count}")
-    if len(lights) > model.max_lights:
-        raise ValueError(f"lights: {len(lights)} lights but the light model allows {model.max_lights}")
     if visibility is not None:
         visibility = np.asarray(visibility, dtype=np.float32)
         if visibility.shape != (count, len(lights)):
             raise ValueError(f"visibility: expected shape {(count, len(lights))}, got {visibility.shape}")
-
     if count == 0:  # no vertices, no kernel (Dr.Jit cannot launch over zero lanes)
+        if len(lights) > model.max_lights:
+            raise ValueError(f"lights: {len(lights)} lights but the light model allows {model.max_lights}")
         return {name: np.zeros((0, 3), dtype=np.float32) for name in TERMS}
-
-    is_back = None
-    back = material
-    if model.two_side and back_facing is not None:
+    if back_facing is not None:
         back_facing = np.asarray(back_facing, dtype=bool).reshape(-1)
         if back_facing.shape[0] != count:
             raise ValueError(f"back_facing: expected {count} entries, got {back_facing.shape[0]}")
-        is_back = mi.Bool(back_facing)
+    lit = light_terms(
+        p_eye,
+        n,
+        lights,
+        material,
+        model,
+        back_facing=mi.Bool(back_facing) if back_facing is not None else None,
+        back_material=back_material,
+        visibility=[mi.Float(np.ascontiguousarray(visibility[:, i])) for i in range(len(lights))]
+        if visibility is not None
+        else None,
+    )
+    # Interleave each output to (N, 3) row order inside the kernel; one fused launch for all five.
+    outputs = [dr.ravel(lit[name]) for name in TERMS]
+    dr.eval(*outputs)
+    return {name: value.numpy().reshape(count, 3) for name, value in zip(TERMS, outputs)}
+
+
+def light_terms(
+    p_eye: mi.Vector3f,
+    normals: mi.Vector3f,
+    lights: Sequence[Light],
+    material: Material,
+    model: LightModel,
+    *,
+    back_facing: mi.Bool | None = None,
+    back_material: Material | None = None,
+    visibility: Sequence[mi.Float] | None = None,
+    values: Mapping[str, object] | None = None,
+) -> dict[str, mi.Color3f]:
+    """The lighting equation on Dr.Jit arrays: ``light_vertices`` without the host's arrays, for AD.
+
+    p_eye, normals: eye-space points and (unnormalised) normals; back_facing,
+    visibility (one array per light): as in ``light_vertices``.  ``values``
+    replaces scene numbers by Dr.Jit values, by key (``lights[i].diffuse``,
+    ``lights[i].quadratic_attenuation``, ``lights[i].spot_cutoff`` in degrees,
+    ``material.shininess``, ``back_material.specular``,
+    ``light_model.ambient``, ...): with gradients enabled on them the same
+    kernel is differentiated (``bench.fit``).  Returns a ``mi.Color3f`` per
+    term of ``TERMS``, unevaluated.
+    """
+    if len(lights) > model.max_lights:
+        raise ValueError(f"lights: {len(lights)} lights but the light model allows {model.max_lights}")
+    given = _Values(values)
+    n = dr.normalize(normals)
+    count = dr.width(p_eye)
+    is_back = None
+    back = material
+    if model.two_side and back_facing is not None:
+        is_back = back_facing
         n = dr.select(is_back, -n, n)
         back = back_material or material
 
-    global_ambient = _sided(_product(material.ambient, model.ambient), _product(back.ambient, model.ambient), is_back)
+    global_ambient = _sided_product(
+        given.colour("material.ambient", material.ambient),
+        given.colour("light_model.ambient", model.ambient),
+        given.colour("back_material.ambient", back.ambient),
+        given.colour("light_model.ambient", model.ambient),
+        is_back,
+    )
     emission = _sided(_rgb(material.emission), _rgb(back.emission), is_back)
 
     if model.local_viewer:
         to_eye = dr.normalize(-p_eye)
     else:
         to_eye = mi.Vector3f(0.0, 0.0, 1.0)
-    shininess = _sided(float(material.shininess), float(back.shininess), is_back)
+    shininess = _sided_scalar(
+        given.get("material.shininess", material.shininess),
+        given.get("back_material.shininess", back.shininess),
+        is_back,
+    )
 
     zero = mi.Color3f(dr.zeros(mi.Float, count))
-    ambient = global_ambient + zero
+    ambient = zero if global_ambient is None else global_ambient + zero
     diffuse = specular = zero
     for i, light in enumerate(lights):
-        params = _LightParams(light, material, back, is_back)
+        params = _LightParams(light, i, material, back, is_back, given)
         scale = None  # attenuation times spot factor; None stands for 1
         if params.positional:
             to_light = params.position - p_eye
@@ -197,8 +326,7 @@ def light_vertices(
             scale = spot if scale is None else scale * spot
         direct = scale
         if visibility is not None:
-            visible = mi.Float(np.ascontiguousarray(visibility[:, i]))
-            direct = visible if scale is None else scale * visible
+            direct = visibility[i] if scale is None else scale * visibility[i]
         if params.ambient is not None:
             ambient = ambient + params.ambient if scale is None else dr.fma(params.ambient, scale, ambient)
         n_dot_l = dr.dot(n, wi)
@@ -222,8 +350,4 @@ def light_vertices(
             total = dr.clip(primary + specular, 0.0, 1.0)
     else:
         total = primary + specular
-
-    # Interleave each output to (N, 3) row order inside the kernel; one fused launch for all five.
-    outputs = [dr.ravel(value) for value in (emission, ambient, diffuse, specular, total)]
-    dr.eval(*outputs)
-    return {name: value.numpy().reshape(count, 3) for name, value in zip(TERMS, outputs)}
+    return dict(zip(TERMS, (emission, ambient, diffuse, specular, total)))

@@ -9,12 +9,14 @@ to eye space as glLight moves them with the modelview matrix.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
+import drjit as dr
+import mitsuba as mi
 import numpy as np
 
 from bench.gl.gbuffer import GBuffer, light_visibility, render_gbuffer
-from bench.gl.kernel import TERMS, light_vertices
+from bench.gl.kernel import TERMS, light_terms
 from bench.scene.camera import eye_from_world, transform_points, transform_vectors
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import geometry_scene, scene_meshes
@@ -48,64 +50,136 @@ def shade_image(
     per light and shaded point (GL has none; the comparison uses this to
     isolate shadowing).  Pixels that see no surface are 0.
     """
+    meshes = scene_meshes(scene) if meshes is None else meshes
+    gb = render_gbuffer(scene, meshes) if gbuffer is None else gbuffer
+    height, width = gb.shape_index.shape
+    images = {term: np.zeros((height * width, 3), dtype=np.float32) for term in TERMS}
+    shaded = shade_pixels(scene, gb, meshes=meshes, shading=shading, shadows=shadows)
+    rows = [{term: dr.ravel(colour) for term, colour in lit.items()} for _, lit in shaded]
+    dr.eval(rows)  # every shape's terms in one go
+    for (pix, _), lit in zip(shaded, rows):
+        for term in TERMS:
+            images[term][pix] = lit[term].numpy().reshape(-1, 3)
+    return {term: img.reshape(height, width, 3) for term, img in images.items()}
+
+
+def shade_pixels(
+    scene: Scene,
+    gbuffer: GBuffer,
+    *,
+    meshes: list[TriangleMesh],
+    shading: str | None = None,
+    shadows: bool = False,
+    values: Mapping[str, object] | None = None,
+) -> list[tuple[np.ndarray, dict[str, mi.Color3f]]]:
+    """Per shape that the camera sees: its pixels (flat indices) and their per-term colours as Dr.Jit arrays.
+
+    What ``shade_image`` draws, unevaluated, so that it can be differentiated:
+    ``values`` replaces scene numbers by Dr.Jit values by their scene keys
+    (``lights[i].<field>``, ``shapes[s].material.<field>``,
+    ``shapes[s].back_material.<field>``, ``light_model.ambient``; see
+    ``bench.gl.kernel.light_terms``).  A shape without a back material uses
+    its material's values on both sides.
+    """
     model = scene.light_model
     shading = shading or model.shading
     if shading not in ("fragment", "vertex"):
         raise ValueError(f"shading: must be 'fragment' or 'vertex', got {shading!r}")
-    meshes = scene_meshes(scene) if meshes is None else meshes
-    gb = render_gbuffer(scene, meshes) if gbuffer is None else gbuffer
     view = eye_from_world(scene.camera)
     lights = eye_space_lights(scene.lights, view)
     mi_scene = geometry_scene(meshes)[0] if shadows and scene.lights else None
+    values = dict(values or {})
 
-    height, width = gb.shape_index.shape
-    images = {term: np.zeros((height * width, 3), dtype=np.float32) for term in TERMS}
-    shape_index = gb.shape_index.reshape(-1)
-    front = gb.front_facing.reshape(-1)
+    shape_index = gbuffer.shape_index.reshape(-1)
+    front = gbuffer.front_facing.reshape(-1)
+    out = []
     for s, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
         pix = np.nonzero(shape_index == s)[0]
         if pix.size == 0:
             continue
-        kwargs = {"material": shape.material, "model": model, "back_material": shape.back_material}
+        kwargs = {
+            "material": shape.material,
+            "model": model,
+            "back_material": shape.back_material,
+            "values": _shape_values(values, s, shape.back_material is None),
+        }
         if shading == "fragment":
-            p_world = gb.position.reshape(-1, 3)[pix]
-            n_world = gb.normal.reshape(-1, 3)[pix]
+            p_world = gbuffer.position.reshape(-1, 3)[pix]
+            n_world = gbuffer.normal.reshape(-1, 3)[pix]
             vis = light_visibility(mi_scene, p_world, n_world, scene.lights) if mi_scene else None
-            lit = light_vertices(
-                transform_points(view, p_world),
-                transform_vectors(view, n_world),
+            lit = light_terms(
+                _points(transform_points(view, p_world)),
+                _points(transform_vectors(view, n_world)),
                 lights,
-                back_facing=~front[pix],
-                visibility=vis,
+                back_facing=mi.Bool(~front[pix]),
+                visibility=_per_light(vis),
                 **kwargs,
             )
-            for term in TERMS:
-                images[term][pix] = lit[term]
         else:
-            vis = light_visibility(mi_scene, mesh.positions, mesh.normals, scene.lights) if mi_scene else None
-            p_eye = transform_points(view, mesh.positions)
-            n_eye = transform_vectors(view, mesh.normals)
-            sides = [(True, None)]
-            if model.two_side:
-                # GL lights each vertex for both sides and picks per primitive by its facing
-                ones = np.ones(len(p_eye), dtype=bool)
-                sides = [(True, ~ones), (False, ones)]
-            tri = mesh.faces[gb.prim_index.reshape(-1)[pix]]
-            w = gb.barycentric.reshape(-1, 3)[pix][:, :, None]
-            for is_front, back in sides:
-                sel = front[pix] == is_front if model.two_side else np.ones(pix.size, dtype=bool)
-                if not sel.any():
-                    continue
-                lit = light_vertices(p_eye, n_eye, lights, back_facing=back, visibility=vis, **kwargs)
-                for term in TERMS:
-                    images[term][pix[sel]] = (w[sel] * lit[term][tri[sel]]).sum(axis=1)
-                if model.clamp and model.separate_specular:
-                    # GL interpolates the clamped primary and secondary colours apart and sums them per fragment
-                    primary = np.clip(lit["emission"] + lit["ambient"] + lit["diffuse"], 0.0, 1.0)
-                    secondary = np.clip(lit["specular"], 0.0, 1.0)
-                    both = (w[sel] * primary[tri[sel]]).sum(axis=1) + (w[sel] * secondary[tri[sel]]).sum(axis=1)
-                    images["total"][pix[sel]] = np.clip(both, 0.0, 1.0)
-    return {term: img.reshape(height, width, 3) for term, img in images.items()}
+            lit = _gouraud(mesh, gbuffer, pix, front[pix], view, lights, mi_scene, scene, kwargs)
+        out.append((pix, lit))
+    return out
+
+
+def _points(a: np.ndarray) -> mi.Vector3f:
+    return dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
+
+
+def _per_light(visibility: np.ndarray | None) -> list[mi.Float] | None:
+    if visibility is None:
+        return None
+    return [mi.Float(np.ascontiguousarray(visibility[:, i], dtype=np.float32)) for i in range(visibility.shape[1])]
+
+
+def _shape_values(values: dict[str, object], s: int, one_material: bool) -> dict[str, object]:
+    """Shape ``s``'s share of ``values`` under the kernel's keys (``shapes[s].material.<field>`` as ``material.*``)."""
+    out = {}
+    for key, value in values.items():
+        if key.startswith(("lights[", "light_model.")):
+            out[key] = value
+        for side in ("material", "back_material"):
+            prefix = f"shapes[{s}].{side}."
+            if key.startswith(prefix):
+                out[side + "." + key[len(prefix) :]] = value
+                if side == "material" and one_material:
+                    out.setdefault("back_material." + key[len(prefix) :], value)
+    return out
+
+
+def _gouraud(mesh, gbuffer, pix, front, view, lights, mi_scene, scene, kwargs) -> dict[str, mi.Color3f]:
+    """GL's per-vertex lighting of ``mesh``, interpolated to the pixels ``pix`` (perspective-correct barycentrics).
+
+    With two-sided lighting GL lights each vertex for both sides and picks per
+    primitive by its facing; with separate specular it interpolates the
+    clamped primary and secondary colours apart and sums them per fragment.
+    """
+    model = scene.light_model
+    vis = light_visibility(mi_scene, mesh.positions, mesh.normals, scene.lights) if mi_scene else None
+    p_eye = _points(transform_points(view, mesh.positions))
+    n_eye = _points(transform_vectors(view, mesh.normals))
+    tri = mesh.faces[gbuffer.prim_index.reshape(-1)[pix]]
+    corners = [mi.UInt32(np.ascontiguousarray(tri[:, k], dtype=np.uint32)) for k in range(3)]
+    w = gbuffer.barycentric.reshape(-1, 3)[pix]
+    weights = [mi.Float(np.ascontiguousarray(w[:, k], dtype=np.float32)) for k in range(3)]
+
+    def interpolate(colour: mi.Color3f) -> mi.Color3f:
+        return sum((weights[k] * dr.gather(mi.Color3f, colour, corners[k]) for k in range(3)), mi.Color3f(0.0))
+
+    def side(is_back: bool) -> dict[str, mi.Color3f]:
+        facing = dr.full(mi.Bool, is_back, dr.width(p_eye)) if model.two_side else None
+        lit = light_terms(p_eye, n_eye, lights, back_facing=facing, visibility=_per_light(vis), **kwargs)
+        out = {term: interpolate(colour) for term, colour in lit.items()}
+        if model.clamp and model.separate_specular:
+            primary = dr.clip(lit["emission"] + lit["ambient"] + lit["diffuse"], 0.0, 1.0)
+            out["total"] = dr.clip(interpolate(primary) + interpolate(dr.clip(lit["specular"], 0.0, 1.0)), 0.0, 1.0)
+        return out
+
+    lit = side(False)
+    if model.two_side and not front.all():
+        back = side(True)
+        facing_back = mi.Bool(~front)
+        lit = {term: dr.select(facing_back, back[term], lit[term]) for term in TERMS}
+    return lit
 
 
 def light_images(
