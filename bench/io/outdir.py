@@ -47,7 +47,16 @@ MARKER = ".run-bench"  # in each folder run-bench wrote: the files it wrote ther
 MANIFEST = "run-bench.json"  # in --out: the top-level files run-bench wrote
 LOCK = ".run-bench.lock"
 STAGING_PREFIX = ".run-bench.tmp."
-TOP_LEVEL_FILES = ("index.html", "results.json", "perf.json", "perf.svg", "sweep.json", "fit.json", "fitted.toml", "gl-calls.c")
+TOP_LEVEL_FILES = (
+    "index.html",
+    "results.json",
+    "perf.json",
+    "perf.svg",
+    "sweep.json",
+    "fit.json",
+    "fitted.toml",
+    "gl-calls.c",
+)
 MARKER_FORMAT, MANIFEST_FORMAT = "run-bench-folder/1", "run-bench-outputs/1"
 _REMOVE_HINT = "remove it or choose another --out"
 

@@ -17,7 +17,6 @@ Pool workers are started with 'spawn' (Dr.Jit's LLVM state does not survive ``fo
 
 from __future__ import annotations
 
-import os
 import signal
 import tempfile
 import time
@@ -99,16 +98,16 @@ def _run(task: Task) -> dict[str, Any]:
     return {"figures": headline_figures(run.result), "files": files, "scene_hash": run.result.scene_hash}
 
 
-def _init_worker(variant: str, threads: int | None) -> None:
-    """A pool worker: SIGINT is the driver's to handle; select the variant; share the cores with the others."""
+def _init_worker(variant: str) -> None:
+    """A pool worker: SIGINT is the driver's to handle; the driver's variant.
+
+    Each worker keeps Dr.Jit's own thread pool (a thread per core): one thread per worker was slower
+    on a 2-core machine (docs/sweep.md).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import bench
 
     bench.use_variant(variant)
-    if threads:
-        import drjit as dr
-
-        dr.set_thread_count(threads)
 
 
 def execute(
@@ -133,9 +132,8 @@ def execute(
 
 
 def _execute_pool(tasks: list[Task], on_done: Callable[[dict[str, Any]], None], workers: int) -> None:
-    threads = max(1, (os.cpu_count() or 1) // workers)
     pool = ProcessPoolExecutor(
-        workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(tasks[0].variant, threads)
+        workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(tasks[0].variant,)
     )
     finished = False
     try:
