@@ -99,11 +99,7 @@ def _run(task: Task) -> dict[str, Any]:
 
 
 def _init_worker(variant: str) -> None:
-    """A pool worker: SIGINT is the driver's to handle; the driver's variant.
-
-    Each worker keeps Dr.Jit's own thread pool (a thread per core): one thread per worker was slower
-    on a 2-core machine (docs/sweep.md).
-    """
+    """A pool worker: SIGINT is the driver's to handle; the driver's variant (Dr.Jit keeps its own thread pool)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import bench
 
