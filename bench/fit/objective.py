@@ -29,8 +29,9 @@ import numpy as np
 from bench.compare.metrics import RELMSE_EPSILON
 from bench.fit.parameters import Parameter
 from bench.gl import GBuffer, shade_pixels
+from bench.glmath import spot_cosine, spot_cutoff_cosine
 from bench.scene.geometry import TriangleMesh
-from bench.scene.model import Scene
+from bench.scene.model import Light, Scene
 from bench.terms import Estimate
 
 TERMS = ("total", "diffuse", "specular", "ambient")
@@ -62,10 +63,15 @@ class Objective:
         self.target = f.reshape(-1)
         self.weight = 1.0 / np.sqrt(f * f + s * s + RELMSE_EPSILON).reshape(-1)
         self.noise_floor = float(np.mean((s * s).reshape(-1) * self.weight**2))
+        self.given = {}
+        for p in self.parameters:
+            if p.key.endswith(".spot_cutoff"):
+                light = scene.lights[int(p.key.split("[")[1].split("]")[0])]
+                self.given[p.key + "_edge"] = edge_width(light, gbuffer)
 
-    def kernel_values(self, v: Sequence, given: dict | None = None) -> dict[str, object]:
+    def kernel_values(self, v: Sequence) -> dict[str, object]:
         """The kernel's ``values`` for the parameters at v (one entry per parameter: its kernel numbers)."""
-        values = dict(given or {})
+        values = dict(self.given)
         for p, vp in zip(self.parameters, v):
             if p.kind == "scale":
                 c = p.configured
@@ -137,3 +143,25 @@ class Objective:
         loss /= max(int(self.target.size), 1)
         dr.backward(loss)
         return float(loss[0]), [np.array([float(dr.grad(x)[0]) for x in xs]) for xs in variables]
+
+
+def edge_width(light: Light, gbuffer: GBuffer) -> float:
+    """The width in cos (-VP . s) over which a spot's edge derivative is spread: half the step across its edge.
+
+    The step is the median change of -VP . s between horizontally and
+    vertically adjacent pixels (both seeing a surface) that the configured
+    edge passes between; without such pairs, the median step in front of the
+    spot.  The logistic edge of ``bench.gl.kernel`` then spans a few pixels
+    (its sum over pixels spaced two widths apart is within 1e-3 of its
+    integral), and it samples the image close to the edge: the residuals it
+    weighs are those of pixels within about a width of the edge.
+    """
+    hit = gbuffer.hit
+    to_light, _ = light.towards(gbuffer.position.reshape(-1, 3))
+    c = spot_cosine(to_light, light.spot_direction).reshape(hit.shape)
+    edge = spot_cutoff_cosine(light.spot_cutoff)
+    pairs = [(c[:, 1:], c[:, :-1], hit[:, 1:] & hit[:, :-1]), (c[1:], c[:-1], hit[1:] & hit[:-1])]
+    across = np.concatenate([np.abs(a - b)[both & ((a - edge) * (b - edge) <= 0)] for a, b, both in pairs])
+    front = np.concatenate([np.abs(a - b)[both & (a > 0) & (b > 0)] for a, b, both in pairs])
+    steps = across[across > 0] if np.any(across > 0) else front[front > 0]
+    return 0.5 * float(np.median(steps)) if steps.size else 1e-3

@@ -130,6 +130,21 @@ def _sided_scalar(front, back, is_back: mi.Bool | None):
     return value
 
 
+def _edge_derivative(cos_spot, cos_cutoff, exponent, width: float):
+    """Zero, whose derivative in the cutoff is that of the cone's edge spread over ``width`` (straight through).
+
+    The spot's edge is a step: at a pixel centre its derivative in the cutoff
+    is zero almost everywhere, while the image integrated over its pixels
+    moves with the edge.  A logistic step of ``width`` in cos (-VP . s), of
+    the height the spot factor has at the edge (cos_cutoff^e), has that
+    derivative, summed over the pixels the edge crosses; adding it minus
+    itself leaves the value exactly as GL's.
+    """
+    height = dr.detach(gl_power(cos_cutoff, exponent))
+    soft = height * dr.rcp(1.0 + dr.exp((cos_cutoff - cos_spot) / width))
+    return soft - dr.detach(soft)
+
+
 class _Values:
     """The kernel's inputs by the scene's keys: a scene's own numbers, or Dr.Jit values given in their place.
 
@@ -137,7 +152,9 @@ class _Values:
     ``material.<field>``, ``back_material.<field>`` and
     ``light_model.ambient``, to Dr.Jit arrays (``mi.Color3f`` for a colour,
     ``mi.Float`` for a number) that replace the scene's: with gradients
-    enabled on them the kernel runs in AD mode (``bench.fit``).
+    enabled on them the kernel runs in AD mode (``bench.fit``).  With a
+    cutoff given, ``lights[i].spot_cutoff_edge`` (a width in cos) gives the
+    edge its derivative (``_edge_derivative``).
     """
 
     def __init__(self, values: Mapping[str, object] | None):
@@ -175,10 +192,12 @@ class _LightParams:
         if self.is_spot:
             self.spot_direction = dr.opaque(mi.Vector3f, _unit(light.spot_direction))
             cutoff = values.get(key + "spot_cutoff", None)
+            self.edge = None
             if cutoff is None:
                 self.cos_cutoff = _opaque(spot_cutoff_cosine(light.spot_cutoff))
             else:  # a Dr.Jit value in degrees: its cosine in the kernel
                 self.cos_cutoff = dr.maximum(dr.cos(cutoff * (math.pi / 180.0)), 0.0)
+                self.edge = values.get(key + "spot_cutoff_edge", None)
             self.spot_exponent = _scalar_value(values.get(key + "spot_exponent", light.spot_exponent))
         for term in ("ambient", "diffuse", "specular"):
             light_colour = values.colour(key + term, getattr(light, term))
@@ -322,7 +341,10 @@ def light_terms(
         else:
             wi = params.direction
         if params.is_spot:
-            spot = spot_factor(-dr.dot(wi, params.spot_direction), params.cos_cutoff, params.spot_exponent)
+            cos_spot = -dr.dot(wi, params.spot_direction)
+            spot = spot_factor(cos_spot, params.cos_cutoff, params.spot_exponent)
+            if params.edge is not None:
+                spot = spot + _edge_derivative(cos_spot, params.cos_cutoff, params.spot_exponent, params.edge)
             scale = spot if scale is None else scale * spot
         direct = scale
         if visibility is not None:
