@@ -137,8 +137,9 @@ def test_recovers_attenuation_spot_lobe_and_ambient():
     scene = load_scene("scenes/spot-square.toml")
     light = scene.lights[0]
     assert (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation) != (0, 0, 0)
-    keys = ("lights[0].constant_attenuation,lights[0].linear_attenuation,lights[0].quadratic_attenuation,"
-            "lights[0].spot_exponent,lights[0].specular,shapes[0].material.shininess,light_model.ambient.rgb")  # fmt: skip
+    attenuation = ",".join(f"lights[0].{k}_attenuation" for k in ("constant", "linear", "quadratic"))
+    keys = f"{attenuation},lights[0].spot_exponent,lights[0].specular,shapes[0].material.shininess"
+    keys += ",light_model.ambient.rgb"
     distant = [(3.0,), (0.5,), (0.4,), (light.spot_exponent * 3 + 5,), (0.4, 0.4, 0.4), (48.0,), (0.6, 0.05, 0.3)]
     _recover("spot-square", keys, distant)
 
