@@ -19,15 +19,20 @@ import datetime
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bench.options import OneLineParser, integer, resolution
+
+if TYPE_CHECKING:
+    from bench.sweep.grid import Grid, Point
 
 PROG = "run-bench sweep"
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_SPP = 64
 MAX_WORKERS = 1024
+SWEEP_JSON_EVERY = 2.0  # seconds between rewrites of sweep.json while points finish
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,9 +119,11 @@ def main(argv: list[str] | None = None) -> int:
         return fail(err)
 
 
-def _sweep(args: argparse.Namespace, grid, points: list) -> int:
+def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
+    """Run the points not in the cache under the lock on --out, write each as it finishes, then the atlas."""
     import bench
     from bench import resources
+    from bench.files import Interrupted
     from bench.io import outdir
     from bench.messages import shown_path
     from bench.results import software_versions
@@ -176,38 +183,24 @@ def _sweep(args: argparse.Namespace, grid, points: list) -> int:
             f"{grid.path}: {len(points)} points, {len(points) - sum(e['status'] == 'pending' for e in entries)} "
             f"cached, {len(todo)} to run ({header['execution']['mode']}, {workers} workers) into {out}"
         )
-        started, finished = time.perf_counter(), []
+        started, finished, written = time.perf_counter(), [], [0.0]
 
         def on_done(result: dict[str, Any]) -> None:
             mine = [e for e, k in zip(entries, keys) if k == result["key"]]
-            for e in mine:
-                if "error" in result:
-                    e.update(status="failed", error=result["error"])
-                else:
-                    e.update(status="done", figures=result["figures"], seconds=result["seconds"])
+            now = time.perf_counter()  # sweep.json grows with the points: rewritten every SWEEP_JSON_EVERY s
+            due = now - written[0] >= SWEEP_JSON_EVERY
+            _record(out, result, mine, lambda: store.sweep_document(header, entries) if due else None,
+                    {"settings": settings, "software": software})  # fmt: skip
+            written[0] = now if due else written[0]
             finished.append(result["key"])
-            text = store.sweep_document(header, entries)
-            if "error" in result:
-                store.store_sweep(out, text, None)
-            else:
-                cache = {
-                    "key": result["key"],
-                    "scene_hash": result["scene_hash"],
-                    "settings": settings,
-                    "software": software,
-                    "labels": mine[0]["labels"],
-                    "values": mine[0]["values"],
-                    "figures": result["figures"],
-                    "seconds": result["seconds"],
-                }
-                store.store_point(out, result, cache, text)
-            e = mine[0]
-            say(
-                f"[{len(finished)}/{len(todo)}] {', '.join(e['labels'])}: "
-                + (f"FAILED: {e['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)")
-            )
+            what = f"FAILED: {result['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)"
+            say(f"[{len(finished)}/{len(todo)}] {', '.join(mine[0]['labels'])}: {what}")
 
-        mode = execute(list(todo.values()), on_done, workers=workers, ray_address=args.ray)
+        try:
+            mode = execute(list(todo.values()), on_done, workers=workers, ray_address=args.ray)
+        except Interrupted:  # the finished points are in their folders: say so in sweep.json too
+            store.store_sweep(out, store.sweep_document(header, entries), None)
+            raise
         seconds = time.perf_counter() - started
         header["execution"].update(
             mode=mode,
@@ -233,7 +226,36 @@ def _sweep(args: argparse.Namespace, grid, points: list) -> int:
     return EXIT_FAILED if failed or unequal else EXIT_OK
 
 
-def _entry(point, key: str, stem: str, cached: dict[str, Any] | None) -> dict[str, Any]:
+def _record(out: Path, result: dict[str, Any], mine: list[dict[str, Any]], sweep_text: Callable[[], str | None],
+            provenance: dict[str, Any]) -> None:  # fmt: skip
+    """A finished point's result into its entries of sweep.json (``mine``) and onto disk: its folder (with its
+    cache entry) when it succeeded, and ``sweep_text()`` (None: not now) as sweep.json.  If the writing is
+    interrupted the entries are as before, so sweep.json never claims a point whose folder is missing."""
+    from bench.sweep import store
+
+    before = [dict(e) for e in mine]
+    try:
+        for e in mine:
+            if "error" in result:
+                e.update(status="failed", error=result["error"])
+            else:
+                e.update(status="done", figures=result["figures"], seconds=result["seconds"])
+        text = sweep_text()
+        if "error" in result:
+            if text is not None:
+                store.store_sweep(out, text, None)
+            return
+        cache = {"key": result["key"], "scene_hash": result["scene_hash"], **provenance, "labels": mine[0]["labels"],
+                 "values": mine[0]["values"], "figures": result["figures"], "seconds": result["seconds"]}  # fmt: skip
+        store.store_point(out, result, cache, text)
+    except BaseException:
+        for e, old in zip(mine, before):
+            e.clear()
+            e.update(old)
+        raise
+
+
+def _entry(point: Point, key: str, stem: str, cached: dict[str, Any] | None) -> dict[str, Any]:
     """A point's record in sweep.json; from the cache when it holds the point."""
     from bench.sweep.store import folder
 

@@ -10,7 +10,8 @@ Layout under ``--out``::
 The cache: a point's key is a digest of its scene hash, the settings that change its numbers (spp, seed,
 spot profile, variant) and the software versions, so a point whose ``point-<key>/point.json`` is intact
 is not run again, and a change of settings runs it anew (a new key).  Each point's folder lands in one
-rename as it finishes, with sweep.json beside it, so an interrupted sweep keeps every finished point.
+rename as it finishes (sweep.json with it every few seconds, and as an interrupt stops the sweep), so
+an interrupted sweep keeps every finished point.
 Everything goes through ``bench.io.outdir``: markers, the manifest, staging folders, no foreign file
 replaced; point folders of earlier sweeps that the grid no longer has are removed at the end.
 """
@@ -66,8 +67,9 @@ def output_names(keys: Iterable[str]) -> list[str]:
     return [*(folder(k) for k in keys), "sweep.json", "index.html"]
 
 
-def store_point(out: Path, result: Mapping[str, Any], entry: Mapping[str, Any], sweep_text: str) -> None:
-    """Write a finished point's folder (its run's files and ``entry`` as point.json) and sweep.json, one rename each.
+def store_point(out: Path, result: Mapping[str, Any], entry: Mapping[str, Any], sweep_text: str | None) -> None:
+    """Write a finished point's folder (its run's files and ``entry`` as point.json) and, when given, sweep.json,
+    one rename each.
 
     The caller holds the lock on ``out`` (``bench.io.outdir.lock_outputs``).
     """
@@ -81,8 +83,9 @@ def store_point(out: Path, result: Mapping[str, Any], entry: Mapping[str, Any], 
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)
         write_text(target / POINT_FILE, json.dumps({"format": POINT_FORMAT, **entry}, indent=1) + "\n")
-        write_text(stage.path / "sweep.json", sweep_text)
-        stage.commit([name, "sweep.json"])
+        if sweep_text is not None:
+            write_text(stage.path / "sweep.json", sweep_text)
+        stage.commit([name, "sweep.json"] if sweep_text is not None else [name])
 
 
 def store_sweep(out: Path, sweep_text: str, atlas_html: str | None) -> None:
