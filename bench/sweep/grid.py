@@ -48,11 +48,6 @@ class Axis:
     values: tuple[tuple[Any, ...], ...]
     labels: tuple[str, ...]
 
-    @property
-    def numeric(self) -> bool:
-        """Whether the values lie on a number line (one key, real numbers): line plots use it as x."""
-        return len(self.keys) == 1 and all(_is_number(v[0]) for v in self.values)
-
 
 @dataclass(frozen=True)
 class Point:
@@ -88,11 +83,6 @@ class Grid:
     def stem(self) -> str:
         """The base scene's stem: the folder each point's scene page is written to."""
         return self.base.stem
-
-    @property
-    def dimensions(self) -> int:
-        """The atlas's dimensions: one per axis, or one when all axes are zipped."""
-        return 1 if self.combine == "zip" else len(self.axes)
 
 
 def _is_number(v: Any) -> bool:
