@@ -121,6 +121,13 @@ def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> 
     def waiting(pid: int | None) -> None:
         say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {out} to finish")
 
+    from bench.fit.parameters import default_parameters
+
+    shown = parameters if parameters is not None else default_parameters(scene, args.spot)
+    say(f"{path.stem}: fitting {len(shown)} parameter(s) to the path-traced {args.term}"
+        + ("" if parameters is not None else " (the defaults for its lights)") + ":")  # fmt: skip
+    for p in shown:
+        say(f"  {p.name:40s} {p.reason}")
     with outdir.lock_outputs(out, wait=args.wait, on_wait=waiting):
         outdir.check_replaceable(out, OUTPUTS)  # before rendering, not after
         result = fit_scene(scene, path.stem, term=args.term, parameters=parameters, spp=args.spp, seed=args.seed,

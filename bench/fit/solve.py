@@ -1,12 +1,24 @@
-"""The fit itself: trust-region least squares on the AD Jacobian, in the unconstrained parameters u.
+"""The fit itself: Levenberg-Marquardt on the AD Jacobian, in the unconstrained parameters u.
 
-``fit_parameters`` minimises the ``Objective``'s loss over u with SciPy's
-``least_squares`` (trust region reflective, variables scaled by the Jacobian's
-columns): the residuals and dr/dv come from the kernel, dr/du = dr/dv dv/du
-from the reparametrisation (``bench.fit.parameters``).  A Gauss-Newton method
-suits a loss that is a sum of squares over tens of thousands of pixels and a
-few tens of unknowns: it converges in tens of iterations where a first-order
-method takes thousands.  Every accepted iterate's loss is kept (the loss curve).
+``fit_parameters`` minimises the ``Objective``'s loss over u: the residuals
+and dr/dv come from the kernel, dr/du = dr/dv dv/du from the
+reparametrisation (``bench.fit.parameters``).  A Gauss-Newton method suits a
+loss that is a sum of squares over tens of thousands of pixels and a few tens
+of unknowns: it converges in tens of iterations where a first-order method
+takes thousands.  Each step solves the P x P normal equations
+
+    (J^T J + lambda diag(J^T J)) du = -J^T r        (Marquardt's scaling)
+
+so an iteration costs O(N P^2) on the host besides the kernel's P forward
+passes (a solver that factorises the N x P Jacobian itself spends most of
+the fit there).  lambda falls by 3 after a step that lowers the loss and
+rises by 4 after one that does not; no u moves by more than ``MAX_STEP`` in
+one step (the linear model in u is only good that far: a parameter on its
+way to 0 would otherwise be flung to u = -inf, where nothing moves it).  The fit has converged when an accepted
+step lowers the loss by less than ``TOLERANCE`` of itself, moves u by less
+than ``TOLERANCE`` of its size, or when no step lowers it any more (lambda
+beyond 1e10: the loss is at its float32 floor).  Every accepted iterate's
+loss is kept (the loss curve).
 """
 
 from __future__ import annotations
@@ -19,10 +31,14 @@ import numpy as np
 
 from bench.fit.objective import Objective
 from bench.fit.parameters import Parameter, with_value
+from bench.limits import ATTENUATION_MIN
 from bench.scene.model import Scene
 
-MAX_ITERATIONS = 100  # Jacobian evaluations; the default scenes converge in well under half of this
+MAX_ITERATIONS = 200  # accepted steps
 TOLERANCE = 1e-10  # relative change of the loss and of u at which the fit has converged
+MAX_STEP = 2.0  # the largest change of any u in one step: a parameter far below its bound moves by e^2 at most
+U_LIMIT = 50.0  # |u| at most: v stays a number whose derivative the float64 chain rule still holds
+GRADIENT_TOLERANCE = 1e-8  # largest cosine between the residuals and a column of the Jacobian at a minimum
 
 
 @dataclass
@@ -46,13 +62,33 @@ class FitResult:
     def values(self) -> dict[str, dict]:
         """Per parameter (as ``--params`` names it): its initial and fitted value as the scene file writes them."""
         out = {}
+        written = scene_values(self.scene, self.parameters, self.fitted)
         for p, u in zip(self.parameters, self.fitted):
             initial = list(p.configured) if p.is_colour else p.configured[0]
-            entry = {"initial": initial, "fitted": p.scene_value(u), "kind": p.kind, "reason": p.reason}
+            entry = {"initial": initial, "fitted": written[p.key], "kind": p.kind, "reason": p.reason}
             if p.kind == "scale":
                 entry["scale"] = float(p.kernel_values(u)[0])
             out[p.name] = entry
         return out
+
+
+def scene_values(scene: Scene, parameters: Sequence[Parameter], fitted: Sequence[np.ndarray]) -> dict:
+    """The fitted values as the scene file writes them, by key.
+
+    An attenuation below the format's smallest non-zero value is written as 0
+    (``Parameter.scene_value``), unless that would leave a light with kc, kl
+    and kq all 0: then its largest fitted coefficient is written as that
+    smallest value instead (the light is as bright as the format allows).
+    """
+    values = {p.key: p.scene_value(u) for p, u in zip(parameters, fitted)}
+    raw = {p.key: float(p.kernel_values(u)[0]) for p, u in zip(parameters, fitted) if p.key.endswith("_attenuation")}
+    for i, light in enumerate(scene.lights):
+        keys = [f"lights[{i}].{k}_attenuation" for k in ("constant", "linear", "quadratic")]
+        written = [values.get(k, getattr(light, k.split(".")[1])) for k in keys]
+        fitted_keys = [k for k in keys if k in raw]
+        if fitted_keys and not any(written):
+            values[max(fitted_keys, key=raw.get)] = ATTENUATION_MIN
+    return values
 
 
 def split(parameters: Sequence[Parameter], x: np.ndarray) -> list[np.ndarray]:
@@ -69,8 +105,6 @@ def fit_parameters(
     progress: Callable[[int, float], None] | None = None,
 ) -> FitResult:
     """Fit ``objective.parameters`` from ``start`` (u per parameter; default their configured values)."""
-    from scipy.optimize import least_squares
-
     params = objective.parameters
     started = time.perf_counter()
     u0 = [p.start() for p in params] if start is None else [np.asarray(u, dtype=np.float64) for u in start]
@@ -86,22 +120,65 @@ def fit_parameters(
     def fun(x: np.ndarray) -> np.ndarray:
         return objective.residuals(kernel_values(x))
 
-    def jac(x: np.ndarray) -> np.ndarray:
+    def jac(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, j = objective.jacobian(kernel_values(x))
-        history.append(float(np.mean(r**2)))  # least_squares asks for the Jacobian at each accepted iterate
+        history.append(float(np.mean(r**2)))  # at the start and at each accepted iterate
         if progress:
-            progress(len(history), history[-1])
-        return j * chain(x)[None, :]
+            progress(len(history) - 1, history[-1])
+        return r, j * chain(x)[None, :]
 
-    x0 = np.concatenate(u0) if u0 else np.zeros(0)
-    if x0.size == 0:
+    x = np.concatenate(u0) if u0 else np.zeros(0)
+    if x.size == 0:
         raise ValueError("nothing to fit: no parameters")
-    result = least_squares(fun, x0, jac=jac, method="trf", x_scale="jac", ftol=TOLERANCE, xtol=TOLERANCE,
-                           gtol=TOLERANCE, max_nfev=4 * max_iterations)  # fmt: skip
-    fitted = split(params, result.x)
+    r, j = jac(x)
+    cost = float(r @ r)
+    evaluations, iterations, lam = 1, 0, 1e-3
+    converged, message = False, f"stopped after {max_iterations} iterations"
+    while iterations < max_iterations:
+        a, g = j.T @ j, j.T @ r
+        scale = np.maximum(np.diag(a), 1e-6 * max(float(np.max(np.diag(a))), 1e-300))
+        while True:
+            try:
+                step = np.linalg.solve(a + lam * np.diag(scale), -g)
+            except np.linalg.LinAlgError:
+                step = np.linalg.lstsq(a + lam * np.diag(scale), -g, rcond=None)[0]
+            step = np.clip(x + np.clip(step, -MAX_STEP, MAX_STEP), -U_LIMIT, U_LIMIT) - x
+            r_new = fun(x + step)
+            evaluations += 1
+            cost_new = float(r_new @ r_new)
+            if cost_new < cost:
+                break
+            lam *= 4.0
+            if lam > 1e10:
+                break
+        if lam > 1e10:
+            converged, message = True, "no step lowers the loss: at its float32 floor"
+            break
+        gauss_newton = lam < 1.0  # the step is close to the Gauss-Newton step: its size says how far the minimum is
+        small_change = gauss_newton and cost - cost_new <= TOLERANCE * cost
+        small_step = gauss_newton and float(np.linalg.norm(step)) <= TOLERANCE * (1.0 + float(np.linalg.norm(x)))
+        x, cost, lam = x + step, cost_new, max(lam / 3.0, 1e-12)
+        iterations += 1
+        r, j = jac(x)
+        evaluations += 1
+        # MINPACK's gtol: the residuals are orthogonal to every column of the Jacobian
+        norms = np.sqrt(np.sum(j * j, axis=0)) * np.sqrt(max(float(r @ r), 1e-300))
+        orthogonal = float(np.max(np.abs(j.T @ r) / np.maximum(norms, 1e-300))) <= GRADIENT_TOLERANCE
+        if small_change or small_step or orthogonal:
+            converged = True
+            message = (
+                "the residuals are orthogonal to the Jacobian"
+                if orthogonal
+                else "the loss changes by less than 1e-10 of itself"
+                if small_change
+                else "u moves by less than 1e-10"
+            )
+            break
+    result_x = x
+    fitted = split(params, result_x)
     scene = objective.scene
-    for p, u in zip(params, fitted):
-        scene = with_value(scene, p.key, p.scene_value(u))
+    for key, value in scene_values(scene, params, fitted).items():
+        scene = with_value(scene, key, value)
     loss_final = float(np.mean(objective.scene_residuals(scene) ** 2))  # of the values as the scene file holds them
     return FitResult(
         parameters=list(params),
@@ -110,11 +187,11 @@ def fit_parameters(
         loss_initial=loss_initial,
         loss_final=loss_final,
         noise_floor=objective.noise_floor,
-        iterations=int(result.njev or 0),
-        evaluations=int(result.nfev),
-        converged=bool(result.status > 0),
-        message=str(result.message),
+        iterations=iterations,
+        evaluations=evaluations,
+        converged=converged,
+        message=message,
         seconds=time.perf_counter() - started,
-        history=history + [loss_final],
+        history=history,
         scene=scene,
     )
