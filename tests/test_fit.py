@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +33,7 @@ import bench  # noqa: F401  (selects the variant)
 from bench.compare.falloff import fit_keep_constant
 from bench.fit import main as fit_main
 from bench.fit.objective import Objective
+from bench.fit.outputs import scene_toml
 from bench.fit.parameters import default_parameters, make_parameter, parse_parameters
 from bench.fit.solve import fit_parameters
 from bench.gl import render_gbuffer, shade_image
@@ -249,3 +251,12 @@ def test_cli_bad_params_is_one_line(capsys):
     assert fit_main(["spot-square", "--params", "lights[9].diffuse"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "scenes/spot-square.toml" in err[0] and "lights[9].diffuse" in err[0]
+
+
+@pytest.mark.parametrize("path", sorted(Path("scenes").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_scene_writes_back_as_itself(path, tmp_path):
+    """``scene_toml`` of a scene loads back with the same hash (named materials included, e.g. teapot-gold's)."""
+    scene = load_scene(path)
+    text = scene_toml(scene, tmp_path / "fitted.toml")
+    again = scene_from_dict(tomllib.loads(text), tmp_path / "fitted.toml")
+    assert scene_hash(again) == scene_hash(scene)

@@ -18,6 +18,7 @@ import tomli_w
 
 from bench.fit.solve import FitResult
 from bench.scene import Scene, scene_from_dict, scene_hash
+from bench.scene.loader import gl_materials
 from bench.scene.model import SceneError, to_plain
 
 _GL_NAMES = {
@@ -36,12 +37,33 @@ _KEY = re.compile(r"^(?:(lights|shapes)\[(\d+)\]\.(?:(material|back_material)\.)
 
 
 def _plain(value):
-    """Scene data as TOML can hold it: no None (a missing back material), no material names."""
+    """Scene data as TOML can hold it: no None (a missing back material)."""
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items() if v is not None and not (k == "name" and "shininess" in value)}
+        return {k: _plain(v) for k, v in value.items() if v is not None}
     if isinstance(value, list):
         return [_plain(v) for v in value]
     return value
+
+
+def _scene_data(scene: Scene) -> dict:
+    """``scene`` as scene-file data.  A named material keeps its name as the loader gives it: through ``base``
+    (a GL material by name, or one of a ``[materials]`` table written for the purpose)."""
+    data = _plain(to_plain(scene))
+    known = gl_materials()
+    tables = {}
+    for shape in data["shapes"]:
+        for side in ("material", "back_material"):
+            material = shape.get(side)
+            if material is None:
+                continue
+            name = material.pop("name", "")
+            if name:
+                if name not in known:
+                    tables[name] = dict(material)
+                shape[side] = {"base": name, **material}
+    if tables:
+        data["materials"] = tables
+    return data
 
 
 def scene_toml(scene: Scene, path: Path) -> str:
@@ -50,7 +72,7 @@ def scene_toml(scene: Scene, path: Path) -> str:
     Mesh files are referred to by absolute path (the fitted scene lives in
     the output folder, not beside the original).
     """
-    data = _plain(to_plain(scene))
+    data = _scene_data(scene)
     origin = Path(scene.path).parent if scene.path else Path(".")
     for shape in data["shapes"]:
         if shape.get("filename"):
