@@ -90,7 +90,7 @@ class Objective:
     def _variables(self, v: Sequence[np.ndarray], grad: bool) -> list[list[mi.Float]]:
         out = []
         for vp in v:
-            xs = [mi.Float(float(x)) for x in np.atleast_1d(vp)]
+            xs = [dr.opaque(mi.Float, float(x)) for x in np.atleast_1d(vp)]  # opaque: the kernels are reused
             if grad:
                 for x in xs:
                     dr.enable_grad(x)

@@ -245,26 +245,34 @@ def default_parameters(scene: Scene, physical_spot: str = "gl") -> list[Paramete
     return out
 
 
-def with_value(scene: Scene, key: str, value: list[float] | float) -> Scene:
-    """``scene`` with the value at ``key`` replaced (a colour keeps its alpha); the model's checks apply."""
-    m = _KEY.match(key)
-    if not m:
-        raise SceneError(f"{key}: not a parameter key")
-    field = m["field"]
+def with_values(scene: Scene, values: dict[str, list[float] | float]) -> Scene:
+    """``scene`` with the values at their keys replaced (a colour keeps its alpha); the model's checks apply.
 
-    def replaced(obj):
-        old = getattr(obj, field)
-        new = (*value[:3], old[3]) if isinstance(old, tuple) else float(value)
-        return dataclasses.replace(obj, **{field: new})
+    Each light, material and the light model is replaced once with all its
+    new values, so that no check sees half of them (kc, kl, kq all 0 midway).
+    """
+    groups: dict[tuple, dict] = {}
+    for key, value in values.items():
+        m = _KEY.match(key)
+        if not m:
+            raise SceneError(f"{key}: not a parameter key")
+        where = ("model",) if m["model"] else (m["list"], int(m["index"]), m["side"])
+        groups.setdefault(where, {})[m["field"]] = value
 
-    if m["model"]:
-        return dataclasses.replace(scene, light_model=replaced(scene.light_model))
-    i = int(m["index"])
-    if m["list"] == "lights":
-        lights = list(scene.lights)
-        lights[i] = replaced(lights[i])
-        return dataclasses.replace(scene, lights=tuple(lights))
-    shapes = list(scene.shapes)
-    side = m["side"]
-    shapes[i] = dataclasses.replace(shapes[i], **{side: replaced(getattr(shapes[i], side))})
-    return dataclasses.replace(scene, shapes=tuple(shapes))
+    def replaced(obj, fields: dict):
+        new = {}
+        for field, value in fields.items():
+            old = getattr(obj, field)
+            new[field] = (*value[:3], old[3]) if isinstance(old, tuple) else float(value)
+        return dataclasses.replace(obj, **new)
+
+    lights, shapes, model = list(scene.lights), list(scene.shapes), scene.light_model
+    for where, fields in groups.items():
+        if where == ("model",):
+            model = replaced(model, fields)
+        elif where[0] == "lights":
+            lights[where[1]] = replaced(lights[where[1]], fields)
+        else:
+            shape = shapes[where[1]]
+            shapes[where[1]] = dataclasses.replace(shape, **{where[2]: replaced(getattr(shape, where[2]), fields)})
+    return dataclasses.replace(scene, lights=tuple(lights), shapes=tuple(shapes), light_model=model)

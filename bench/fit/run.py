@@ -78,6 +78,7 @@ class SceneFit:
             "evaluations": f.evaluations,
             "converged": f.converged,
             "message": f.message,
+            "gradient_cosine": f.cosine,
             "seconds": f.seconds,
             "seconds_per_iteration": f.seconds / max(f.iterations, 1),
         }

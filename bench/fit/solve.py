@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench.fit.objective import Objective
-from bench.fit.parameters import Parameter, with_value
+from bench.fit.parameters import Parameter, with_values
 from bench.limits import ATTENUATION_MIN
 from bench.scene.model import Scene
 
@@ -57,6 +57,7 @@ class FitResult:
     message: str
     seconds: float
     history: list[float] = field(default_factory=list)  # the loss at the start and at every accepted iterate
+    cosine: float = float("nan")  # at the end: the largest |cos| between the residuals and a Jacobian column
     scene: Scene | None = None  # the fitted scene
 
     def values(self) -> dict[str, dict]:
@@ -89,6 +90,12 @@ def scene_values(scene: Scene, parameters: Sequence[Parameter], fitted: Sequence
         if fitted_keys and not any(written):
             values[max(fitted_keys, key=raw.get)] = ATTENUATION_MIN
     return values
+
+
+def _cosine(r: np.ndarray, j: np.ndarray) -> float:
+    """The largest |cos| between the residuals and a column of the Jacobian: 0 at a minimum (MINPACK's gtol)."""
+    norms = np.sqrt(np.sum(j * j, axis=0)) * np.sqrt(max(float(r @ r), 1e-300))
+    return float(np.max(np.abs(j.T @ r) / np.maximum(norms, 1e-300))) if j.size else 0.0
 
 
 def split(parameters: Sequence[Parameter], x: np.ndarray) -> list[np.ndarray]:
@@ -162,8 +169,8 @@ def fit_parameters(
         r, j = jac(x)
         evaluations += 1
         # MINPACK's gtol: the residuals are orthogonal to every column of the Jacobian
-        norms = np.sqrt(np.sum(j * j, axis=0)) * np.sqrt(max(float(r @ r), 1e-300))
-        orthogonal = float(np.max(np.abs(j.T @ r) / np.maximum(norms, 1e-300))) <= GRADIENT_TOLERANCE
+        cosine = _cosine(r, j)
+        orthogonal = cosine <= GRADIENT_TOLERANCE
         if small_change or small_step or orthogonal:
             converged = True
             message = (
@@ -175,10 +182,9 @@ def fit_parameters(
             )
             break
     result_x = x
+    cosine = _cosine(r, j)
     fitted = split(params, result_x)
-    scene = objective.scene
-    for key, value in scene_values(scene, params, fitted).items():
-        scene = with_value(scene, key, value)
+    scene = with_values(objective.scene, scene_values(objective.scene, params, fitted))
     loss_final = float(np.mean(objective.scene_residuals(scene) ** 2))  # of the values as the scene file holds them
     return FitResult(
         parameters=list(params),
@@ -193,5 +199,6 @@ def fit_parameters(
         message=message,
         seconds=time.perf_counter() - started,
         history=history,
+        cosine=cosine,
         scene=scene,
     )

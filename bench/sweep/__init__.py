@@ -208,7 +208,6 @@ def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
             seconds=seconds,
             points_per_second=len(todo) / seconds if todo and seconds > 0 else None,
         )
-        store.prune(out, keys)
         text = store.sweep_document(header, entries)
         store.store_sweep(out, text, render_atlas(_plain(text), grid.figures))
     failed = [e for e in entries if e["status"] != "done"]

@@ -13,7 +13,9 @@ is not run again, and a change of settings runs it anew (a new key).  Each point
 rename as it finishes (sweep.json with it every few seconds, and as an interrupt stops the sweep), so
 an interrupted sweep keeps every finished point.
 Everything goes through ``bench.io.outdir``: markers, the manifest, staging folders, no foreign file
-replaced; point folders of earlier sweeps that the grid no longer has are removed at the end.
+replaced.  Point folders of earlier sweeps that the grid no longer has (other settings, a changed grid) stay:
+they are cache entries, and nothing the user did not ask to replace is deleted; sweep.json and the atlas
+list the grid's points only.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -97,26 +98,6 @@ def store_sweep(out: Path, sweep_text: str, atlas_html: str | None) -> None:
             write_text(stage.path / "index.html", atlas_html)
             names.append("index.html")
         stage.commit(names)
-
-
-def prune(out: Path, keep: Iterable[str]) -> list[str]:
-    """Remove point folders of earlier sweeps into ``out`` that are not in ``keep`` (keys); returns their names.
-
-    Only folders run-bench wrote and nobody changed since are removed (``outdir.check_replaceable``);
-    others stay.
-    """
-    keep_names = {folder(k) for k in keep}
-    removed = []
-    for path in sorted(Path(out).iterdir()):
-        if not _FOLDER.fullmatch(path.name) or path.name in keep_names or path.is_symlink() or not path.is_dir():
-            continue
-        try:
-            outdir.check_replaceable(out, [path.name])
-        except outdir.OutputError:
-            continue
-        shutil.rmtree(path)
-        removed.append(path.name)
-    return removed
 
 
 def sweep_document(header: Mapping[str, Any], points: list[dict[str, Any]]) -> str:
