@@ -14,10 +14,14 @@ passes (a solver that factorises the N x P Jacobian itself spends most of
 the fit there).  lambda falls by 3 after a step that lowers the loss and
 rises by 4 after one that does not; no u moves by more than ``MAX_STEP`` in
 one step (the linear model in u is only good that far: a parameter on its
-way to 0 would otherwise be flung to u = -inf, where nothing moves it).  The fit has converged when an accepted
-step lowers the loss by less than ``TOLERANCE`` of itself, moves u by less
-than ``TOLERANCE`` of its size, or when no step lowers it any more (lambda
-beyond 1e10: the loss is at its float32 floor).  Every accepted iterate's
+way to 0 would otherwise be flung to u = -inf, where nothing moves it).  The fit has converged when the residuals are
+orthogonal to every column of the Jacobian that can move the loss (cosine
+below ``GRADIENT_TOLERANCE``, rarely met in float32), when a near
+Gauss-Newton step lowers the loss by less than ``TOLERANCE`` of itself or
+moves u by less than ``TOLERANCE`` of its size, or when no step lowers it any
+more (lambda beyond 1e10: the loss is at its float32 floor) and the cosine is
+below ``STALLED_TOLERANCE``; otherwise it says it stalled.  A loss below
+``EXACT`` is float32 rounding: the images match, whatever the cosine.  Every accepted iterate's
 loss is kept (the loss curve).
 """
 
@@ -38,7 +42,10 @@ MAX_ITERATIONS = 200  # accepted steps
 TOLERANCE = 1e-10  # relative change of the loss and of u at which the fit has converged
 MAX_STEP = 2.0  # the largest change of any u in one step: a parameter far below its bound moves by e^2 at most
 U_LIMIT = 50.0  # |u| at most: v stays a number whose derivative the float64 chain rule still holds
+BOUND_U = 20.0  # |u| beyond which a parameter is at its bound: v within e^-20 (2e-9) of 0 or of hi, relative to hi
 GRADIENT_TOLERANCE = 1e-8  # largest cosine between the residuals and a column of the Jacobian at a minimum
+EXACT = 1e-12  # a loss this small is float32 rounding (relative errors of 1e-6): GL matches exactly
+STALLED_TOLERANCE = 1e-3  # ... when no step lowers the loss: float32 residuals leave cosines of about 1e-5
 
 
 @dataclass
@@ -58,15 +65,17 @@ class FitResult:
     seconds: float
     history: list[float] = field(default_factory=list)  # the loss at the start and at every accepted iterate
     cosine: float = float("nan")  # at the end: the largest |cos| between the residuals and a Jacobian column
+    moves_image: list[bool] = field(default_factory=list)  # per parameter: whether GL's image depends on it at all
     scene: Scene | None = None  # the fitted scene
 
     def values(self) -> dict[str, dict]:
         """Per parameter (as ``--params`` names it): its initial and fitted value as the scene file writes them."""
         out = {}
         written = scene_values(self.scene, self.parameters, self.fitted)
-        for p, u in zip(self.parameters, self.fitted):
+        for p, u, moves in zip(self.parameters, self.fitted, self.moves_image or [True] * len(self.parameters)):
             initial = list(p.configured) if p.is_colour else p.configured[0]
-            entry = {"initial": initial, "fitted": written[p.key], "kind": p.kind, "reason": p.reason}
+            entry = {"initial": initial, "fitted": written[p.key], "kind": p.kind, "reason": p.reason,
+                     "moves_image": moves}  # fmt: skip
             if p.kind == "scale":
                 entry["scale"] = float(p.kernel_values(u)[0])
             out[p.name] = entry
@@ -92,10 +101,21 @@ def scene_values(scene: Scene, parameters: Sequence[Parameter], fitted: Sequence
     return values
 
 
-def _cosine(r: np.ndarray, j: np.ndarray) -> float:
-    """The largest |cos| between the residuals and a column of the Jacobian: 0 at a minimum (MINPACK's gtol)."""
-    norms = np.sqrt(np.sum(j * j, axis=0)) * np.sqrt(max(float(r @ r), 1e-300))
-    return float(np.max(np.abs(j.T @ r) / np.maximum(norms, 1e-300))) if j.size else 0.0
+def _cosine(r: np.ndarray, j: np.ndarray, x: np.ndarray) -> float:
+    """The largest |cos| between the residuals and a column of the Jacobian: 0 at a minimum (MINPACK's gtol).
+
+    Columns that cannot move the loss do not count: a parameter that does not
+    change the image (a column of zeros, or of float noise 1e-9 below the
+    largest), and one held at its bound (within e^-20 of it in v/hi) by a
+    gradient that pushes it further out.
+    """
+    if not j.size:
+        return 0.0
+    column = np.sqrt(np.sum(j * j, axis=0))
+    cos = (j.T @ r) / np.maximum(column * np.sqrt(max(float(r @ r), 1e-300)), 1e-300)  # > 0: falls as u decreases
+    inert = column <= 1e-9 * float(np.max(column))
+    held = ((x <= -BOUND_U) & (cos > 0)) | ((x >= BOUND_U) & (cos < 0))
+    return float(np.max(np.abs(np.where(inert | held, 0.0, cos))))
 
 
 def split(parameters: Sequence[Parameter], x: np.ndarray) -> list[np.ndarray]:
@@ -159,7 +179,10 @@ def fit_parameters(
             if lam > 1e10:
                 break
         if lam > 1e10:
-            converged, message = True, "no step lowers the loss: at its float32 floor"
+            stalled = 0.0 if cost <= EXACT * r.size else _cosine(r, j, x)
+            converged = stalled <= STALLED_TOLERANCE
+            message = (f"no step lowers the loss: at its float32 floor (gradient cosine {stalled:.1e})" if converged
+                       else f"no step lowers the loss, but the gradient cosine is {stalled:.1e}: stalled")  # fmt: skip
             break
         gauss_newton = lam < 1.0  # the step is close to the Gauss-Newton step: its size says how far the minimum is
         small_change = gauss_newton and cost - cost_new <= TOLERANCE * cost
@@ -168,13 +191,16 @@ def fit_parameters(
         iterations += 1
         r, j = jac(x)
         evaluations += 1
-        # MINPACK's gtol: the residuals are orthogonal to every column of the Jacobian
-        cosine = _cosine(r, j)
+        # MINPACK's gtol: the residuals are orthogonal to every column of the Jacobian (to float32's resolution)
+        cosine = _cosine(r, j, x)
+        exact = cost <= EXACT * r.size
         orthogonal = cosine <= GRADIENT_TOLERANCE
-        if small_change or small_step or orthogonal:
+        if small_change or small_step or orthogonal or exact:
             converged = True
             message = (
-                "the residuals are orthogonal to the Jacobian"
+                "GL matches to float32 rounding (loss below 1e-12)"
+                if exact
+                else "the residuals are orthogonal to the Jacobian"
                 if orthogonal
                 else "the loss changes by less than 1e-10 of itself"
                 if small_change
@@ -182,7 +208,8 @@ def fit_parameters(
             )
             break
     result_x = x
-    cosine = _cosine(r, j)
+    cosine = _cosine(r, j, x)
+    moves = [bool(np.any(column)) for column in split(params, np.any(j != 0, axis=0))]
     fitted = split(params, result_x)
     scene = with_values(objective.scene, scene_values(objective.scene, params, fitted))
     loss_final = float(np.mean(objective.scene_residuals(scene) ** 2))  # of the values as the scene file holds them
@@ -200,5 +227,6 @@ def fit_parameters(
         seconds=time.perf_counter() - started,
         history=history,
         cosine=cosine,
+        moves_image=moves,
         scene=scene,
     )
