@@ -144,6 +144,9 @@ def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> 
             write_text(stage.path / "index.html", page_html(result, calls))
             stage.commit(list(OUTPUTS))
     doc = result.document()
+    for name, entry in doc["parameters"].items():
+        if not entry["moves_image"]:
+            say(f"{path.stem}: {name}: GL's image does not depend on it here; it was left as it was")
     loss = doc["loss"]
     say(
         f"{path.stem}: loss {loss['initial']:.4g} as configured, {loss['calibrated']:.4g} calibrated, "

@@ -105,7 +105,9 @@ def page_html(result: SceneFit, gl_calls: str) -> str:
     errors = [_figure(maps[k], f"GL {k} − physical", size, bar_html) for k in ("configured", "calibrated", "fitted")]
     rows = "".join(
         f"<tr><td><code>{html.escape(name)}</code></td><td>{html.escape(p['kind'])}</td>"
-        f"<td>{_value(p['initial'])}</td><td>{_value(p['fitted'])}</td><td>{html.escape(p['reason'])}</td></tr>"
+        f"<td>{_value(p['initial'])}</td><td>{_value(p['fitted'])}</td><td>{html.escape(p['reason'])}"
+        + ("" if p.get("moves_image", True) else " (GL's image does not depend on it here: left as it was)")
+        + "</td></tr>"
         for name, p in doc["parameters"].items()
     )
     bias = doc["bias_percent"]
