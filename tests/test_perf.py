@@ -179,3 +179,30 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     svg = (tmp_path / "perf.svg").read_text()
     assert svg.startswith("<svg") and "<polyline" in svg
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary leftovers
+
+
+def test_roofline_is_the_larger_of_memory_and_arithmetic_time():
+    from bench.perf.bound import BYTES_PER_VERTEX, roofline
+
+    roof = roofline(flops_per_vl=40.0, lights=8, bandwidth_gb_s=20.0, fma_gflops=80.0)
+    bytes_per_vl = (BYTES_PER_VERTEX["in"] + BYTES_PER_VERTEX["out"]) / 8  # 84 bytes per vertex over 8 lights
+    assert roof["bytes_per_vertex_light"] == pytest.approx(10.5) == pytest.approx(bytes_per_vl)
+    assert roof["memory_ns"] == pytest.approx(10.5 / 20.0)  # bytes / (GB/s) = ns
+    assert roof["arithmetic_ns"] == pytest.approx(40.0 / 80.0)
+    assert roof["bound"] == "memory" and roof["bound_mvl_per_s"] == pytest.approx(1e3 / 0.525)
+    assert roofline(400.0, 8, 20.0, 80.0)["bound"] == "arithmetic"
+
+
+def test_zero_copy_path_computes_what_the_numpy_contract_does():
+    """light_terms on Dr.Jit arrays, its terms left on the device, equals light_vertices bit for bit."""
+    import drjit as dr
+
+    from bench.gl import TERMS
+    from bench.perf.bound import zero_copy_calls
+    from bench.perf.workloads import workload
+
+    contract, zero_copy = zero_copy_calls(workload(2_000, 8, seed=3).args)
+    want, got = contract(), zero_copy()
+    for term in TERMS:
+        planar = np.stack([np.asarray(dr.detach(got[term][k])) for k in range(3)], axis=1)
+        assert np.array_equal(planar, want[term]), term

@@ -36,6 +36,7 @@ import numpy as np
 
 from bench.perf.analysis import analyse, targets
 from bench.perf.baseline import CHECK_TOL, compare, numpy_light_vertices, unambiguous
+from bench.perf.bound import measure_bound
 from bench.perf.config import Config
 from bench.perf.machine import CpuShare, machine_info
 from bench.perf.measure import (
@@ -95,6 +96,7 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
         "flops": {str(k): v for k, v in flops.items()},
         "analysis": analyse(records, flops, machine, cfg),
     }
+    report["kernel_bound"] = measure_bound(cfg, flops, progress)
     report["image"] = measure_image(cfg, progress)
     progress("JIT start-up in new processes")
     report["cold_start"] = measure_cold_start(cfg)

@@ -113,6 +113,14 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
             f">= {goal:g}x",
             None if v is None else v >= goal,
         )
+    if b := report.get("kernel_bound"):
+        v = b["numpy_over_zero_copy"]["median"]
+        add(f"Dr.Jit zero-copy / numpy ({b['n']:.0e} vertices, {b['lights']} lights)", v, ">= 50x", v >= 50.0)
+        if roof := b.get("roofline"):
+            v = roof["zero_copy_fraction_of_bound"]
+            add(f"zero-copy kernel / its roofline bound ({roof['bound']}-bound)", v, "(the bound)", None)
+            v = roof["largest_over_numpy"]
+            add("largest Dr.Jit / numpy the bound allows", v, ">= 50x possible", v >= 50.0)
     big = [p for p in ana["peak"] if p["n"] >= min(cfg.headline_size, max(cfg.sizes)) and p["lights"] == lights]
     v = min((p["fraction"] for p in big), default=None)
     add(

@@ -134,6 +134,29 @@ def _kernel_lines(report: dict[str, Any]) -> list[str]:
             f"a = {lf['ns_per_vertex']:.2f} ns/vertex, b = {lf['ns_per_vertex_light']:.3f} ns/vertex-light, "
             f"worst residual {100 * lf['max_rel_residual']:.1f} %"
         )
+    return lines + _bound_lines(report.get("kernel_bound"))
+
+
+def _bound_lines(b: dict[str, Any] | None) -> list[str]:
+    """The measured bandwidth and FMA rate, the kernel's roofline, and the zero-copy path against NumPy."""
+    if not b:
+        return []
+    lines = [
+        f"Measured: memory bandwidth {b['bandwidth']['gb_per_s']:.1f} GB/s (triad), FMA rate "
+        f"{b['fma']['gflops']:.1f} GFLOP/s (independent chains, fastest call)",
+        f"Kernel, {b['n']:.0e} vertices x {b['lights']} lights: NumPy contract {b['numpy_contract']['mvl_per_s']:.0f}, "
+        f"zero-copy (Dr.Jit arrays in and out) {b['zero_copy']['mvl_per_s']:.0f} M vertex-lights/s; zero-copy / "
+        f"contract {_stats(b['zero_copy_over_contract'])}; NumPy / zero-copy {_stats(b['numpy_over_zero_copy'])}, "
+        f"NumPy / contract {_stats(b['numpy_over_contract'])}",
+    ]
+    if roof := b.get("roofline"):
+        lines.append(
+            f"Roofline at {roof['lights']} lights: {roof['bytes_per_vertex_light']:.1f} B and "
+            f"{roof['flops_per_vertex_light']:.1f} flops per vertex-light: memory {roof['memory_ns']:.2f} ns, "
+            f"arithmetic {roof['arithmetic_ns']:.2f} ns, {roof['bound']}-bound at {roof['bound_mvl_per_s']:.0f} M "
+            f"vertex-lights/s; reached: zero-copy {100 * roof['zero_copy_fraction_of_bound']:.0f} %, contract "
+            f"{100 * roof['contract_fraction_of_bound']:.0f} %"
+        )
     return lines
 
 
