@@ -164,26 +164,85 @@ def test_the_noise_corrected_mse_is_unbiased_and_its_error_is_right():
     assert raw == pytest.approx(true + 0.1**2, rel=0.02)
 
 
-def test_four_flip_replicas_estimate_flips_noise_as_the_module_states():
-    """FLIP's standard error from FLIP_REPLICAS = 4 replicas has a relative error of 1/sqrt(2 x 3) = 41 % and
-    a mean of c4(4) = 0.921 times the true spread.  Averaged over 8 seeds the relative error is 41 % / sqrt(8) =
-    15 %: the average must be 0.921 +- 3 x 15 % of the spread measured with 32 replicas (itself within 13 %)."""
-    from bench.compare.metrics import FLIP_REPLICAS
+def _flip_scene(n: int = 128):
+    """A reference with edges and gradients, GL 20 % brighter, 5 % noise, a disc of a mask."""
+    yy, xx = np.mgrid[0:n, 0:n] / n
+    checks = 1 + 0.5 * (np.sin(40 * xx) * np.sin(30 * yy) > 0)
+    ref = np.stack([0.3 + 0.4 * xx, 0.2 + 0.5 * yy, 0.4 + 0.1 * xx * yy], axis=-1) * checks[..., None]
+    return ref * 1.2 + 0.03, ref, 0.05 * ref, (xx - 0.5) ** 2 + (yy - 0.5) ** 2 < 0.2
 
-    assert FLIP_REPLICAS == 4
+
+def test_flip_is_local_and_the_cropped_map_is_the_whole_images():
+    """What flip_stderr and the cropping rest on: a FLIP value depends on the inputs within FLIP_RADIUS pixels
+    (a one-pixel change moves no value farther away), so the map over the mask's box grown by FLIP_RADIUS is,
+    on the mask, the whole image's map bit for bit."""
+    from bench.compare.metrics import FLIP_RADIUS
+
+    gl, ref, _, _ = _flip_scene(96)
+    base = flip_map(gl, ref)
+    bumped = ref.copy()
+    bumped[48, 40] += 0.5
+    rows, cols = np.nonzero(flip_map(gl, bumped, scale=None) != base)
+    assert rows.size and max(np.abs(rows - 48).max(), np.abs(cols - 40).max()) == FLIP_RADIUS
+    mask = np.zeros((96, 96), dtype=bool)
+    mask[30:61, 20:51] = True
+    cropped = flip_map(gl, ref, mask)
+    assert np.array_equal(cropped[mask], base[mask])
+    assert not cropped[:5].any()  # outside the grown box nothing is evaluated
+
+
+def test_the_local_variance_estimate_is_unbiased_for_any_local_map():
+    """flip_stderr on a cheap local map of radius FLIP_RADIUS (a box filter of the squared noise): over 400 pairs
+    its variance estimate averages to the spread of the mean measured over 4000 draws, within 3 standard errors
+    of both (about 3 % and 2 %)."""
+    from bench.compare.metrics import FLIP_RADIUS, flip_stderr
+
+    rng = np.random.default_rng(5)
+    n, k = 96, 2 * FLIP_RADIUS + 1
+    mask = np.zeros((n, n), dtype=bool)
+    mask[10:80, 5:90] = True
+    amplitude = np.linspace(0.2, 2.0, n)[None, :] * np.ones((n, 1))  # inhomogeneous noise
+
+    def local_map(z):
+        from scipy.ndimage import uniform_filter
+
+        return uniform_filter((amplitude * z) ** 2, size=k, mode="constant")
+
+    means = np.array([local_map(rng.standard_normal((n, n)))[mask].mean() for _ in range(4000)])
+    truth = means.var(ddof=1)
+    estimates = np.array([flip_stderr([(local_map(rng.standard_normal((n, n))),
+                                        local_map(rng.standard_normal((n, n))))], mask) ** 2
+                          for _ in range(400)])  # fmt: skip
+    sigma = math.hypot(estimates.std(ddof=1) / math.sqrt(len(estimates)) / truth, math.sqrt(2 / (len(means) - 1)))
+    assert estimates.mean() / truth == pytest.approx(1.0, abs=3 * sigma), (estimates.mean(), truth, sigma)
+
+
+def test_flips_standard_error_agrees_with_the_full_bootstrap():
+    """FLIP's standard error from one pair of replicas (flip_stderr) against the spread of the mean FLIP over 48
+    full replicas (the parametric bootstrap it stands for, relative error 1/sqrt(2 x 47) = 10 %).  On this 128^2
+    image one pair's estimate is uncertain by 30 %, as the module states: the 24 disjoint pairs of those replicas
+    must show that spread (within 3 x the 15 % error of a 24-draw spread) and average to the truth within 3
+    standard errors; compare_term's own estimate must lie within 3 x 30 % of it."""
+    from bench.compare.metrics import FLIP_REPLICAS, _reference_scale, flip_stderr
+
+    assert FLIP_REPLICAS == 2
+    gl, ref, se, mask = _flip_scene()
     rng = np.random.default_rng(11)
-    h = w = 40
-    yy, xx = np.mgrid[0:h, 0:w] / h
-    ref = np.stack([0.3 + 0.4 * xx, 0.2 + 0.5 * yy, 0.4 + 0.1 * xx * yy], axis=-1)
-    gl = ref * 1.2 + 0.03
-    se = np.full_like(ref, 0.02)
-    mask = np.ones((h, w), dtype=bool)
-    estimates = [compare_term(gl, Estimate(ref, se), mask, seed).metrics["flip_mean"]["stderr"] for seed in range(8)]
-    values = [float(flip_map(gl.astype(np.float32), np.clip(ref + se * rng.standard_normal(ref.shape), 0, None)
-                             .astype(np.float32)).mean()) for _ in range(32)]  # fmt: skip
-    truth = float(np.std(values, ddof=1))
-    ratio = float(np.mean(estimates)) / truth
-    assert 0.921 - 3 * 0.15 - 0.13 <= ratio <= 0.921 + 3 * 0.15 + 0.13, (ratio, estimates, truth)
+    scale = _reference_scale(ref.astype(np.float32))
+    maps = []
+    for _ in range(48):
+        full = ref.copy()
+        full[mask] = (ref + se * rng.standard_normal(ref.shape))[mask]
+        maps.append(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32), mask, scale))
+    truth = float(np.std([m[mask].mean() for m in maps], ddof=1))
+    estimates = np.array([flip_stderr([(maps[2 * i], maps[2 * i + 1])], mask) for i in range(24)])
+    stated = 0.30
+    spread = estimates.std(ddof=1) / estimates.mean()
+    assert abs(spread - stated) <= 3 * stated / math.sqrt(2 * 23), (spread, stated)
+    sigma = math.hypot(stated / math.sqrt(len(estimates)), 1 / math.sqrt(2 * 47))
+    assert estimates.mean() / truth == pytest.approx(1.0, abs=3 * sigma), (estimates.mean(), truth)
+    own = compare_term(gl, Estimate(ref, se), mask, seed=3).metrics["flip_mean"]["stderr"]
+    assert own / truth == pytest.approx(1.0, abs=3 * stated), (own, truth)
 
 
 def test_a_term_black_on_both_sides_costs_no_flip():

@@ -22,13 +22,20 @@ Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
 error s.  Each metric's standard error is the spread of the metric over
 ``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
 bootstrap); deterministic references (s = 0) give 0.  FLIP, which costs five
-LDR-FLIP evaluations of the whole image per call, takes the first
-``FLIP_REPLICAS`` (4) of them: its standard error is then itself uncertain by
-1/sqrt(2 (4 - 1)) = 41 % (a spread of n normal draws has relative error
-1/sqrt(2 (n - 1))), which is enough to say whether FLIP's noise matters next
-to its value; a term that is zero on both sides has FLIP 0 without an
-evaluation.  CIEDE2000's replicas keep the reference's normalisation scale
-and give its mean and 95th percentile from one colour difference each.  Squared-error metrics
+LDR-FLIP evaluations per call, is evaluated only over the mask's bounding box
+grown by ``FLIP_RADIUS`` (10 pixels, the farthest a FLIP value looks at
+67 ppd: on the mask the values are the whole image's, bit for bit), and its
+standard error comes from one pair of replicas (``FLIP_REPLICAS`` = 2, the
+first two): as FLIP is local and the noise independent between pixels, the
+pixel-wise differences of the two maps give an unbiased estimate of the
+variance of the mean from every neighbourhood of the image
+(``flip_stderr``).  Its relative error falls as the mask grows: 16 % for
+teapot-gold's total at 512^2 (against 24 full replicas), 30 % on a 128^2
+test image; the spread of four whole replicas would be uncertain by 41 % at
+any size.  A term that is zero on both sides has FLIP and CIEDE2000 0
+without an evaluation.  CIEDE2000's and FLIP's replicas keep the reference's
+normalisation scale (its own noise, 0.02 % for teapot-gold, is left out),
+and CIEDE2000's give its mean and 95th percentile from one colour difference each.  Squared-error metrics
 are biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2):
 ``rmse`` carries its noise floor sqrt(mean s^2) alongside, and
 ``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected``
@@ -61,7 +68,7 @@ from bench.limits import check_seed
 from bench.terms import Estimate
 
 REPLICAS = 16
-FLIP_REPLICAS = 4  # FLIP's standard error from 4 replicas is itself uncertain by 1/sqrt(2 x 3) = 41 %
+FLIP_REPLICAS = 2  # one pair of replicas: FLIP's standard error from their local differences (flip_stderr)
 FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}
 CONVENTIONS = {
     "test": "GL (bench.gl); reference: path traced (bench.physical)",
@@ -73,11 +80,13 @@ CONVENTIONS = {
     "psnr": "10 log10(1 / MSE) after exposure 0 and clamping to [0, 1]",
     "colour_normalisation": "both images / the reference's 99th-percentile luminance (Rec. 709 Y), clipped >= 0",
     "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65), colour.delta_E method 'CIE 2000'; mean and 95th percentile",
-    "flip": "HDR-FLIP (flip-evaluator) on the normalised images; " + repr(FLIP_PARAMETERS),
+    "flip": "HDR-FLIP (flip-evaluator) on the normalised images (over the mask's bounding box grown by 10 pixels, "
+    "the same values on the mask); " + repr(FLIP_PARAMETERS),
     "mse_noise_corrected": "mean ((t - r)^2 - s^2), s the reference's per-pixel standard error",
     "relmse_noise_corrected": "mean ((t - r)^2 - s^2) / (r^2 + 0.01)",
-    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1) ({FLIP_REPLICAS} for FLIP, "
-    "whose standard error is uncertain by 41 %; CIEDE2000 replicas keep the reference's scale); "
+    "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1); CIEDE2000 and FLIP "
+    "replicas keep the reference's scale; FLIP: one pair of replicas, the variance of the mean from their "
+    "pixel-wise differences within 2 x 10 pixels (FLIP's reach), unbiased (16 % relative error at 512^2); "
     "noise-corrected MSEs: delta method",
     "significance": "per-pixel z-test, Sidak-corrected at alpha 0.01 (>= 99.75 % must pass) and image-mean z-test",
     "rounding_allowance": "1e-5 relative + 1e-7 absolute added to the standard error",
@@ -128,16 +137,27 @@ def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(t, 0, None) / scale, np.clip(r, 0, None) / scale
 
 
-def _delta_e(tn: np.ndarray, rn: np.ndarray) -> np.ndarray:
-    """Per-pixel CIEDE2000 of two already normalised linear sRGB images."""
+def _colour():
     with warnings.catch_warnings():  # colour-science warns about optional plotting packages
         warnings.simplefilter("ignore")
         import colour
+    return colour
 
-    white = colour.RGB_COLOURSPACES["sRGB"].whitepoint
-    lab_t = colour.XYZ_to_Lab(colour.RGB_to_XYZ(tn, "sRGB"), white)
-    lab_r = colour.XYZ_to_Lab(colour.RGB_to_XYZ(rn, "sRGB"), white)
-    return np.asarray(colour.delta_E(lab_t, lab_r, method="CIE 2000"), dtype=np.float64)
+
+def _lab(rgb: np.ndarray) -> np.ndarray:
+    """CIE Lab (D65) of normalised linear sRGB colours (N, 3): colour-science's sRGB matrix and XYZ_to_Lab."""
+    colour = _colour()
+    srgb = colour.RGB_COLOURSPACES["sRGB"]
+    return colour.XYZ_to_Lab(rgb @ srgb.matrix_RGB_to_XYZ.T, srgb.whitepoint)  # = colour.RGB_to_XYZ(rgb, "sRGB")
+
+
+def _delta_e_lab(lab_t: np.ndarray, lab_r: np.ndarray) -> np.ndarray:
+    return np.asarray(_colour().delta_E(lab_t, lab_r, method="CIE 2000"), dtype=np.float64)
+
+
+def _delta_e(tn: np.ndarray, rn: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 of two already normalised linear sRGB images."""
+    return _delta_e_lab(_lab(tn), _lab(rn))
 
 
 def ciede2000(t: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -153,18 +173,85 @@ def ciede2000_p95(t: np.ndarray, r: np.ndarray) -> float:
     return float(np.percentile(ciede2000(t, r), 95)) if len(t) else math.nan
 
 
-def flip_map(test: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """HDR-FLIP error map (H, W) of two (H, W, 3) images, normalised like ``ciede2000``."""
+FLIP_RADIUS = 10  # pixels: at FLIP_PARAMETERS' 67 ppd a FLIP value depends on the inputs within 10 pixels (tested)
+
+
+def _flip_normalised(test: np.ndarray, reference: np.ndarray, scale: float | None = None) -> np.ndarray:
+    """HDR-FLIP error map (H, W) of two (H, W, 3) images divided by ``scale`` (default: ``_normalised``'s)."""
     import flip_evaluator as flip
 
     shape = reference.shape
-    t, r = _normalised(test.reshape(-1, 3), reference.reshape(-1, 3))
+    if scale is None:
+        t, r = _normalised(test.reshape(-1, 3), reference.reshape(-1, 3))
+    else:
+        t, r = np.clip(test, 0, None) / scale, np.clip(reference, 0, None) / scale
     t = np.ascontiguousarray(t.reshape(shape), dtype=np.float32)
     r = np.ascontiguousarray(r.reshape(shape), dtype=np.float32)
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
         raise ValueError("flip_map: images must be finite")  # flip-evaluator would exit the process
     error, _, _ = flip.evaluate(r, t, "HDR", applyMagma=False, computeMeanError=False, parameters=dict(FLIP_PARAMETERS))
     return np.asarray(error, dtype=np.float32).reshape(shape[:2])
+
+
+def _reference_scale(reference: np.ndarray) -> float:
+    """``_normalised``'s divisor: the reference's 99th-percentile luminance (1 where that is 0)."""
+    y = np.clip(reference.reshape(-1, 3), 0, None) @ _LUMA
+    scale = float(np.percentile(y, 99)) if y.size else 0.0
+    return scale if scale > 0 else 1.0
+
+
+def _crop(mask: np.ndarray) -> tuple[slice, slice]:
+    """The bounding box of ``mask`` grown by ``FLIP_RADIUS``: FLIP inside it sees every pixel it depends on."""
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    h, w = mask.shape
+    return (slice(max(rows[0] - FLIP_RADIUS, 0), min(rows[-1] + FLIP_RADIUS + 1, h)),
+            slice(max(cols[0] - FLIP_RADIUS, 0), min(cols[-1] + FLIP_RADIUS + 1, w)))  # fmt: skip
+
+
+def flip_map(
+    test: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None, scale: float | None = None
+) -> np.ndarray:
+    """HDR-FLIP error map (H, W) of two (H, W, 3) images, normalised like ``ciede2000``.
+
+    With ``mask`` only the mask's bounding box grown by ``FLIP_RADIUS`` is
+    evaluated (the values on the mask are those of the whole image's map,
+    bit for bit; the map is 0 outside the box).  ``scale`` replaces the
+    reference's own normalisation (the replicas keep the reference's).
+    """
+    scale = _reference_scale(reference) if scale is None else scale
+    if mask is None or mask.all():
+        return _flip_normalised(test, reference, scale)
+    out = np.zeros(reference.shape[:2], dtype=np.float32)
+    if mask.any():
+        box = _crop(mask)
+        out[box] = _flip_normalised(test[box], reference[box], scale)
+    return out
+
+
+def flip_stderr(pairs: list[tuple[np.ndarray, np.ndarray]], mask: np.ndarray) -> float:
+    """Standard error of the mean FLIP over ``mask`` from pairs of FLIP maps of independent replicas.
+
+    A FLIP value depends on the inputs within ``FLIP_RADIUS`` = R pixels, and
+    the reference's noise is independent from pixel to pixel, so values more
+    than 2R apart (in x or y) are independent.  For two replicas' maps the
+    differences d = f1 - f2 have E d_i d_j = 2 Cov(f_i, f_j); so
+    V = sum_i d_i sum_{|j - i| <= 2R} d_j / (2 N^2), over the N pixels of the
+    mask, is an unbiased estimate of the variance of the mean, and one that
+    averages over the whole image instead of over a few replicas.  Pairs
+    are averaged; the result is sqrt(max(V, 0)).
+    """
+    n = int(mask.sum())
+    if n == 0 or not pairs:
+        return math.nan
+    w = 2 * FLIP_RADIUS
+    total = 0.0
+    for a, b in pairs:
+        d = np.where(mask, a.astype(np.float64) - b.astype(np.float64), 0.0)
+        c = np.pad(d, ((w + 1, w), (w + 1, w))).cumsum(axis=0).cumsum(axis=1)  # box sums of side 2w + 1
+        box = c[2 * w + 1:, 2 * w + 1:] - c[:-2 * w - 1, 2 * w + 1:] - c[2 * w + 1:, :-2 * w - 1] \
+            + c[:-2 * w - 1, :-2 * w - 1]  # fmt: skip
+        total += float(np.sum(d * box))
+    return math.sqrt(max(total / len(pairs) / (2.0 * n * n), 0.0))
 
 
 PIXEL_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
@@ -235,8 +322,10 @@ def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> 
     scale = float(np.percentile(y, 99))
     scale = scale if scale > 0 else 1.0
 
+    lab_t = _lab(np.clip(t, 0, None) / scale)  # once for the value and every replica
+
     def both(reference: np.ndarray) -> tuple[float, float]:
-        de = _delta_e(np.clip(t, 0, None) / scale, np.clip(reference, 0, None) / scale)
+        de = _delta_e_lab(lab_t, _lab(np.clip(reference, 0, None) / scale))
         return float(np.mean(de)), float(np.percentile(de, 95))
 
     values = both(r)
@@ -264,23 +353,27 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
         value = fn(t, r) if len(t) else math.nan
         spread = float(np.std([fn(t, rr) for rr in replicas], ddof=1)) if replicas else 0.0
         metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
-    metrics.update(_ciede_metrics(t, r, replicas))
+    black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: CIEDE2000 and FLIP are 0
+    if black and len(t):
+        metrics.update({name: {"value": 0.0, "stderr": 0.0} for name in CIEDE_METRICS})
+    else:
+        metrics.update(_ciede_metrics(t, r, replicas))
     metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
     metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON))
-    black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: FLIP is 0, nothing to evaluate
     if flip and not black:
-        fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32))
+        fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32), mask)
     else:
         fmap = np.zeros(mask.shape)
     flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
     flip_spread = math.nan if not flip else 0.0
     if replicas and flip and not black:
-        vals = []
+        scale = _reference_scale(np.clip(ref, 0, None).astype(np.float32))  # the replicas keep the reference's
+        maps = []
         for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
             full = ref.copy()
             full[mask] = rr
-            vals.append(float(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32))[mask].mean()))
-        flip_spread = float(np.std(vals, ddof=1))
+            maps.append(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32), mask, scale))
+        flip_spread = flip_stderr([(maps[0], maps[1])], mask)
     metrics["flip_mean"] = {"value": _json_number(flip_value), "stderr": _json_number(flip_spread)}
     metrics["rmse_noise_floor"] = _json_number(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
     metrics["per_channel"] = {
