@@ -245,6 +245,34 @@ def test_flips_standard_error_agrees_with_the_full_bootstrap():
     assert own / truth == pytest.approx(1.0, abs=3 * stated), (own, truth)
 
 
+def test_ciede2000s_standard_errors_agree_with_the_full_bootstrap():
+    """CIEDE2000's mean and 95th percentile standard errors from one pair of replicas (ciede_stderrs: pixels are
+    independent; Bahadur's delta method for the percentile) against their spread over 200 full replicas (relative
+    error 1/sqrt(2 x 199) = 5 %), the estimates averaged over 4 seeds (one pair uncertain by about 1 % for the
+    mean, 4 % for the percentile, on this 128^2 image): within 3 combined standard errors."""
+    from bench.compare.metrics import _LUMA, CIEDE_REPLICAS, _delta_e_lab, _lab
+
+    assert CIEDE_REPLICAS == 2
+    n = 128
+    yy, xx = np.mgrid[0:n, 0:n] / n
+    ref = np.stack([0.1 + 0.8 * xx, 0.05 + 0.6 * yy, 0.3 + 0.2 * np.sin(9 * xx * yy)], axis=-1)
+    gl = ref * [1.3, 1.0, 0.8] + 0.02
+    se = 0.05 * ref + 0.005
+    mask = np.ones((n, n), dtype=bool)
+    out = [compare_term(gl, Estimate(ref, se), mask, seed, flip=False).metrics for seed in range(4)]
+    scale = float(np.percentile(ref.reshape(-1, 3) @ _LUMA, 99))
+    lab_t = _lab(gl.reshape(-1, 3) / scale)
+    rng = np.random.default_rng(8)
+    draws = [_delta_e_lab(lab_t, _lab(np.clip(ref + se * rng.standard_normal(ref.shape), 0, None).reshape(-1, 3)
+                                      / scale)) for _ in range(200)]  # fmt: skip
+    truth = {"ciede2000_mean": np.std([d.mean() for d in draws], ddof=1),
+             "ciede2000_p95": np.std([np.percentile(d, 95) for d in draws], ddof=1)}  # fmt: skip
+    for name, own_error in (("ciede2000_mean", 0.01), ("ciede2000_p95", 0.04)):
+        estimate = np.mean([m[name]["stderr"] for m in out])
+        sigma = math.hypot(1 / math.sqrt(2 * 199), own_error / 2)
+        assert estimate / truth[name] == pytest.approx(1.0, abs=3 * sigma), (name, estimate, truth[name])
+
+
 def test_a_term_black_on_both_sides_costs_no_flip():
     black = np.zeros((8, 8, 3))
     out = compare_term(black, Estimate(black, black), np.ones((8, 8), dtype=bool))

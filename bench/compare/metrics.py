@@ -19,9 +19,9 @@ Conventions (all written into ``results.json`` by ``CONVENTIONS``):
   images), ACES tone mapper, 67 pixels per degree.
 
 Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
-error s.  Each metric's standard error is the spread of the metric over
+error s.  Each pixel metric's standard error is the spread of the metric over
 ``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
-bootstrap); deterministic references (s = 0) give 0.  FLIP, which costs five
+bootstrap; FLIP and CIEDE2000 below); deterministic references (s = 0) give 0.  FLIP, which costs five
 LDR-FLIP evaluations per call, is evaluated only over the mask's bounding box
 grown by ``FLIP_RADIUS`` (10 pixels, the farthest a FLIP value looks at
 67 ppd: on the mask the values are the whole image's, bit for bit), and its
@@ -34,8 +34,14 @@ teapot-gold's total at 512^2 (against 24 full replicas), 30 % on a 128^2
 test image; the spread of four whole replicas would be uncertain by 41 % at
 any size.  A term that is zero on both sides has FLIP and CIEDE2000 0
 without an evaluation.  CIEDE2000's and FLIP's replicas keep the reference's
-normalisation scale (its own noise, 0.02 % for teapot-gold, is left out),
-and CIEDE2000's give its mean and 95th percentile from one colour difference each.  Squared-error metrics
+normalisation scale (its own noise, 0.02 % for teapot-gold, is left out).
+CIEDE2000 too takes one pair (``CIEDE_REPLICAS`` = 2, ``ciede_stderrs``): a
+pixel's colour difference depends on its own noise only, so the pixel-wise
+differences of the pair give the variance of the mean without bias (itself uncertain by
+about 1 % at 128^2); the 95th percentile's is Bahadur's delta method (the
+variance of the fraction of pixels below it, the same way, over the squared
+density of the differences there), found within 10 % of the spread of 192
+full replicas for teapot-gold at 512^2 (within that spread's own 5 %).  Squared-error metrics
 are biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2):
 ``rmse`` carries its noise floor sqrt(mean s^2) alongside, and
 ``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected``
@@ -87,6 +93,8 @@ CONVENTIONS = {
     "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1); CIEDE2000 and FLIP "
     "replicas keep the reference's scale; FLIP: one pair of replicas, the variance of the mean from their "
     "pixel-wise differences within 2 x 10 pixels (FLIP's reach), unbiased (16 % relative error at 512^2); "
+    "CIEDE2000: one pair of replicas, the mean's variance from their pixel-wise differences (pixels are "
+    "independent), the 95th percentile's by Bahadur's delta method; "
     "noise-corrected MSEs: delta method",
     "significance": "per-pixel z-test, Sidak-corrected at alpha 0.01 (>= 99.75 % must pass) and image-mean z-test",
     "rounding_allowance": "1e-5 relative + 1e-7 absolute added to the standard error",
@@ -307,10 +315,34 @@ def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.
 
 
 CIEDE_METRICS = ("ciede2000_mean", "ciede2000_p95")
+CIEDE_REPLICAS = 2  # one pair of replicas: pixels are independent (module docstring)
+
+
+def ciede_stderrs(de: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Standard errors of the mean and the 95th percentile of per-pixel colour differences ``de`` from two
+    independent replicas' colour differences ``a`` and ``b`` (module docstring).
+
+    Mean: sum (a - b)^2 / (2 N^2), unbiased as a pixel's difference depends
+    on its own noise only.  95th percentile q: Bahadur's delta method,
+    Var q = Var F(q) / f(q)^2, F(q) the fraction of pixels at or below q
+    (its variance from the pixels on different sides of q in a and b, the
+    same way) and f(q) the density of the replicas' differences there, from
+    their 95 -+ 1 % percentiles (at least 25 pixels each side).
+    """
+    n = len(de)
+    if n == 0:
+        return math.nan, math.nan
+    mean_se = math.sqrt(float(np.sum((a - b) ** 2)) / (2.0 * n * n))
+    pooled = np.concatenate([a, b])
+    h = min(max(0.01, 25.0 / n), 0.04)
+    lo, q, hi = np.percentile(pooled, [100 * (0.95 - h), 95.0, 100 * (0.95 + h)])
+    crossings = int(np.count_nonzero((a <= q) != (b <= q)))
+    p95_se = math.sqrt(crossings / (2.0 * n * n)) * float(hi - lo) / (2.0 * h)
+    return mean_se, p95_se
 
 
 def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> dict:
-    """CIEDE2000 mean and 95th percentile, each replica's colour difference computed once for both.
+    """CIEDE2000 mean and 95th percentile and their standard errors from the first ``CIEDE_REPLICAS`` replicas.
 
     Replicas are normalised with the reference's own scale (``_normalised``
     of r), so their spread is the noise's effect on the colours, not on the
@@ -321,15 +353,14 @@ def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> 
     y = np.clip(r, 0, None) @ _LUMA
     scale = float(np.percentile(y, 99))
     scale = scale if scale > 0 else 1.0
+    lab_t = _lab(np.clip(t, 0, None) / scale)  # once for the value and the replicas
 
-    lab_t = _lab(np.clip(t, 0, None) / scale)  # once for the value and every replica
+    def delta_e(reference: np.ndarray) -> np.ndarray:
+        return _delta_e_lab(lab_t, _lab(np.clip(reference, 0, None) / scale))
 
-    def both(reference: np.ndarray) -> tuple[float, float]:
-        de = _delta_e_lab(lab_t, _lab(np.clip(reference, 0, None) / scale))
-        return float(np.mean(de)), float(np.percentile(de, 95))
-
-    values = both(r)
-    spreads = np.std([both(rr) for rr in replicas], axis=0, ddof=1) if replicas else (0.0, 0.0)
+    de = delta_e(r)
+    values = float(np.mean(de)), float(np.percentile(de, 95))
+    spreads = ciede_stderrs(de, *(delta_e(rr) for rr in replicas[:CIEDE_REPLICAS])) if replicas else (0.0, 0.0)
     return {name: {"value": _json_number(v), "stderr": _json_number(float(e))}
             for name, v, e in zip(CIEDE_METRICS, values, spreads)}  # fmt: skip
 
