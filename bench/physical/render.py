@@ -6,7 +6,10 @@ G-buffer's rays), each term as a mean image and its per-pixel standard error:
 * ``emission``: emitters seen directly (deterministic, one sample);
 * ``diffuse`` / ``specular``: direct light from the GL lights through the
   diffuse / specular lobe alone, shadowed.  Delta lights make this
-  deterministic: one light at a time, one sample per pixel, standard error 0;
+  deterministic: one image per light, one sample per pixel, standard error 0.
+  The specular lobe is rendered once per light in white and weighed on the
+  host, by the GL light's specular colour for the term and by its diffuse
+  colour (the physical light's one colour) for the total;
 * ``ambient`` and ``indirect``: one path per sample (``bench.physical.paths``)
   whose light is split as it is traced: the environment reaching the first
   vertex (occluded), and everything else (area emitters at the first vertex,
@@ -120,11 +123,15 @@ def render_light_images(
     scene: Scene,
     meshes: list[TriangleMesh],
     part: str,
-    colour: str,
+    colour: str | None,
     options: PhysicalOptions = PhysicalOptions(),
     shadows: bool = True,
 ) -> list[np.ndarray]:
     """Direct light from each GL light alone (emitting pi x its ``colour``) through one BSDF part: one image each.
+
+    ``colour`` names the light's colour ('diffuse', 'specular'); None is
+    white, (1, 1, 1): the image is linear in the light's colour, so a white
+    image times any colour is that colour's image.
 
     Exact: GL's lights are delta lights, so each light's next-event sample at
     the pixel centre's hit is its whole direct light (what Mitsuba's ``path``
@@ -132,8 +139,9 @@ def render_light_images(
     or without it (GL has no shadows).  All lights share one scene and one
     trace, one image per light.
     """
-    mi_scene = build_scene(scene, meshes, lights=[(light, getattr(light, colour)) for light in scene.lights],
-                           part=part, options=options)  # fmt: skip
+    white = (1.0, 1.0, 1.0, 1.0)
+    lights = [(light, white if colour is None else getattr(light, colour)) for light in scene.lights]
+    mi_scene = build_scene(scene, meshes, lights=lights, part=part, options=options)
     emitters = {e.id(): e for e in mi_scene.emitters()}
     keys = [f"light_{i:02d}" for i in range(len(scene.lights))]  # build_scene's ids; a black light has none
 
@@ -231,7 +239,14 @@ def render_terms(
     step("diffuse")
     out["diffuse"] = render_direct_lights(scene, meshes, "diffuse", "diffuse", options)
     step("specular")
-    out["specular"] = render_direct_lights(scene, meshes, "specular", "specular", options)
+    # each light's lobe in white, once: the specular term weighs it by Ls, the total's direct light by Ld
+    lobes = render_light_images(scene, meshes, "specular", None, options)
+    width, height = scene.camera.resolution
+    specular_ls, specular_ld = np.zeros((height, width, 3)), np.zeros((height, width, 3))
+    for light, lobe in zip(scene.lights, lobes):
+        specular_ls += lobe * np.asarray(light.specular[:3])
+        specular_ld += lobe * np.asarray(light.diffuse[:3])
+    out["specular"] = Estimate(specular_ls, np.zeros_like(specular_ls))
 
     step("paths")
     gl_lights = [(light, light.diffuse) for light in scene.lights]
@@ -249,10 +264,7 @@ def render_terms(
 
     traced = render_samples(scene, {"paths": paths}, spp, seed)
     out["ambient"], out["indirect"] = traced["ambient"], traced["indirect"]
-    if all(tuple(light.specular[:3]) == tuple(light.diffuse[:3]) for light in scene.lights):
-        direct = out["diffuse"].mean + out["specular"].mean  # both lobes lit by pi Ld already
-    else:
-        direct = render_direct_lights(scene, meshes, "full", "diffuse", options).mean
+    direct = out["diffuse"].mean + specular_ld  # both lobes lit by pi Ld, as the physical light has one colour
     # The GL lights' direct light is exact, so the total's error is that of ambient + indirect, sample by sample.
     out["total"] = Estimate(out["emission"].mean + direct + traced["rest"].mean, traced["rest"].stderr)
     return {term: out[term] for term in TERMS}
