@@ -124,7 +124,8 @@ def test_pool_matches_serial(serial, grid_dir):
 
 
 def test_ray_matches_serial(serial, grid_dir):
-    pytest.importorskip("ray")
+    import ray  # noqa: F401  (the set-up installs the ray extra: a missing Ray fails here, it is not skipped)
+
     out = grid_dir / "ray"
     assert main(["sweep", str(grid_dir / "grid.toml"), "--ray", "auto", "--workers", "2", "--out", str(out),
                  "--quiet"]) == 0  # fmt: skip
