@@ -260,3 +260,16 @@ def test_every_scene_writes_back_as_itself(path, tmp_path):
     text = scene_toml(scene, tmp_path / "fitted.toml")
     again = scene_from_dict(tomllib.loads(text), tmp_path / "fitted.toml")
     assert scene_hash(again) == scene_hash(scene)
+
+
+def test_configured_loss_is_the_closed_form_on_falloff_plane(falloff_plane):
+    """The loss the fit page leads with, recomputed from the scene file: g / f = d^2 / q(d) at every pixel there."""
+    scene, meshes, gb, target = falloff_plane
+    params = parse_parameters(scene, "lights[0].quadratic_attenuation")
+    loss = float(np.mean(Objective(scene, gb, meshes, target, "total", params).scene_residuals() ** 2))
+    light = scene.lights[0]
+    _, d = light.towards(gb.position[gb.hit])
+    ratio = d * d / (light.constant_attenuation + light.linear_attenuation * d + light.quadratic_attenuation * d * d)
+    f = target.mean[gb.hit]  # (P, 3): the path tracer's exact direct light
+    expected = float(np.mean(f**2 * (ratio[:, None] - 1.0) ** 2 / (f**2 + 0.01)))
+    assert loss == pytest.approx(expected, rel=1e-5)  # float32 images against float64 distances

@@ -82,10 +82,10 @@ class Objective:
                 values[p.key] = vp[0]
         return values
 
-    def _image(self, values: dict) -> list[mi.Float]:
+    def _image(self, values: dict | None, scene: Scene | None = None) -> list[mi.Float]:
         """The term at the residuals' pixels, shape by shape, as flat Dr.Jit arrays (RGB interleaved)."""
-        return [dr.ravel(lit[self.term]) for _, lit in shade_pixels(self.scene, self.gbuffer, meshes=self.meshes,
-                                                                       values=values)]  # fmt: skip
+        shaded = shade_pixels(scene or self.scene, self.gbuffer, meshes=self.meshes, values=values)
+        return [dr.ravel(lit[self.term]) for _, lit in shaded]
 
     def _variables(self, v: Sequence[np.ndarray], grad: bool) -> list[list[mi.Float]]:
         out = []
@@ -105,8 +105,7 @@ class Objective:
 
     def scene_residuals(self, scene: Scene | None = None) -> np.ndarray:
         """r for a scene's own numbers (default this one's): the loss as configured, bounds included."""
-        images = [dr.ravel(lit[self.term]) for _, lit in shade_pixels(scene or self.scene, self.gbuffer,
-                                                                        meshes=self.meshes)]  # fmt: skip
+        images = self._image(None, scene)
         dr.eval(images)
         return self._weighted(images)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import tomli_w
 
+from bench.fit.parameters import configured_value, key_parts
 from bench.fit.solve import FitResult
 from bench.scene import Scene, scene_from_dict, scene_hash
 from bench.scene.loader import gl_materials
@@ -33,7 +34,6 @@ _GL_NAMES = {
     "shininess": "GL_SHININESS",
 }
 _NUMBER_ARRAY = re.compile(r"\[\n(?:[ ]+[-+0-9.eE]+,\n)+\]")
-_KEY = re.compile(r"^(?:(lights|shapes)\[(\d+)\]\.(?:(material|back_material)\.)?|light_model\.)([a-z_]+)$")
 
 
 def _plain(value):
@@ -100,15 +100,18 @@ def _floats(values) -> str:
 
 
 def gl_calls(scene: Scene, fit: FitResult, term: str) -> str:
-    """The fitted values as the OpenGL 2.1 calls that set them (C), one block per light, material and model."""
+    """The fitted values as the OpenGL 2.1 calls that set them (C), one block per light, material and model.
+
+    ``scene`` is the fitted scene: the values are read from it, as ``fitted.toml`` writes them.
+    """
     lines = [
         f"/* GL 2.1 state of {scene.name}: the values fitted to the path-traced {term} */",
         "/* Light positions and spot directions are as in the scene (set them with the camera's modelview). */",
     ]
-    for p, u in zip(fit.parameters, fit.fitted):
-        m = _KEY.match(p.key)
-        kind, index, side, field = m.groups() if m else (None, None, None, p.key)
-        value = p.scene_value(u)
+    for p in fit.parameters:
+        kind, index, side, field = key_parts(p.key)
+        written = configured_value(scene, p.key)
+        value = list(written) if p.is_colour else written[0]
         gl = _GL_NAMES[field]
         if kind == "lights":
             light = f"GL_LIGHT{index}"

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,6 +53,25 @@ _KEY = re.compile(
     r"^(?:(?P<list>lights|shapes)\[(?P<index>\d+|\*)\]\.(?:(?P<side>material|back_material)\.)?|"
     r"(?P<model>light_model)\.)(?P<field>[a-z_]+)(?P<rgb>\.rgb)?$"
 )
+
+
+class KeyParts(NamedTuple):
+    """A parameter key taken apart: ``lights[2].diffuse`` is ("lights", 2, None, "diffuse")."""
+
+    group: str  # "lights", "shapes" or "light_model"
+    index: int | None
+    side: str | None  # "material" or "back_material" for a shape
+    field: str
+
+
+def key_parts(key: str) -> KeyParts:
+    """``key`` (without ``.rgb``) taken apart, or SceneError."""
+    m = _KEY.match(key)
+    if not m or m["rgb"] or m["index"] == "*":
+        raise SceneError(f"{key}: not a parameter key (e.g. lights[0].quadratic_attenuation)")
+    if m["model"]:
+        return KeyParts("light_model", None, None, m["field"])
+    return KeyParts(m["list"], int(m["index"]), m["side"], m["field"])
 
 
 def sigmoid(u: np.ndarray) -> np.ndarray:
@@ -116,23 +136,19 @@ class Parameter:
 
 def configured_value(scene: Scene, key: str) -> tuple[float, ...]:
     """The scene's value at ``key`` (RGB for a colour), or SceneError naming what does not exist."""
-    m = _KEY.match(key)
-    if not m:
-        raise SceneError(f"{key}: not a parameter key (e.g. lights[0].quadratic_attenuation)")
-    field = m["field"]
-    if m["model"]:
+    group, i, side, field = key_parts(key)
+    if group == "light_model":
         obj = scene.light_model
-    elif m["list"] == "lights":
-        i = int(m["index"])
+    elif group == "lights":
         if i >= len(scene.lights):
-            raise SceneError(f"{key}: the scene has {len(scene.lights)} light(s), lights[0] to lights[{i - 1}]")
+            raise SceneError(f"{key}: the scene has {len(scene.lights)} light(s), lights[0] to "
+                             f"lights[{len(scene.lights) - 1}]")  # fmt: skip
         obj = scene.lights[i]
     else:
-        i = int(m["index"])
         if i >= len(scene.shapes):
             raise SceneError(f"{key}: the scene has {len(scene.shapes)} shape(s)")
         shape = scene.shapes[i]
-        obj = shape.back_material if m["side"] == "back_material" else shape.material
+        obj = shape.back_material if side == "back_material" else shape.material
         if obj is None:
             raise SceneError(f"{key}: shapes[{i}] has no back material (fit shapes[{i}].material instead)")
     value = getattr(obj, field)
@@ -253,11 +269,8 @@ def with_values(scene: Scene, values: dict[str, list[float] | float]) -> Scene:
     """
     groups: dict[tuple, dict] = {}
     for key, value in values.items():
-        m = _KEY.match(key)
-        if not m:
-            raise SceneError(f"{key}: not a parameter key")
-        where = ("model",) if m["model"] else (m["list"], int(m["index"]), m["side"])
-        groups.setdefault(where, {})[m["field"]] = value
+        group, index, side, field = key_parts(key)
+        groups.setdefault((group, index, side), {})[field] = value
 
     def replaced(obj, fields: dict):
         new = {}
@@ -268,7 +281,7 @@ def with_values(scene: Scene, values: dict[str, list[float] | float]) -> Scene:
 
     lights, shapes, model = list(scene.lights), list(scene.shapes), scene.light_model
     for where, fields in groups.items():
-        if where == ("model",):
+        if where[0] == "light_model":
             model = replaced(model, fields)
         elif where[0] == "lights":
             lights[where[1]] = replaced(lights[where[1]], fields)

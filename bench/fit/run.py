@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.calibrated import calibrate
+from bench.compare.metrics import bias_percent
 from bench.fit.objective import Objective
 from bench.fit.parameters import Parameter, default_parameters
 from bench.fit.solve import FitResult, fit_parameters
@@ -84,6 +85,10 @@ class SceneFit:
         }
 
 
+def _number(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
 def _ratio(a: float, b: float) -> float | None:
     return a / b if b > 0 and math.isfinite(b) else None
 
@@ -133,7 +138,6 @@ def fit_scene(
         "physical.stderr": physical[term].stderr,
     }
     hit = gb.hit
-    mean = float(np.mean(images["physical"][hit])) if hit.any() else 0.0
-    bias = {k.removeprefix("gl."): (100.0 * (float(np.mean(images[k][hit])) - mean) / mean if mean > 0 else None)
+    bias = {k.removeprefix("gl."): _number(bias_percent(images[k][hit], images["physical"][hit]))
             for k in ("gl.configured", "gl.calibrated", "gl.fitted")}  # fmt: skip
     return SceneFit(stem, scene, term, fit, defaults, spp, seed, options, losses, bias, images, hit)

@@ -73,7 +73,8 @@ def _opaque(v: float) -> mi.Float:
     return dr.opaque(mi.Float, float(v))
 
 
-def _vector3(a: np.ndarray, what: str) -> mi.Vector3f:
+def vector3(a: np.ndarray, what: str = "points") -> mi.Vector3f:
+    """An (N, 3) array as a Dr.Jit ``Vector3f`` (ValueError naming ``what`` for another shape)."""
     a = np.asarray(a)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{what}: expected an (N, 3) array, got shape {a.shape}")
@@ -236,8 +237,8 @@ def light_vertices(
     the colour the pipeline outputs (clamped if ``model.clamp``); (0, 3)
     arrays for N = 0.
     """
-    p_eye = _vector3(positions, "positions")
-    n = _vector3(normals, "normals")
+    p_eye = vector3(positions, "positions")
+    n = vector3(normals, "normals")
     count = dr.width(p_eye)
     if dr.width(n) != count:
         raise ValueError(f"normals: {dr.width(n)} rows but positions has {count}")

@@ -16,7 +16,7 @@ import mitsuba as mi
 import numpy as np
 
 from bench.gl.gbuffer import GBuffer, light_visibility, render_gbuffer
-from bench.gl.kernel import TERMS, light_terms
+from bench.gl.kernel import TERMS, light_terms, vector3
 from bench.scene.camera import eye_from_world, transform_points, transform_vectors
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import geometry_scene, scene_meshes
@@ -108,8 +108,8 @@ def shade_pixels(
             n_world = gbuffer.normal.reshape(-1, 3)[pix]
             vis = light_visibility(mi_scene, p_world, n_world, scene.lights) if mi_scene else None
             lit = light_terms(
-                _points(transform_points(view, p_world)),
-                _points(transform_vectors(view, n_world)),
+                vector3(transform_points(view, p_world)),
+                vector3(transform_vectors(view, n_world)),
                 lights,
                 back_facing=mi.Bool(~front[pix]),
                 visibility=_per_light(vis),
@@ -119,10 +119,6 @@ def shade_pixels(
             lit = _gouraud(mesh, gbuffer, pix, front[pix], view, lights, mi_scene, scene, kwargs)
         out.append((pix, lit))
     return out
-
-
-def _points(a: np.ndarray) -> mi.Vector3f:
-    return dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
 
 
 def _per_light(visibility: np.ndarray | None) -> list[mi.Float] | None:
@@ -155,8 +151,8 @@ def _gouraud(mesh, gbuffer, pix, front, view, lights, mi_scene, scene, kwargs) -
     """
     model = scene.light_model
     vis = light_visibility(mi_scene, mesh.positions, mesh.normals, scene.lights) if mi_scene else None
-    p_eye = _points(transform_points(view, mesh.positions))
-    n_eye = _points(transform_vectors(view, mesh.normals))
+    p_eye = vector3(transform_points(view, mesh.positions))
+    n_eye = vector3(transform_vectors(view, mesh.normals))
     tri = mesh.faces[gbuffer.prim_index.reshape(-1)[pix]]
     corners = [mi.UInt32(np.ascontiguousarray(tri[:, k], dtype=np.uint32)) for k in range(3)]
     w = gbuffer.barycentric.reshape(-1, 3)[pix]

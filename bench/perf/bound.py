@@ -105,19 +105,14 @@ def roofline(flops_per_vl: float, lights: int, bandwidth_gb_s: float, fma_gflops
 def zero_copy_calls(args: tuple) -> tuple[Callable[[], Any], Callable[[], Any]]:
     """The kernel on the workload ``args`` through the NumPy contract, and through Dr.Jit arrays in and out."""
     import drjit as dr
-    import mitsuba as mi
-    import numpy as np
 
     from bench.gl import light_terms, light_vertices
+    from bench.gl.kernel import vector3
 
     positions, normals, lights, material, model = args
 
-    def device(a: np.ndarray) -> mi.Vector3f:
-        v = dr.unravel(mi.Vector3f, mi.Float(np.ascontiguousarray(a, dtype=np.float32).reshape(-1)))
-        dr.eval(v)
-        return v
-
-    p, n = device(positions), device(normals)
+    p, n = vector3(positions), vector3(normals)
+    dr.eval(p, n)  # on the device before any call is timed
 
     def numpy_contract():
         return light_vertices(positions, normals, lights, material, model)
