@@ -56,7 +56,6 @@ from bench.physical import (
     PhysicalOptions,
     inverse_square,
     render_direct_lights,
-    render_unoccluded_environment,
     with_light_scales,
 )
 from bench.scene import Scene
@@ -101,13 +100,11 @@ def error_ladder(
     meshes,
     physical: dict[str, Estimate],
     options: PhysicalOptions | None = None,
-    *,
-    spp: int = 64,
-    seed: int = 0,
 ) -> dict:
     """The ladder's rungs for ``scene``: names, kinds, image means, contributions, errors and verdicts.
 
-    ``spp`` and ``seed`` are those of the unoccluded-environment render (rung 4).
+    ``physical`` is ``render_terms``' output: its terms and, from the same
+    paths, the unoccluded environment (rung 4) and its occlusion (rung 6).
     """
     options = options or PhysicalOptions()
     hit = gbuffer.hit
@@ -138,7 +135,9 @@ def error_ladder(
     rungs = [gl_images[0]["total"]] + [parts(img) for img in gl_images[1:]]
 
     flat = gl_images[-1]["emission"]  # GL's emission: the physical side's emitters seen directly
-    unoccluded = render_unoccluded_environment(falloff_scene, meshes, spp, seed, options)
+    # The conventions change GL's materials only as the mapping does (the energy rescale): the physical BSDFs
+    # of the conventional scene are the scene's own, so render_terms' unoccluded environment is this rung's.
+    unoccluded = physical["unoccluded"]
     shadowed = flat + physical["ambient"].mean + direct(falloff_scene, "modphong", True)
     rungs += [
         flat + gl_images[-1]["ambient"] + direct(falloff_scene, "glexact", False),  # spot profile
@@ -158,11 +157,10 @@ def error_ladder(
         per_pixel = est.stderr[hit].mean(axis=-1)
         return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
 
-    se_unoccluded, se_ambient, se_total = mean_se(unoccluded), mean_se(physical["ambient"]), mean_se(physical["total"])
     errors = dict.fromkeys(STEPS, 0.0)
-    errors["cos theta_i and the normalised specular lobe"] = se_unoccluded
-    # Both environment renders share their first BSDF sample: hypot bounds the error of their paired difference.
-    errors["environment occlusion"] = float(np.hypot(se_unoccluded, se_ambient))
+    errors["cos theta_i and the normalised specular lobe"] = mean_se(unoccluded)
+    # ambient - unoccluded is the blocked environment light, sample by sample: its error is exact
+    errors["environment occlusion"] = mean_se(physical["occlusion"])
     # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample
     errors["indirect light"] = mean_se(physical["indirect"])
     physical_mean = mean(total)
@@ -189,6 +187,6 @@ def error_ladder(
     return {
         "metric": "mean radiance over the pixels that see a surface (all channels); contributions: rung - previous",
         "steps": steps,
-        "total_difference": {"value": physical_mean - mean(rungs[0]), "stderr": se_total},
+        "total_difference": {"value": physical_mean - mean(rungs[0]), "stderr": mean_se(physical["total"])},
         "light_units": [float(u) for u in units],
     }

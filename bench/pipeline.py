@@ -135,7 +135,7 @@ def run_scene(
         step("falloff")
         falloff = falloff_analyses(scene, gb, meshes, options)
         step("error ladder")
-        ladder = error_ladder(scene, gb, meshes, physical, options, spp=spp, seed=seed)
+        ladder = error_ladder(scene, gb, meshes, physical, options)
         summary = what_dominates(
             scene,
             metrics["total"]["bias_percent"]["value"],

@@ -27,7 +27,7 @@ def ladder_for(model: LightModel, lights=(SPOT,), options=None):
                   model, SHAPES)  # fmt: skip
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
-    return error_ladder(scene, gb, meshes, render_terms(scene, 16, 1, meshes=meshes), options, spp=16, seed=1)
+    return error_ladder(scene, gb, meshes, render_terms(scene, 16, 1, meshes=meshes), options)
 
 
 @pytest.fixture(scope="module")

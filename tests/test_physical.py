@@ -15,6 +15,7 @@ import pytest
 from bench.compare import stats
 from bench.equivalence import check_equivalence
 from bench.physical import (
+    LADDER_ESTIMATES,
     TERMS,
     PhysicalOptions,
     light_emitter,
@@ -120,15 +121,19 @@ def terms():
 
 def test_render_terms_shapes_and_errors(terms):
     _, out = terms
-    assert tuple(out) == TERMS
+    assert tuple(out) == TERMS + LADDER_ESTIMATES
     for term, est in out.items():
         assert est.mean.shape == est.stderr.shape == (40, 48, 3)
         assert np.all(np.isfinite(est.mean)) and np.all(est.stderr >= 0), term
     # Delta lights and directly seen emission are exact; environment and indirect light are Monte Carlo.
     for term in ("emission", "diffuse", "specular"):
         assert np.all(out[term].stderr == 0), term
-    for term in ("ambient", "indirect", "total"):
+    for term in ("ambient", "indirect", "total", "unoccluded", "occlusion"):
         assert out[term].stderr.max() > 0, term
+    # The environment the ball blocks on the floor: unoccluded - ambient, from the same samples.
+    diff = out["unoccluded"].mean - out["ambient"].mean
+    assert np.allclose(out["occlusion"].mean, diff, rtol=1e-5, atol=1e-7)
+    assert np.all(out["occlusion"].mean >= -1e-7) and out["occlusion"].mean.max() > 0
     assert out["emission"].mean.max() == pytest.approx(0.5, rel=1e-6)
     assert out["indirect"].mean.mean() > 3 * np.sqrt(np.sum(out["indirect"].stderr ** 2)) / out["indirect"].mean.size
 
@@ -215,9 +220,9 @@ def test_plugins_follow_a_variant_chosen_after_import():
 def test_a_plane_at_shininess_0_reflects_a_constant_environment_by_its_albedo():
     """GL's default shininess 0 with ks > 0: the lone plane under a constant environment A (nothing occludes
     it) shows A (kd + ks (1 + cos theta) / 2), the lobe's albedo at s = 0 (``bench.physical.bsdfs``), both in
-    the occluded ambient render and in the unoccluded one; the old sampler was 19 % too dark here."""
+    the occluded ambient and the unoccluded environment, whose difference (occlusion) is exactly 0 here; the old
+    sampler was 19 % too dark here."""
     from bench.gl import render_gbuffer
-    from bench.physical import render_unoccluded_environment
     from bench.scene.mitsuba import scene_meshes
 
     material = Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.3, 0.3, 0.3), specular=(0.6, 0.6, 0.6), shininess=0)
@@ -228,8 +233,9 @@ def test_a_plane_at_shininess_0_reflects_a_constant_environment_by_its_albedo():
     gb = render_gbuffer(flat, meshes)
     cos = -np.einsum("hwk,hwk->hw", gb.normal, gb.ray_direction)[gb.hit]
     expected = 0.5 * (0.3 + 0.6 * (1 + cos) / 2)
-    for est in (render_terms(flat, 64, 3, meshes=meshes)["ambient"],
-                render_unoccluded_environment(flat, meshes, 64, 3)):  # fmt: skip
+    terms = render_terms(flat, 64, 3, meshes=meshes)
+    assert np.all(terms["occlusion"].mean == 0) and np.all(terms["occlusion"].stderr == 0)  # same samples, no occluder
+    for est in (terms["ambient"], terms["unoccluded"]):
         mean, se = est.mean[gb.hit].mean(axis=-1), est.stderr[gb.hit].mean(axis=-1)
         assert stats.pixel_z_test(mean, expected, se).passed
         assert stats.mean_z_test(mean, expected, se).passed

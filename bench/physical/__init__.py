@@ -21,6 +21,7 @@ from bench.physical.mapping import (
     register_plugins,
 )
 from bench.physical.render import (
+    LADDER_ESTIMATES,
     MAX_LANES,
     TERMS,
     path_integrator,
@@ -29,7 +30,6 @@ from bench.physical.render import (
     render_pass,
     render_samples,
     render_terms,
-    render_unoccluded_environment,
     sample_radiance,
 )
 from bench.terms import Estimate
@@ -38,6 +38,7 @@ register_plugins()  # for code that loads a plugin by name before building any s
 
 __all__ = [
     "CONVENTIONS",
+    "LADDER_ESTIMATES",
     "MAX_LANES",
     "SCENE_CONVENTIONS",
     "TERMS",
@@ -57,7 +58,6 @@ __all__ = [
     "render_pass",
     "render_samples",
     "render_terms",
-    "render_unoccluded_environment",
     "sample_radiance",
     "with_light_scales",
 ]

@@ -19,7 +19,10 @@ where it comes from:
 
 So the full image is emission + exact direct light + ambient + indirect, each
 sample's ambient and indirect come from one trace, and no term is a
-difference of two noisy renders.  Each strategy's MIS weight uses the pdf
+difference of two noisy renders.  The trace also returns the first BSDF
+sample's weight (``albedo``): times a constant environment A, it is the
+environment as the visible surface would reflect it with nothing in the way,
+from the same draws as ``ambient`` (the error ladder's occlusion rung).  Each strategy's MIS weight uses the pdf
 of the strategies that actually sample that light at that vertex, so every
 term is unbiased.
 """
@@ -40,14 +43,15 @@ def _power_heuristic(a: mi.Float, b: mi.Float) -> mi.Float:
 @dr.syntax
 def trace_terms(
     scene: mi.Scene, sampler: mi.Sampler, ray: mi.RayDifferential3f, max_depth: int
-) -> tuple[mi.Spectrum, mi.Spectrum]:
-    """(ambient, indirect) radiance along ``ray``, one path per lane (see the module docstring)."""
+) -> tuple[mi.Spectrum, mi.Spectrum, mi.Spectrum]:
+    """(ambient, indirect) radiance along ``ray`` and the first BSDF sample's weight, one path per lane."""
     ctx = mi.BSDFContext()
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     beta = mi.Spectrum(1.0)
     ambient = mi.Spectrum(0.0)
     indirect = mi.Spectrum(0.0)
+    albedo = mi.Spectrum(0.0)
     active = mi.Bool(True)
     si_prev = dr.zeros(mi.SurfaceInteraction3f)
     bsdf_pdf_prev = mi.Float(1.0)
@@ -71,8 +75,9 @@ def trace_terms(
         active_next = active & si.is_valid() & (depth + 1 < max_depth)
         active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
 
-        # The BSDF sample first: at the first vertex its draws are those of render_unoccluded_environment.
+        # The BSDF sample first (max_depth >= 2: every first vertex that sees a surface samples it).
         bs, weight = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)
+        albedo += dr.select(first & active_next, weight, 0.0)
 
         # One emitter sampled from them all; at the first vertex only area emitters count.
         ds_em, weight_em = scene.sample_emitter_direction(si, sampler.next_2d(active_em), True, active_em)
@@ -98,4 +103,4 @@ def trace_terms(
         depth += 1
         active = active_next
 
-    return ambient, indirect
+    return ambient, indirect, albedo

@@ -17,6 +17,14 @@ G-buffer's rays), each term as a mean image and its per-pixel standard error:
 * ``total``: emission + the GL lights' exact direct light (both lobes lit by
   pi Ld) + ambient + indirect, whose error is that of ambient + indirect.
 
+From the same paths, for the error ladder (not terms: no GL counterpart):
+
+* ``unoccluded``: the global ambient's environment as each visible surface
+  would reflect it with nothing in the way, A times the first BSDF sample's
+  weight (an estimate of the directional albedo at the viewing direction);
+* ``occlusion``: unoccluded - ambient, sample by sample: the environment
+  light the scene blocks at the first vertex, with its exact error.
+
 Standard errors come from the per-pixel sample variance of independent
 samples (sum and sum of squares, not the ``moment`` integrator), so sums
 and differences of samples have exact errors.
@@ -39,7 +47,8 @@ from bench.scene.model import Scene
 from bench.terms import PHYSICAL_TERMS, Estimate
 
 TERMS = PHYSICAL_TERMS
-MAX_LANES = 1 << 21  # samples per wavefront
+LADDER_ESTIMATES = ("unoccluded", "occlusion")  # render_terms' estimates beyond the terms (module docstring)
+MAX_LANES = 1 << 24  # samples per wavefront: 256 spp at 512^2 in 4 (each launch and copy costs ~20 ms)
 
 
 def path_integrator(max_depth: int, hide_emitters: bool) -> mi.SamplingIntegrator:
@@ -184,39 +193,6 @@ def render_direct_lights(
     return Estimate(mean, np.zeros_like(mean))
 
 
-def render_unoccluded_environment(
-    scene: Scene,
-    meshes: list[TriangleMesh],
-    spp: int,
-    seed: int,
-    options: PhysicalOptions = PhysicalOptions(),
-) -> Estimate:
-    """The global ambient's environment as each visible surface would reflect it with nothing in the way.
-
-    A constant environment of radiance A, unoccluded, gives A times the BSDF's
-    directional albedo at the viewing direction: estimated by sampling the
-    BSDF (the mean of its sample weights), with no ray traced after the first
-    hit.  The difference to the ``ambient`` term is the occlusion of the
-    environment alone.
-    """
-    ambient = [float(c) for c in scene.light_model.ambient[:3]]
-    width, height = scene.camera.resolution
-    if max(ambient) <= 0:
-        return Estimate(np.zeros((height, width, 3)), np.zeros((height, width, 3)))
-    mi_scene = build_scene(scene, meshes, options=options)
-    radiance = mi.Color3f(*ambient)
-
-    def albedo_pass(ray: mi.RayDifferential3f, s: int, n: int) -> mi.Color3f:
-        sampler = mi.load_dict({"type": "independent"})
-        sampler.seed(s, n)  # the same first BSDF sample as trace_terms: the occlusion rung is paired
-        si = mi_scene.ray_intersect(ray)
-        hit = si.is_valid()
-        _, weight = si.bsdf(ray).sample(mi.BSDFContext(), si, sampler.next_1d(hit), sampler.next_2d(hit), hit)
-        return mi.Color3f(dr.select(hit, mi.Color3f(weight) * radiance, 0.0))
-
-    return render_samples(scene, {"v": albedo_pass}, spp, seed)["v"]
-
-
 def render_terms(
     scene: Scene,
     spp: int = 64,
@@ -226,7 +202,7 @@ def render_terms(
     meshes: list[TriangleMesh] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Estimate]:
-    """Render every term of ``TERMS`` (see the module docstring) at ``spp`` samples per pixel."""
+    """Every term of ``TERMS`` and the ``LADDER_ESTIMATES`` (module docstring) at ``spp`` samples per pixel."""
     check_spp(spp)
     check_seed(seed)
     meshes = scene_meshes(scene) if meshes is None else meshes
@@ -255,11 +231,14 @@ def render_terms(
     def paths(ray, s, n):
         sampler = mi.load_dict({"type": "independent"})
         sampler.seed(s, n)
-        ambient, indirect = trace_terms(full_scene, sampler, ray, options.max_depth)
+        ambient, indirect, albedo = trace_terms(full_scene, sampler, ray, options.max_depth)
+        unoccluded = albedo * mi.Color3f(ambient_rgb)
         return {
             "ambient": mi.Color3f(ambient),
             "indirect": mi.Color3f(indirect),
             "rest": mi.Color3f(ambient + indirect),
+            "unoccluded": mi.Color3f(unoccluded),
+            "occlusion": mi.Color3f(unoccluded - ambient),
         }
 
     traced = render_samples(scene, {"paths": paths}, spp, seed)
@@ -267,4 +246,4 @@ def render_terms(
     direct = out["diffuse"].mean + specular_ld  # both lobes lit by pi Ld, as the physical light has one colour
     # The GL lights' direct light is exact, so the total's error is that of ambient + indirect, sample by sample.
     out["total"] = Estimate(out["emission"].mean + direct + traced["rest"].mean, traced["rest"].stderr)
-    return {term: out[term] for term in TERMS}
+    return {**{term: out[term] for term in TERMS}, **{name: traced[name] for name in LADDER_ESTIMATES}}
