@@ -18,7 +18,7 @@ REC709 = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)  # luminance weigh
 
 
 def png_bytes(rgb: np.ndarray) -> bytes:
-    """An 8-bit RGB PNG of an (H, W, 3) uint8 array (no filtering, zlib level 9)."""
+    """An 8-bit RGB PNG of an (H, W, 3) uint8 array (no filtering, zlib level 6: 9 costs twice as long for ~1 %)."""
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     h, w = rgb.shape[:2]
     rows = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1)  # filter byte 0 per row
@@ -30,7 +30,7 @@ def png_bytes(rgb: np.ndarray) -> bytes:
     return (
         b"\x89PNG\r\n\x1a\n"
         + chunk(b"IHDR", header)
-        + chunk(b"IDAT", zlib.compress(rows.tobytes(), 9))
+        + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
         + chunk(b"IEND", b"")
     )
 
@@ -182,4 +182,5 @@ def pack_floats(arr: np.ndarray) -> dict[str, Any]:
     """A float image for the page's script: shape and base64 of zlib-compressed little-endian float32."""
     a = np.ascontiguousarray(arr, dtype="<f4")
     shape = list(a.shape) + [1] * (3 - a.ndim)
-    return {"shape": shape, "data": base64.b64encode(zlib.compress(a.tobytes(), 6)).decode("ascii")}
+    # level 1: path-traced float noise barely compresses (level 6 saves ~1.5 % for 25 % more time)
+    return {"shape": shape, "data": base64.b64encode(zlib.compress(a.tobytes(), 1)).decode("ascii")}

@@ -21,6 +21,7 @@ naming the field) before anything is written. Numbers that do not exist (null, N
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ from bench.report.views import card, perf_view, scene_page, software_view
 from bench.results import Results, parse_results
 
 
+@functools.cache  # the templates are compiled once per process (a sweep writes many pages)
 def _environment() -> jinja2.Environment:
     """Templates from ``bench/report/templates``, every ``{{ value }}`` HTML-escaped."""
     return jinja2.Environment(
