@@ -240,3 +240,26 @@ def test_a_plane_at_shininess_0_reflects_a_constant_environment_by_its_albedo():
         assert stats.pixel_z_test(mean, expected, se).passed
         assert stats.mean_z_test(mean, expected, se).passed
     assert not stats.mean_z_test(mean, 0.81 * expected, se).passed  # the old sampler's darkening is seen
+
+
+@pytest.mark.parametrize("bsdf", ["modphong", "glexact", "diffuse"])
+def test_lobes_chosen_by_the_bsdf_context_add_up_to_the_full_bsdf(terms, bsdf):
+    """``eval`` honours the context's type mask: the diffuse and the specular lobe's direct light, from one trace,
+    add up to the full BSDF's to float32 rounding (1e-6 relative: one addition and its rounding per pixel);
+    Mitsuba's own ``diffuse`` has no specular lobe.  The directly seen emission from that trace is the path
+    integrator's at depth 1, exactly."""
+    from bench.physical import build_scene, light_lobe_images, path_integrator, render_light_images, render_pass
+    from bench.scene.mitsuba import scene_meshes
+
+    scene_, _ = terms
+    meshes = scene_meshes(scene_)
+    options = PhysicalOptions(bsdf=bsdf)
+    lobes = light_lobe_images(scene_, meshes, ("diffuse", "specular"), "diffuse", options, emission=True)
+    full = render_light_images(scene_, meshes, "full", "diffuse", options)
+    assert len(full) == len(scene_.lights) and max(f.max() for f in full) > 0.05
+    for d, s, f in zip(lobes["diffuse"], lobes["specular"], full):
+        np.testing.assert_allclose(d + s, f, rtol=1e-6, atol=1e-9)
+        assert (s.max() == 0) == (bsdf == "diffuse") and d.max() > 0
+    emitters = build_scene(scene_, meshes, emission=True, options=options)
+    seen = render_pass(scene_, emitters, path_integrator(1, False), 1, 0).mean
+    assert seen.max() == pytest.approx(0.5) and np.array_equal(lobes["emission"][0], seen)

@@ -45,6 +45,11 @@ uniform hemisphere (specular, by the albedos' means): cosine sampling alone
 gives the highlight weight Ks (n . h)^s / cos(theta_o), of infinite variance
 at the horizon; the uniform part bounds it by 2 Ks / p_specular.
 
+Both have a diffuse component (0) and a glossy one (1), and ``eval`` honours
+the context's type mask, as Mitsuba's own BSDFs do: a context of
+``DiffuseReflection`` (or ``GlossyReflection``) evaluates that lobe alone, so
+one scene gives each lobe's direct light in one trace.
+
 ``bsdf_classes()`` makes both for the active variant;
 ``bench.physical.mapping.register_plugins`` registers them.
 """
@@ -68,6 +73,11 @@ def _p_specular(kd: list[float], ks: list[float]) -> float:
     """Probability of sampling the specular lobe: its share of the mean albedos (0 for a black material)."""
     kd_mean, ks_mean = sum(kd) / 3.0, sum(ks) / 3.0
     return ks_mean / (kd_mean + ks_mean) if kd_mean + ks_mean > 0 else 0.0
+
+
+def _lobes(ctx: mi.BSDFContext) -> tuple[bool, bool]:
+    """(diffuse, specular): which lobes ``ctx`` asks ``eval`` for (plain Python: one kernel per choice)."""
+    return ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0), ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
 
 
 def _set_flags(bsdf: mi.BSDF) -> None:
@@ -114,15 +124,19 @@ def bsdf_classes() -> tuple[type, type]:
             wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
             return wi, wo, flip
 
-        def _eval_pdf(self, wi: mi.Vector3f, wo: mi.Vector3f, active: mi.Bool | bool) -> tuple[mi.Spectrum, mi.Float]:
+        def _eval_pdf(
+            self, wi: mi.Vector3f, wo: mi.Vector3f, active: mi.Bool | bool, lobes: tuple[bool, bool] = (True, True)
+        ) -> tuple[mi.Spectrum, mi.Float]:
             s = self.shininess
             cos_alpha = dr.dot(mi.Vector3f(-wi.x, -wi.y, wi.z), wo)
             # L(r . wo): zero where r . wo <= 0 also at s = 0, where the sampler about r reaches nothing.
             lobe = dr.select(cos_alpha > 0, gl_power(dr.maximum(cos_alpha, 0.0), s), 0.0)
             valid = active & (wi.z > 0) & (wo.z > 0)
             cos_o = dr.maximum(wo.z, 0.0)
-            f = self.kd * dr.inv_pi + self.ks * ((s + 2.0) * 0.5 * dr.inv_pi) * lobe
-            value = dr.select(valid, f * cos_o, 0.0)
+            diffuse, specular = lobes
+            f_diffuse, f_specular = self.kd * dr.inv_pi, self.ks * ((s + 2.0) * 0.5 * dr.inv_pi) * lobe
+            f = f_diffuse + f_specular if diffuse and specular else f_diffuse if diffuse else f_specular
+            value = dr.select(valid, f * cos_o, 0.0) if diffuse or specular else mi.Spectrum(0.0)
             pdf = (1.0 - self.p_specular) * cos_o * dr.inv_pi + self.p_specular * (s + 1.0) * 0.5 * dr.inv_pi * lobe
             return value, dr.select(valid, pdf, 0.0)
 
@@ -130,7 +144,7 @@ def bsdf_classes() -> tuple[type, type]:
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
         ) -> mi.Spectrum:
             wi, wo, _ = self._frame_side(si, wo)
-            return self._eval_pdf(wi, wo, active)[0]
+            return self._eval_pdf(wi, wo, active, _lobes(ctx))[0]
 
         def pdf(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
@@ -142,7 +156,7 @@ def bsdf_classes() -> tuple[type, type]:
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
         ) -> tuple[mi.Spectrum, mi.Float]:
             wi, wo, _ = self._frame_side(si, wo)
-            return self._eval_pdf(wi, wo, active)
+            return self._eval_pdf(wi, wo, active, _lobes(ctx))
 
         def sample(
             self,
@@ -203,8 +217,10 @@ def bsdf_classes() -> tuple[type, type]:
                 cos_spec = dr.dot(mi.Vector3f(-wo.x, -wo.y, wo.z), wi)
             spec = gl_power(dr.maximum(cos_spec, 0.0), self.shininess)
             lit = active & (n_dot_l > 0)  # GL's gate: no diffuse or highlight from behind
-            value = self.kd * (n_dot_l * dr.inv_pi) + self.ks * (spec * dr.inv_pi)
-            return dr.select(lit, value, 0.0)
+            diffuse, specular = _lobes(ctx)
+            f_diffuse, f_specular = self.kd * (n_dot_l * dr.inv_pi), self.ks * (spec * dr.inv_pi)
+            value = f_diffuse + f_specular if diffuse and specular else f_diffuse if diffuse else f_specular
+            return dr.select(lit, value, 0.0) if diffuse or specular else mi.Spectrum(0.0)
 
         def pdf(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True

@@ -164,8 +164,8 @@ def physical_albedos(material: Material) -> tuple[list[float], list[float], bool
     return kd, ks, scaled
 
 
-def material_bsdf(material: Material, model: LightModel, part: str = "full", kind: str = "modphong") -> dict:
-    """Mitsuba BSDF for a GL material: ``part`` 'full', 'diffuse' or 'specular'."""
+def material_bsdf(material: Material, model: LightModel, kind: str = "modphong") -> dict:
+    """Mitsuba BSDF for a GL material (a lobe alone: ``eval`` with a context of that lobe's flags)."""
     if kind == "diffuse":
         return {"type": "diffuse", "reflectance": {"type": "rgb", "value": _rgb(material.diffuse)}}
     if kind == "glexact":
@@ -176,10 +176,6 @@ def material_bsdf(material: Material, model: LightModel, part: str = "full", kin
         shininess = (
             material.shininess if model.specular == "phong" else bsdfs.blinn_to_phong_exponent(material.shininess)
         )
-    if part == "diffuse":
-        ks = [0.0, 0.0, 0.0]
-    elif part == "specular":
-        kd = [0.0, 0.0, 0.0]
     bsdf = {"type": kind, "diffuse": kd, "specular": ks, "shininess": float(shininess)}
     if kind == "glexact":
         bsdf["specular_model"] = model.specular
@@ -193,20 +189,19 @@ def build_scene(
     lights: Sequence[tuple[Light, Sequence[float]]] = (),
     environment: Sequence[float] | None = None,
     emission: bool = False,
-    part: str = "full",
     options: PhysicalOptions = PhysicalOptions(),
 ) -> mi.Scene:
-    """A Mitsuba scene of ``scene``'s meshes with the given emitters and BSDF part."""
+    """A Mitsuba scene of ``scene``'s meshes with the given emitters."""
     register_plugins()
     scene_dict: dict = {"type": "scene"}
     for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
-        bsdf = material_bsdf(shape.material, scene.light_model, part, options.bsdf)
+        bsdf = material_bsdf(shape.material, scene.light_model, options.bsdf)
         two_side = scene.light_model.two_side and options.bsdf != "diffuse"
         if two_side and (shape.back_material is not None or options.bsdf == "glexact"):
             # Mitsuba's twosided picks the side hit and shows it its front: GL's two-sided lighting (the back
             # material, the flipped normal).  modphong is two-sided itself, so it needs this only for a back material.
             back_material = shape.back_material or shape.material
-            back = material_bsdf(back_material, scene.light_model, part, options.bsdf)
+            back = material_bsdf(back_material, scene.light_model, options.bsdf)
             bsdf = {"type": "twosided", "front": bsdf, "back": back}
         bsdf = mi.load_dict(bsdf)
         area = None

@@ -122,10 +122,53 @@ def render_pass(scene: Scene, mi_scene: mi.Scene, integrator: mi.SamplingIntegra
     return render_samples(scene, passes, spp, seed)["v"]
 
 
-def _exact(scene: Scene, mi_scene: mi.Scene, max_depth: int, hide_emitters: bool) -> Estimate:
-    """A deterministic pass (delta lights or directly seen emitters): one sample at each pixel centre."""
-    mean = render_pass(scene, mi_scene, path_integrator(max_depth, hide_emitters), 1, 0).mean
-    return Estimate(mean, np.zeros_like(mean))
+LOBES = {"full": mi.BSDFFlags.All, "diffuse": mi.BSDFFlags.DiffuseReflection, "specular": mi.BSDFFlags.GlossyReflection}
+
+
+def light_lobe_images(
+    scene: Scene,
+    meshes: list[TriangleMesh],
+    parts: tuple[str, ...],
+    colour: str | None,
+    options: PhysicalOptions = PhysicalOptions(),
+    shadows: bool = True,
+    emission: bool = False,
+) -> dict[str, list[np.ndarray]]:
+    """Direct light from each GL light alone through each BSDF part of ``parts``, in one trace: part -> images.
+
+    ``render_light_images`` of every part at once (same values); with
+    ``emission`` the result's 'emission' is [the emitters seen directly].
+    """
+    white = (1.0, 1.0, 1.0, 1.0)
+    lights = [(light, white if colour is None else getattr(light, colour)) for light in scene.lights]
+    mi_scene = build_scene(scene, meshes, lights=lights, emission=emission, options=options)
+    emitters = {e.id(): e for e in mi_scene.emitters()}
+    keys = [f"light_{i:02d}" for i in range(len(scene.lights))]  # build_scene's ids; a black light has none
+    contexts = {part: mi.BSDFContext(mi.TransportMode.Radiance, LOBES[part]) for part in parts}
+
+    def each_light(ray: mi.RayDifferential3f, _seed: int, _lanes: int) -> dict[str, mi.Color3f]:
+        si = mi_scene.ray_intersect(mi.Ray3f(ray))
+        bsdf = si.bsdf(ray)
+        out = {"emission": mi.Color3f(si.emitter(mi_scene).eval(si, si.is_valid()))} if emission else {}
+        for key in keys:
+            emitter = emitters.get(key)
+            if emitter is None:
+                out.update({f"{part}.{key}": mi.Color3f(0.0) for part in parts})
+                continue
+            ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), si.is_valid())
+            lit = si.is_valid() & (ds.pdf != 0)
+            if shadows:
+                lit &= ~mi_scene.ray_test(si.spawn_ray_to(ds.p), lit)
+            for part, ctx in contexts.items():
+                value = bsdf.eval(ctx, si, si.to_local(ds.d), lit) * weight
+                out[f"{part}.{key}"] = mi.Color3f(dr.select(lit, value, 0.0))
+        return out
+
+    if not keys and not emission:
+        return {part: [] for part in parts}
+    images = render_samples(scene, {"lights": each_light}, 1, 0)
+    out = {part: [images[f"{part}.{key}"].mean for key in keys] for part in parts}
+    return {**out, "emission": [images["emission"].mean]} if emission else out
 
 
 def render_light_images(
@@ -138,9 +181,10 @@ def render_light_images(
 ) -> list[np.ndarray]:
     """Direct light from each GL light alone (emitting pi x its ``colour``) through one BSDF part: one image each.
 
-    ``colour`` names the light's colour ('diffuse', 'specular'); None is
-    white, (1, 1, 1): the image is linear in the light's colour, so a white
-    image times any colour is that colour's image.
+    ``part``: 'full', 'diffuse' or 'specular', the lobes ``eval`` is asked for
+    (``LOBES``).  ``colour`` names the light's colour ('diffuse',
+    'specular'); None is white, (1, 1, 1): the image is linear in the light's
+    colour, so a white image times any colour is that colour's image.
 
     Exact: GL's lights are delta lights, so each light's next-event sample at
     the pixel centre's hit is its whole direct light (what Mitsuba's ``path``
@@ -148,33 +192,7 @@ def render_light_images(
     or without it (GL has no shadows).  All lights share one scene and one
     trace, one image per light.
     """
-    white = (1.0, 1.0, 1.0, 1.0)
-    lights = [(light, white if colour is None else getattr(light, colour)) for light in scene.lights]
-    mi_scene = build_scene(scene, meshes, lights=lights, part=part, options=options)
-    emitters = {e.id(): e for e in mi_scene.emitters()}
-    keys = [f"light_{i:02d}" for i in range(len(scene.lights))]  # build_scene's ids; a black light has none
-
-    def each_light(ray: mi.RayDifferential3f, _seed: int, _lanes: int) -> dict[str, mi.Color3f]:
-        si = mi_scene.ray_intersect(mi.Ray3f(ray))
-        bsdf = si.bsdf(ray)
-        out = {}
-        for key in keys:
-            emitter = emitters.get(key)
-            if emitter is None:
-                out[key] = mi.Color3f(0.0)
-                continue
-            ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), si.is_valid())
-            lit = si.is_valid() & (ds.pdf != 0)
-            if shadows:
-                lit &= ~mi_scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            value = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), lit) * weight
-            out[key] = mi.Color3f(dr.select(lit, value, 0.0))
-        return out
-
-    if not keys:
-        return []
-    images = render_samples(scene, {"lights": each_light}, 1, 0)
-    return [images[key].mean for key in keys]
+    return light_lobe_images(scene, meshes, (part,), colour, options, shadows)[part]
 
 
 def render_direct_lights(
@@ -210,19 +228,17 @@ def render_terms(
     ambient_rgb = scene.light_model.ambient[:3]
     out: dict[str, Estimate] = {}
 
-    step("emission")
-    out["emission"] = _exact(scene, build_scene(scene, meshes, emission=True, options=options), 1, False)
-    step("diffuse")
-    out["diffuse"] = render_direct_lights(scene, meshes, "diffuse", "diffuse", options)
-    step("specular")
-    # each light's lobe in white, once: the specular term weighs it by Ls, the total's direct light by Ld
-    lobes = render_light_images(scene, meshes, "specular", None, options)
+    step("direct light")
+    # emission and each light's two lobes in white, in one trace: the terms weigh them by Ld and Ls, the total by Ld
+    exact = light_lobe_images(scene, meshes, ("diffuse", "specular"), None, options, emission=True)
     width, height = scene.camera.resolution
-    specular_ls, specular_ld = np.zeros((height, width, 3)), np.zeros((height, width, 3))
-    for light, lobe in zip(scene.lights, lobes):
-        specular_ls += lobe * np.asarray(light.specular[:3])
-        specular_ld += lobe * np.asarray(light.diffuse[:3])
-    out["specular"] = Estimate(specular_ls, np.zeros_like(specular_ls))
+    diffuse, specular_ls, specular_ld = (np.zeros((height, width, 3)) for _ in range(3))
+    for light, lobe_d, lobe_s in zip(scene.lights, exact["diffuse"], exact["specular"]):
+        diffuse += lobe_d * np.asarray(light.diffuse[:3])
+        specular_ls += lobe_s * np.asarray(light.specular[:3])
+        specular_ld += lobe_s * np.asarray(light.diffuse[:3])
+    for name, image in (("emission", exact["emission"][0]), ("diffuse", diffuse), ("specular", specular_ls)):
+        out[name] = Estimate(image, np.zeros_like(image))
 
     step("paths")
     gl_lights = [(light, light.diffuse) for light in scene.lights]
