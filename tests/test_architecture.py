@@ -6,7 +6,7 @@ functions count too):
     base      bench (the variant), backend, files, terms, glmath, limits, messages
     scene     bench.scene.*
     sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
-    compare   bench.compare.*, bench.falloff  (no Mitsuba, no Dr.Jit: nothing here renders)
+    compare   bench.compare.*, bench.falloff  (no Mitsuba, Dr.Jit only as FLIP's array library: nothing renders)
     proofs    bench.equivalence, bench.ladder (both sides at once)
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
@@ -50,6 +50,9 @@ STAGES = [
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}
 NO_RENDERING = ("bench.compare", "bench.falloff")  # may not import these third-party packages:
 RENDERERS = ("mitsuba", "drjit")
+# bench.compare.flip evaluates HDR-FLIP with Dr.Jit as an array library: its kernels filter images the caller
+# passes in and render nothing, so it may import drjit (never mitsuba); every other comparison module neither.
+ARRAY_LIBRARY = {"bench.compare.flip": {"drjit"}}
 
 
 def module_name(path: Path) -> str:
@@ -95,7 +98,8 @@ def test_imports_only_earlier_stages(name):
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in NO_RENDERING))  # not bench.compare_image
 def test_the_comparison_renders_nothing(name):
-    assert not {t.split(".")[0] for t in imports(name)} & set(RENDERERS), f"{name} imports a renderer"
+    forbidden = set(RENDERERS) - ARRAY_LIBRARY.get(name, set())
+    assert not {t.split(".")[0] for t in imports(name)} & forbidden, f"{name} imports a renderer"
 
 
 def test_no_import_cycles():

@@ -14,9 +14,12 @@ Conventions (all written into ``results.json`` by ``CONVENTIONS``):
   luminance (so its highlights sit near Y = 1), clipped to >= 0, converted
   from linear sRGB to CIE Lab (D65) with colour-science, and compared with
   CIEDE2000; mean and 95th percentile over the pixels.
-* ``flip_mean``: HDR-FLIP (flip-evaluator) on the same normalised images,
-  exposures pinned to [-2, 2] in 5 steps (FLIP's automatic range fails on dark
-  images), ACES tone mapper, 67 pixels per degree.
+* ``flip_mean``: HDR-FLIP on the same normalised images, exposures pinned to
+  [-2, 2] in 5 steps (FLIP's automatic range fails on dark images), ACES tone
+  mapper, 67 pixels per degree: the testbench's Dr.Jit implementation
+  (``bench.compare.flip``), tested equal to flip-evaluator 1.7 to float32
+  rounding (tests/test_flip.py); a term's value and its replicas are one call,
+  the GL image's tone-mapped layers shared between them.
 
 Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
 error s.  Each pixel metric's standard error is the spread of the metric over
@@ -70,6 +73,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.compare import stats
+from bench.compare.flip import hdr_flip_maps
 from bench.limits import check_seed
 from bench.terms import Estimate
 
@@ -86,8 +90,9 @@ CONVENTIONS = {
     "psnr": "10 log10(1 / MSE) after exposure 0 and clamping to [0, 1]",
     "colour_normalisation": "both images / the reference's 99th-percentile luminance (Rec. 709 Y), clipped >= 0",
     "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65), colour.delta_E method 'CIE 2000'; mean and 95th percentile",
-    "flip": "HDR-FLIP (flip-evaluator) on the normalised images (over the mask's bounding box grown by 10 pixels, "
-    "the same values on the mask); " + repr(FLIP_PARAMETERS),
+    "flip": "HDR-FLIP on the normalised images (over the mask's bounding box grown by 10 pixels, the same values on "
+    "the mask), the testbench's Dr.Jit implementation (bench.compare.flip), tested equal to flip-evaluator 1.7 to "
+    "float32 rounding; " + repr(FLIP_PARAMETERS),
     "mse_noise_corrected": "mean ((t - r)^2 - s^2), s the reference's per-pixel standard error",
     "relmse_noise_corrected": "mean ((t - r)^2 - s^2) / (r^2 + 0.01)",
     "uncertainty": f"parametric bootstrap: {REPLICAS} references redrawn as r + s N(0, 1); CIEDE2000 and FLIP "
@@ -184,21 +189,14 @@ def ciede2000_p95(t: np.ndarray, r: np.ndarray) -> float:
 FLIP_RADIUS = 10  # pixels: at FLIP_PARAMETERS' 67 ppd a FLIP value depends on the inputs within 10 pixels (tested)
 
 
-def _flip_normalised(test: np.ndarray, reference: np.ndarray, scale: float | None = None) -> np.ndarray:
-    """HDR-FLIP error map (H, W) of two (H, W, 3) images divided by ``scale`` (default: ``_normalised``'s)."""
-    import flip_evaluator as flip
-
-    shape = reference.shape
-    if scale is None:
-        t, r = _normalised(test.reshape(-1, 3), reference.reshape(-1, 3))
-    else:
-        t, r = np.clip(test, 0, None) / scale, np.clip(reference, 0, None) / scale
-    t = np.ascontiguousarray(t.reshape(shape), dtype=np.float32)
-    r = np.ascontiguousarray(r.reshape(shape), dtype=np.float32)
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
-        raise ValueError("flip_map: images must be finite")  # flip-evaluator would exit the process
-    error, _, _ = flip.evaluate(r, t, "HDR", applyMagma=False, computeMeanError=False, parameters=dict(FLIP_PARAMETERS))
-    return np.asarray(error, dtype=np.float32).reshape(shape[:2])
+def _flip_normalised(test: np.ndarray, references: list[np.ndarray], scale: float) -> list[np.ndarray]:
+    """HDR-FLIP error maps (H, W) of the (H, W, 3) ``test`` against each of ``references``, all divided by
+    ``scale``, in one evaluation (``bench.compare.flip``: the test's layers are computed once)."""
+    t = np.clip(test, 0, None) / scale
+    rs = [np.clip(r, 0, None) / scale for r in references]
+    p = FLIP_PARAMETERS  # hdr_flip_maps takes float32 copies and refuses shapes that differ or non-finite values
+    return hdr_flip_maps(t, rs, start_exposure=p["startExposure"], stop_exposure=p["stopExposure"],
+                         num_exposures=p["numExposures"], ppd=p["ppd"])  # fmt: skip
 
 
 def _reference_scale(reference: np.ndarray) -> float:
@@ -216,6 +214,28 @@ def _crop(mask: np.ndarray) -> tuple[slice, slice]:
             slice(max(cols[0] - FLIP_RADIUS, 0), min(cols[-1] + FLIP_RADIUS + 1, w)))  # fmt: skip
 
 
+def flip_maps(
+    test: np.ndarray, references: list[np.ndarray], mask: np.ndarray | None = None, scale: float | None = None
+) -> list[np.ndarray]:
+    """HDR-FLIP error maps (H, W) of one (H, W, 3) test image against each of ``references``, in one call.
+
+    All are divided by ``scale`` (default: the first reference's normalisation, as ``ciede2000``'s).  With
+    ``mask`` only the mask's bounding box grown by ``FLIP_RADIUS`` is evaluated (the values on the mask are
+    those of the whole image's map, bit for bit; the maps are 0 outside the box).
+    """
+    if not references:
+        return []
+    scale = _reference_scale(references[0]) if scale is None else scale
+    if mask is None or mask.all():
+        return _flip_normalised(test, list(references), scale)
+    out = [np.zeros(test.shape[:2], dtype=np.float32) for _ in references]
+    if mask.any():
+        box = _crop(mask)
+        for o, m in zip(out, _flip_normalised(test[box], [r[box] for r in references], scale)):
+            o[box] = m
+    return out
+
+
 def flip_map(
     test: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None, scale: float | None = None
 ) -> np.ndarray:
@@ -226,14 +246,7 @@ def flip_map(
     bit for bit; the map is 0 outside the box).  ``scale`` replaces the
     reference's own normalisation (the replicas keep the reference's).
     """
-    scale = _reference_scale(reference) if scale is None else scale
-    if mask is None or mask.all():
-        return _flip_normalised(test, reference, scale)
-    out = np.zeros(reference.shape[:2], dtype=np.float32)
-    if mask.any():
-        box = _crop(mask)
-        out[box] = _flip_normalised(test[box], reference[box], scale)
-    return out
+    return flip_maps(test, [reference], mask, scale)[0]
 
 
 def flip_stderr(pairs: list[tuple[np.ndarray, np.ndarray]], mask: np.ndarray) -> float:
@@ -391,20 +404,19 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
         metrics.update(_ciede_metrics(t, r, replicas))
     metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
     metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON))
-    if flip and not black:
-        fmap = flip_map(gl.astype(np.float32), np.clip(ref, 0, None).astype(np.float32), mask)
-    else:
-        fmap = np.zeros(mask.shape)
-    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
+    fmap = np.zeros(mask.shape)
     flip_spread = math.nan if not flip else 0.0
-    if replicas and flip and not black:
-        scale = _reference_scale(np.clip(ref, 0, None).astype(np.float32))  # the replicas keep the reference's
-        maps = []
+    if flip and not black:
+        references = [np.clip(ref, 0, None).astype(np.float32)]
         for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
             full = ref.copy()
             full[mask] = rr
-            maps.append(flip_map(gl.astype(np.float32), np.clip(full, 0, None).astype(np.float32), mask, scale))
-        flip_spread = flip_stderr([(maps[0], maps[1])], mask)
+            references.append(np.clip(full, 0, None).astype(np.float32))
+        # the value and the replicas in one evaluation; the replicas keep the reference's scale
+        fmap, *maps = flip_maps(gl.astype(np.float32), references, mask, _reference_scale(references[0]))
+        if maps:
+            flip_spread = flip_stderr([(maps[0], maps[1])], mask)
+    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
     metrics["flip_mean"] = {"value": _json_number(flip_value), "stderr": _json_number(flip_spread)}
     metrics["rmse_noise_floor"] = _json_number(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
     metrics["per_channel"] = {
