@@ -20,7 +20,7 @@ import numpy as np
 
 from bench.calibrated import METHOD as CALIBRATION_METHOD
 from bench.calibrated import calibrate
-from bench.compare import compare_terms
+from bench.compare import compare_terms, reference_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.gl import light_images, render_gbuffer, shade_image
@@ -114,14 +114,15 @@ def run_scene(
         withheld = NO_SURFACE
     elif equivalence.passed:
         step("comparison")
-        comparison = compare_terms(gl, physical, gb.hit, seed)
+        references = reference_terms(physical, gb.hit, seed)  # the physical side of both comparisons, once
+        comparison = compare_terms(gl, physical, gb.hit, seed, references=references)
         metrics = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
         for t, c in comparison.items():
             images[f"signed.{t}"] = c.signed
         images["flip.total"] = comparison["total"].flip
         step("calibration")
         calibrated = calibrate(scene, gb, meshes, physical)
-        calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False)
+        calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False, references=references)
         images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
         images["phys.calibrated"] = physical["total"].mean
         images["signed.calibrated"] = calibrated_comparison["total"].signed

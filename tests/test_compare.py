@@ -277,3 +277,26 @@ def test_a_term_black_on_both_sides_costs_no_flip():
     black = np.zeros((8, 8, 3))
     out = compare_term(black, Estimate(black, black), np.ones((8, 8), dtype=bool))
     assert out.metrics["flip_mean"] == {"value": 0.0, "stderr": 0.0}
+
+
+def test_one_prepared_physical_side_serves_every_comparison_with_it():
+    # The comparison and the calibrated comparison share reference_terms (replicas, Lab): the same numbers as
+    # each preparing its own, bit for bit.
+    from bench.compare import compare_terms, reference_terms
+
+    test, ref, se, mask = _flip_scene(48)
+    zero = np.zeros_like(ref)
+    phys = {"emission": Estimate(zero, zero), "ambient": Estimate(0.2 * ref, 0.2 * se),
+            "indirect": Estimate(0.1 * ref, 0.1 * se), "diffuse": Estimate(0.7 * ref, zero),
+            "specular": Estimate(zero, zero), "total": Estimate(ref, se)}  # fmt: skip
+    references = reference_terms(phys, mask, seed=5)
+    for gl_scale in (1.0, 0.8):  # two GL images against one physical side
+        gl = {t: gl_scale * test * w for t, w in
+              (("emission", 0), ("ambient", 0.3), ("diffuse", 0.7), ("specular", 0), ("total", 1))}  # fmt: skip
+        for flip in (True, False):
+            shared = compare_terms(gl, phys, mask, 5, flip=flip, references=references)
+            own = compare_terms(gl, phys, mask, 5, flip=flip)
+            for term in own:
+                assert shared[term].metrics == own[term].metrics, term
+                assert np.array_equal(shared[term].flip, own[term].flip)
+    assert own["total"].metrics["ciede2000_mean"]["stderr"] > 0 and own["diffuse"].metrics["rmse"]["stderr"] == 0

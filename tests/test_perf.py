@@ -171,7 +171,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     e2e = report["end_to_end"]
     assert e2e["ratio"]["pairs"] == len(e2e["calls"]) == report["settings"]["e2e_runs"]
     assert 0 < e2e["comparison_share"]["median"] < 1 and 0 < e2e["comparison_stage_share"]["median"] < 1
-    assert all(c["compare_calls"] == 2 and c["report_s"] > 0 for c in e2e["calls"])  # comparison, calibrated
+    assert all(c["compare_calls"] == 3 and c["report_s"] > 0 for c in e2e["calls"])  # references, 2 comparisons
     assert e2e["whole"]["run_scene_median_s"] < e2e["whole"]["median_s"]
     names = {t["target"].split(",")[0] for t in report["targets"]}
     assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render"} <= names

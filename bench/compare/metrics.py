@@ -354,7 +354,39 @@ def ciede_stderrs(de: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, 
     return mean_se, p95_se
 
 
-def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> dict:
+@dataclass(frozen=True)
+class Reference:
+    """The physical side of one term's comparison, prepared once for every GL image compared with it.
+
+    ``r``, ``s``: the estimate's mean and standard error on the mask's pixels
+    (P, 3); ``replicas``: the parametric bootstrap's REPLICAS redrawn
+    references r + s N(0, 1) (none for a deterministic estimate); ``scale``:
+    the colour metrics' normalisation (the reference's 99th-percentile
+    luminance); ``lab``: CIE Lab of the normalised reference and of the
+    first ``CIEDE_REPLICAS`` replicas.
+    """
+
+    estimate: Estimate
+    mask: np.ndarray
+    r: np.ndarray
+    s: np.ndarray
+    replicas: list[np.ndarray]
+    scale: float
+    lab: list[np.ndarray]
+
+
+def reference(phys: Estimate, mask: np.ndarray, seed: int = 0) -> Reference:
+    """``Reference`` of ``phys`` over ``mask``; the replicas are drawn from ``seed``."""
+    r, s = phys.mean[mask], phys.stderr[mask]
+    rng = np.random.default_rng(check_seed(seed))
+    replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if np.any(s > 0) else []
+    scale = float(np.percentile(np.clip(r, 0, None) @ _LUMA, 99)) if len(r) else 0.0
+    scale = scale if scale > 0 else 1.0
+    lab = [_lab(np.clip(x, 0, None) / scale) for x in [r, *replicas[:CIEDE_REPLICAS]]] if len(r) else []
+    return Reference(phys, mask, r, s, replicas, scale, lab)
+
+
+def _ciede_metrics(t: np.ndarray, ref: Reference) -> dict:
     """CIEDE2000 mean and 95th percentile and their standard errors from the first ``CIEDE_REPLICAS`` replicas.
 
     Replicas are normalised with the reference's own scale (``_normalised``
@@ -363,32 +395,31 @@ def _ciede_metrics(t: np.ndarray, r: np.ndarray, replicas: list[np.ndarray]) -> 
     """
     if len(t) == 0:
         return {name: {"value": None, "stderr": None} for name in CIEDE_METRICS}
-    y = np.clip(r, 0, None) @ _LUMA
-    scale = float(np.percentile(y, 99))
-    scale = scale if scale > 0 else 1.0
-    lab_t = _lab(np.clip(t, 0, None) / scale)  # once for the value and the replicas
-
-    def delta_e(reference: np.ndarray) -> np.ndarray:
-        return _delta_e_lab(lab_t, _lab(np.clip(reference, 0, None) / scale))
-
-    de = delta_e(r)
+    lab_t = _lab(np.clip(t, 0, None) / ref.scale)  # once for the value and the replicas
+    de, *replica_de = (_delta_e_lab(lab_t, lab) for lab in ref.lab)
     values = float(np.mean(de)), float(np.percentile(de, 95))
-    spreads = ciede_stderrs(de, *(delta_e(rr) for rr in replicas[:CIEDE_REPLICAS])) if replicas else (0.0, 0.0)
+    spreads = ciede_stderrs(de, *replica_de) if replica_de else (0.0, 0.0)
     return {name: {"value": _json_number(v), "stderr": _json_number(float(e))}
             for name, v, e in zip(CIEDE_METRICS, values, spreads)}  # fmt: skip
 
 
-def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0, flip: bool = True) -> TermComparison:
+def compare_term(
+    gl: np.ndarray,
+    phys: Estimate,
+    mask: np.ndarray,
+    seed: int = 0,
+    flip: bool = True,
+    prepared: Reference | None = None,
+) -> TermComparison:
     """Compare one GL term image with its physical estimate (see the module docstring).
 
     ``flip`` False skips HDR-FLIP, the costly metric (its value is then null).
+    ``prepared``: ``reference(phys, mask, seed)`` if already at hand (it is
+    the same for every GL image compared with ``phys``).
     """
     gl = np.asarray(gl, dtype=np.float64)
-    ref, se = phys.mean, phys.stderr
-    t, r, s = gl[mask], ref[mask], se[mask]
-    rng = np.random.default_rng(check_seed(seed))
-    noisy = bool(np.any(s > 0))
-    replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if noisy else []
+    ref = prepared if prepared is not None else reference(phys, mask, seed)
+    t, r, s, replicas = gl[mask], ref.r, ref.s, ref.replicas
 
     metrics = {}
     for name, fn in PIXEL_METRICS.items():
@@ -401,15 +432,16 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
     if black and len(t):
         metrics.update({name: {"value": 0.0, "stderr": 0.0} for name in CIEDE_METRICS})
     else:
-        metrics.update(_ciede_metrics(t, r, replicas))
+        metrics.update(_ciede_metrics(t, ref))
     metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
     metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON))
     fmap = np.zeros(mask.shape)
     flip_spread = math.nan if not flip else 0.0
     if flip and not black:
-        references = [np.clip(ref, 0, None).astype(np.float32)]
+        mean = phys.mean
+        references = [np.clip(mean, 0, None).astype(np.float32)]
         for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
-            full = ref.copy()
+            full = mean.copy()
             full[mask] = rr
             references.append(np.clip(full, 0, None).astype(np.float32))
         # the value and the replicas in one evaluation; the replicas keep the reference's scale
@@ -426,14 +458,14 @@ def compare_term(gl: np.ndarray, phys: Estimate, mask: np.ndarray, seed: int = 0
 
     allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
     pixel = stats.pixel_z_test(t, r, allowance)
-    mean = stats.mean_z_test(t, r, allowance)
+    mean_test = stats.mean_z_test(t, r, allowance)
     significance = {
-        "verdict": "within noise" if pixel.passed and mean.passed else "significant",
+        "verdict": "within noise" if pixel.passed and mean_test.passed else "significant",
         "pixel_test": {"fraction_passed": pixel.fraction_passed, "threshold": pixel.threshold, "passed": pixel.passed},
-        "mean_test": {"z": _json_number(mean.z), "difference": mean.difference, "stderr": mean.stderr,
-                      "passed": mean.passed},
+        "mean_test": {"z": _json_number(mean_test.z), "difference": mean_test.difference, "stderr": mean_test.stderr,
+                      "passed": mean_test.passed},
     }  # fmt: skip
-    signed = np.where(mask[..., None], gl - ref, 0.0).astype(np.float32)
+    signed = np.where(mask[..., None], gl - phys.mean, 0.0).astype(np.float32)
     return TermComparison(metrics, significance, signed, np.where(mask, fmap, 0.0).astype(np.float32))
 
 
@@ -446,8 +478,25 @@ def physical_counterpart(phys: dict[str, Estimate], term: str) -> Estimate:
     return out
 
 
+def reference_terms(phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0) -> dict[str, Reference]:
+    """``reference`` of every GL term's physical counterpart: the physical side of ``compare_terms``, once."""
+    return {term: reference(physical_counterpart(phys, term), mask, seed) for term in TERM_PAIRS}
+
+
 def compare_terms(
-    gl: dict[str, np.ndarray], phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0, flip: bool = True
+    gl: dict[str, np.ndarray],
+    phys: dict[str, Estimate],
+    mask: np.ndarray,
+    seed: int = 0,
+    flip: bool = True,
+    references: dict[str, Reference] | None = None,
 ) -> dict:
-    """``compare_term`` for every GL term and its physical counterpart."""
-    return {term: compare_term(gl[term], physical_counterpart(phys, term), mask, seed, flip) for term in TERM_PAIRS}
+    """``compare_term`` for every GL term and its physical counterpart.
+
+    ``references``: ``reference_terms(phys, mask, seed)``, to share between
+    several GL images compared with the same physical terms (the calibrated
+    comparison); the results are the same.
+    """
+    references = references if references is not None else reference_terms(phys, mask, seed)
+    return {term: compare_term(gl[term], references[term].estimate, mask, seed, flip, references[term])
+            for term in TERM_PAIRS}  # fmt: skip

@@ -11,7 +11,7 @@ their spread (``ratio_stats``).
 * ``measure_end_to_end``: ``bench.pipeline.run_scene`` (G-buffer, GL, physical,
   comparison, falloff, ladder) and writing its files and report page, against
   the plain render at the same resolution and spp; and from the same calls,
-  the share of ``run_scene``'s wall time spent comparing (``compare_terms``,
+  the share of ``run_scene``'s wall time spent comparing (``reference_terms`` and ``compare_terms``,
   for the comparison and the calibrated comparison).
 """
 
@@ -130,25 +130,33 @@ def measure_terms(cfg: Config, progress: Progress) -> list[dict]:
     return out
 
 
+COMPARISON_CALLS = ("reference_terms", "compare_terms")  # bench.pipeline's functions of the comparison stage
+
+
 @contextlib.contextmanager
 def _time_compare_terms(seconds: list[float]) -> Iterator[None]:
-    """``bench.pipeline``'s ``compare_terms`` wrapped to add each call's wall time to ``seconds``."""
+    """``bench.pipeline``'s ``COMPARISON_CALLS`` wrapped to add each call's wall time to ``seconds``."""
     from bench import pipeline
 
-    original = pipeline.compare_terms
+    originals = {name: getattr(pipeline, name) for name in COMPARISON_CALLS}
 
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        start = time.perf_counter()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            seconds.append(time.perf_counter() - start)
+    def timed(original: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                seconds.append(time.perf_counter() - start)
 
-    pipeline.compare_terms = timed
+        return call
+
+    for name, original in originals.items():
+        setattr(pipeline, name, timed(original))
     try:
         yield
     finally:
-        pipeline.compare_terms = original
+        for name, original in originals.items():
+            setattr(pipeline, name, original)
 
 
 def _stage_seconds(marks: list[tuple[str, float]], start: float, end: float) -> dict[str, float]:
@@ -244,7 +252,7 @@ def measure_end_to_end(cfg: Config, progress: Progress) -> dict[str, Any]:
             "msamples_per_s": width * height * spp / t_plain.median_s / 1e6,
         },
         "ratio": ratio_stats(pair_ratios(t_whole.runs_s, t_plain.runs_s)),  # (run_scene + files) / plain render
-        # compare_terms' seconds (the comparison and the calibrated one) over run_scene's, call by call
+        # reference_terms' and compare_terms' seconds (the comparison and the calibrated one) over run_scene's
         "comparison_share": ratio_stats([c["compare_s"] / c["run_scene_s"] for c in calls]),
         # the 'comparison' and 'calibration' steps (compare_terms and calibrate's fit) over run_scene's
         "comparison_stage_share": ratio_stats(
