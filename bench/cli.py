@@ -29,6 +29,11 @@ from bench.options import OneLineParser, integer, number, resolution, shown
 DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
+DEFAULT_SPP = 64
+# With none of --spp, --target-error, --time-budget: from DEFAULT_SPP, doubling, until the physical total's median
+# relative standard error is DEFAULT_TARGET_ERROR (a report clean enough to project), at most DEFAULT_MAX_SPP.
+DEFAULT_TARGET_ERROR = 0.02
+DEFAULT_MAX_SPP = 1024
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
@@ -74,7 +79,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="if another run-bench is writing to --out, wait for it to finish (default: exit 2 at once)",
     )
     p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every scene's resolution")
-    p.add_argument("--spp", type=integer, default=None, help="path-traced samples per pixel, 2 to 65536 (default 64)")
+    p.add_argument(
+        "--spp",
+        type=integer,
+        default=None,
+        help=f"path-traced samples per pixel, 2 to 65536 (default: {DEFAULT_SPP}, then doubling until the physical "
+        f"total's median relative standard error is {DEFAULT_TARGET_ERROR:g}, at most {DEFAULT_MAX_SPP} spp)",
+    )
     p.add_argument(
         "--seed", type=integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
     )
@@ -83,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=number,
         metavar="E",
         help="add samples (from --spp, doubling) until the physical total's median relative standard error is <= E,"
-        " in (0, 1), e.g. 0.02; the results give the spp reached",
+        f" in (0, 1) (default {DEFAULT_TARGET_ERROR:g} when --spp is not given); the results give the spp reached",
     )
     p.add_argument(
         "--time-budget",
@@ -248,10 +259,22 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                         f"and light model and GL's spot profile; drop {option} to compare with them"
                     )
             references.check_reference(REFERENCE_DIR, path.stem, scene_hash(scene), scene.camera.resolution)
-    spp = args.spp or (REFERENCE_SPP if args.update_references else 64)
+    spp, _, _ = sampling(args)
     for path, scene in zip(paths, scenes):
         triangles = sum(len(mesh.faces) for mesh in scene_meshes(scene))
         resources.check_memory(shown_path(path), scene.camera.resolution, spp, triangles)
+
+
+def sampling(args: argparse.Namespace) -> tuple[int, float | None, int]:
+    """(spp, target error, most spp) of a run: fixed for references and wherever --spp, --target-error or
+    --time-budget is given; otherwise ``DEFAULT_SPP`` up to ``DEFAULT_TARGET_ERROR`` or ``DEFAULT_MAX_SPP``."""
+    from bench.limits import MAX_SPP
+
+    if args.update_references:
+        return args.spp or REFERENCE_SPP, None, MAX_SPP
+    if args.spp or args.target_error is not None or args.time_budget or args.compare_references:
+        return args.spp or DEFAULT_SPP, args.target_error, MAX_SPP
+    return DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP
 
 
 def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
@@ -287,7 +310,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     from bench.results import build_results, dumps
 
     out = console.console(args.quiet)
-    spp = args.spp or (REFERENCE_SPP if args.update_references else 64)
+    spp, target_error, max_spp = sampling(args)
     options = PhysicalOptions(spot=args.spot)
 
     def waiting(pid: int | None) -> None:
@@ -301,12 +324,12 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
             for path, scene in zip(paths, scenes):
                 runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
                                                progress=lambda what, stem=path.stem: step(stem, what),
-                                               allowance=args.compare_references, target_error=args.target_error,
-                                               time_budget=args.time_budget))  # fmt: skip
+                                               allowance=args.compare_references, target_error=target_error,
+                                               time_budget=args.time_budget, max_spp=max_spp))  # fmt: skip
                 step(path.stem, "done")
         settings = {"spp": spp, "seed": args.seed, "resolution": args.resolution, "shading": args.shading,
                     "specular": args.specular, "spot": args.spot, "variant": bench.variant(),
-                    "target_error": args.target_error, "time_budget": args.time_budget}  # fmt: skip
+                    "target_error": target_error, "time_budget": args.time_budget}  # fmt: skip
         results = build_results([r.result for r in runs], settings)
         index = pipeline.write_outputs(runs, results, args.out)
 

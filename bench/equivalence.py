@@ -10,6 +10,7 @@ term.  A scene that fails this check gets no comparison numbers.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,9 @@ class EquivalenceResult:
 
 
 REL_TOL = 1e-4
+# The ambient check's samples in all (256 spp at 128 x 128): its image-mean z-test, the powerful one, then has the
+# same power at any resolution, and a 256 x 256 check costs what a 128 x 128 one did.
+AMBIENT_SAMPLES = 256 * 128 * 128
 
 
 def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
@@ -87,7 +91,7 @@ def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
 def check_equivalence(
     scene: Scene,
     *,
-    ambient_spp: int = 256,
+    ambient_spp: int | None = None,
     seed: int = 0,
     options: PhysicalOptions = PhysicalOptions(bsdf="glexact"),
     keep_attenuation: bool = False,
@@ -102,7 +106,8 @@ def check_equivalence(
     (only for a single convex, flat-faced shape, where the environment is
     unoccluded): a constant environment of the global ambient radiance on
     albedo = material ambient vs GL's global ambient term, per-pixel (Sidak)
-    and image-mean z-tests.  ``options`` and ``keep_attenuation`` exist to
+    and image-mean z-tests at ``ambient_spp`` (default: ``AMBIENT_SAMPLES``
+    over the pixels, 16 to 256 spp).  ``options`` and ``keep_attenuation`` exist to
     show that the check fails when the mapping is wrong.  ``meshes`` and
     ``gbuffer`` (of ``scene``: the check changes lights, not geometry or camera)
     save tessellating and tracing again.  Where the camera sees no surface
@@ -139,7 +144,9 @@ def check_equivalence(
         )
     convex = len(scene.shapes) == 1 and scene.shapes[0].type in ("cube", "rectangle", "sphere")
     if convex and scene.shapes[0].normal_mode == "face" and max(scene.light_model.ambient[:3]) > 0:
-        checks.append(_check_ambient(gl_scene, meshes, gb, ambient_spp, seed))
+        width, height = scene.camera.resolution
+        spp = ambient_spp or min(max(math.ceil(AMBIENT_SAMPLES / (width * height)), 16), 256)
+        checks.append(_check_ambient(gl_scene, meshes, gb, spp, seed))
     return EquivalenceResult(tuple(checks))
 
 

@@ -30,7 +30,7 @@ from bench.io.exr import exr_layers, write_exr, write_png
 from bench.io.outdir import OutputError
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
-from bench.limits import check_seed, check_spp
+from bench.limits import MAX_SPP, check_seed, check_spp
 from bench.physical import PhysicalOptions, mapping_notes, render_light_images
 from bench.physical.adaptive import median_relative_stderr, render_terms_to_target
 from bench.report import write_report
@@ -70,13 +70,14 @@ def run_scene(
     allowance: bool = False,
     target_error: float | None = None,
     time_budget: float | None = None,
+    max_spp: int = MAX_SPP,
 ) -> SceneRun:
     """Render both sides of ``scene``, check the mapping, compare term by term, analyse falloff and the ladder.
 
     With ``target_error`` or ``time_budget`` (seconds) the physical side adds
     samples to ``spp`` until the total's median relative standard error
-    reaches the target or the budget is spent (``render_terms_to_target``);
-    ``result.spp`` is the spp reached.
+    reaches the target or the budget is spent, up to ``max_spp``
+    (``render_terms_to_target``); ``result.spp`` is the spp reached.
 
     When the equivalence self-check fails the comparison is meaningless: the
     metrics, falloff and ladder are withheld (``result.withheld`` says why).
@@ -99,7 +100,7 @@ def run_scene(
     opengl, mesa_image = check_against_mesa(scene, meshes, gb, gl["total"])
     step("physical terms")
     physical, spp = render_terms_to_target(scene, gb.hit, spp=spp, seed=seed, target_error=target_error,
-                                           time_budget=time_budget, options=options, meshes=meshes,
+                                           time_budget=time_budget, max_spp=max_spp, options=options, meshes=meshes,
                                            progress=lambda t: step(f"physical {t}"))  # fmt: skip
     step("equivalence check")
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)  # vacuous if nothing is seen

@@ -156,7 +156,7 @@ def test_every_committed_reference_passes_the_up_front_check():
         scene = load_scene(path)
         entry = check_reference(REFERENCE, path.stem, scene_hash(scene), scene.camera.resolution)
         assert entry["resolution"] == list(scene.camera.resolution)
-    with pytest.raises(ReferenceError, match="the reference is 128x128, the render would be 40x30"):
+    with pytest.raises(ReferenceError, match="the reference is 256x256, the render would be 40x30"):
         check_reference(REFERENCE, "point-sphere", "any", (40, 30))
 
 

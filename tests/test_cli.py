@@ -61,6 +61,24 @@ def test_same_seed_same_numbers(in_root, tmp_path, capsys):
         np.testing.assert_array_equal(a[name], b[name])
 
 
+def test_without_spp_samples_are_added_until_the_default_target(in_root, tmp_path, capsys):
+    # No --spp: from 64 spp, doubling, until the total's median relative standard error is 2 % (at most 1024 spp),
+    # recorded in the settings and the scene's entry; --spp N is exactly N.
+    from bench.cli import DEFAULT_MAX_SPP, DEFAULT_SPP, DEFAULT_TARGET_ERROR
+
+    assert (DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP) == (64, 0.02, 1024)
+    args = ["point-sphere", "--resolution", "24x20", "--quiet", "--json"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    results = json.loads(capsys.readouterr().out)
+    entry = results["scenes"][0]
+    assert results["settings"]["spp"] == 64 and results["settings"]["target_error"] == 0.02
+    assert entry["spp"] in (128, 256, 512, 1024)  # 64 spp give point-sphere about 4 %
+    assert entry["physical_total_relative_stderr"] <= 0.02 or entry["spp"] == 1024
+    assert main([*args, "--spp", "8", "--out", str(tmp_path / "b")]) == 0
+    results = json.loads(capsys.readouterr().out)
+    assert results["scenes"][0]["spp"] == 8 and results["settings"]["target_error"] is None
+
+
 def test_check_equivalence_option(in_root, capsys):
     assert main(["point-sphere", "directional-cube", "--check-equivalence", "--resolution", "32x32"]) == 0
     assert "ok" in capsys.readouterr().err

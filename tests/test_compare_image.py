@@ -145,7 +145,7 @@ def test_a_png_of_the_clamped_kernel_image_matches_within_half_a_code(tmp_path, 
     # the same codes read as linear values: gamma-encoded values compared by accident, caught
     assert run(png, "--scene", "teapot-gold", "--transfer", "linear", "--spp", "0", "--out", out) == 1
     if bits == 8:  # one code off at one pixel is outside (a step is at least 3e-4 in linear, the slack 1e-5)
-        y, x = 64, 64
+        y, x = k.shape[0] // 2, k.shape[1] // 2  # the teapot, at the centre
         assert gb_compared("teapot-gold")[y, x]
         codes[y, x, 1] = codes[y, x, 1] + 1 if codes[y, x, 1] < top else codes[y, x, 1] - 1
         assert run(write_png(tmp_path / "off.png", codes), "--scene", "teapot-gold", "--transfer", "srgb",
@@ -212,7 +212,7 @@ def test_a_wrong_size_exits_2_with_one_line_naming_the_file_and_both_sizes(tmp_p
     out = tmp_path / "out"
     assert run(image, "--scene", "point-sphere", "--out", out) == 2
     err = one_line_error(capsys)
-    assert "small.exr" in err and "96x64" in err and "128x128" in err and "point-sphere" in err
+    assert "small.exr" in err and "96x64" in err and "256x256" in err and "point-sphere" in err
     assert not out.exists()  # nothing written
 
 

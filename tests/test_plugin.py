@@ -70,7 +70,7 @@ def test_image_regen_writes_a_reference_only_when_given(pytester):
     result.assert_outcomes(failed=1)  # a regenerating run never passes unnoticed
     result.stdout.fnmatch_lines(["*test_kernel.exr: reference regenerated (--image-regen)*"])
     layers, entry = load_reference(references, "test_kernel")
-    assert sorted(layers) == ["gl.total"] and entry["resolution"] == [128, 128]
+    assert sorted(layers) == ["gl.total"] and entry["resolution"] == [256, 256]
     written = (references / "test_kernel.exr").read_bytes()
 
     pytester.runpytest().assert_outcomes(passed=1)

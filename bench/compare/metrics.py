@@ -144,9 +144,7 @@ def psnr_db(t: np.ndarray, r: np.ndarray) -> float:
 
 
 def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    y = np.clip(r, 0, None) @ _LUMA
-    scale = float(np.percentile(y, 99)) if y.size else 0.0
-    scale = scale if scale > 0 else 1.0
+    scale = _reference_scale(r)
     return np.clip(t, 0, None) / scale, np.clip(r, 0, None) / scale
 
 
@@ -380,8 +378,7 @@ def reference(phys: Estimate, mask: np.ndarray, seed: int = 0) -> Reference:
     r, s = phys.mean[mask], phys.stderr[mask]
     rng = np.random.default_rng(check_seed(seed))
     replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if np.any(s > 0) else []
-    scale = float(np.percentile(np.clip(r, 0, None) @ _LUMA, 99)) if len(r) else 0.0
-    scale = scale if scale > 0 else 1.0
+    scale = _reference_scale(r)
     lab = [_lab(np.clip(x, 0, None) / scale) for x in [r, *replicas[:CIEDE_REPLICAS]]] if len(r) else []
     return Reference(phys, mask, r, s, replicas, scale, lab)
 

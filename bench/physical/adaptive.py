@@ -46,22 +46,24 @@ def render_terms_to_target(
     seed: int,
     target_error: float | None = None,
     time_budget: float | None = None,
+    max_spp: int = MAX_SPP,
     progress: Callable[[str], None] | None = None,
     **render_options,
 ) -> tuple[dict[str, Estimate], int]:
-    """(terms, samples per pixel reached): ``render_terms`` in doubling batches until the target or the budget."""
+    """(terms, samples per pixel reached): ``render_terms`` in doubling batches until the target, the budget
+    or ``max_spp``."""
     step = progress or (lambda _what: None)
     started = time.perf_counter()
     terms = render_terms(scene, spp, seed, progress=step, **render_options)
     done, batch = spp, 1
-    while (target_error is not None or time_budget is not None) and done < MAX_SPP:
+    while (target_error is not None or time_budget is not None) and done < max_spp:
         error = median_relative_stderr(terms["total"], mask)
         if target_error is not None and (error is None or error <= target_error):
             break
         elapsed = time.perf_counter() - started
         if time_budget is not None and elapsed * 2 > time_budget:  # the next batch takes about as long as all so far
             break
-        more = min(done, MAX_SPP - done)
+        more = min(done, max_spp - done)
         step(f"{done} spp (median relative error {error if error is None else round(error, 4)}): {more} more")
         extra = render_terms(scene, more, (seed + batch) % SEED_BOUND, **render_options)
         terms = {name: pool(terms[name], done, extra[name], more) for name in terms}
