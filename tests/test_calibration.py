@@ -88,3 +88,20 @@ def test_the_sentence_names_the_largest_causes_with_their_signs():
     assert "shadows" not in text  # within noise: not a cause
     darker = what_dominates(dataclasses.replace(scene, lights=()), -50.0, 0.0, _ladder({"ambient reflectance": 0.5}))
     assert darker.startswith("GL is 2x darker") and "(-50 % of the physical mean)" in darker
+
+
+def test_the_reduced_problem_has_nnls_own_solution():
+    # light_scales solves NNLS on the QR-reduced (m, m) system; the full problem's solution, to rounding, also with
+    # scales held at 0 by the constraint.
+    from scipy.optimize import nnls
+
+    rng = np.random.default_rng(3)
+    images = [rng.random((30, 20, 3)) * w for w in (1.0, 1e-3, 50.0, 2.0)]
+    target = 0.7 * images[0] - 0.4 * images[2] / 50 + 3e2 * images[1] + 0.01 * rng.standard_normal((30, 20, 3))
+    mask = rng.random((30, 20)) < 0.8
+    got = light_scales(images, target, mask)
+    a = np.stack([img[mask].reshape(-1) for img in images], axis=1)
+    norm = np.linalg.norm(a, axis=0)
+    want = nnls(a / norm, target[mask].reshape(-1))[0] / norm
+    assert (want == 0).sum() >= 1 and np.array_equal(got.scale == 0, want == 0)  # a constraint is active
+    np.testing.assert_allclose(got.scale, want, rtol=1e-9, atol=1e-12)
