@@ -33,7 +33,7 @@ class Config:
     terms_spp: int = 64  # run-bench's default
     terms_runs: int = 5  # interleaved pairs, after a first call of each
     # run_scene and its files against the plain render, and the comparison's share of run_scene (one scene)
-    e2e_scene: str = "eight-lights"
+    e2e_scene: str = "teapot-gold"
     e2e_resolution: tuple[int, int] = (512, 512)
     e2e_spp: int = 256
     e2e_runs: int = 3  # interleaved pairs; each costs about a minute at 512x512 and 256 spp on 2 cores
