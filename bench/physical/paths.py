@@ -57,6 +57,9 @@ def trace_terms(
     bsdf_pdf_prev = mi.Float(1.0)
     bsdf_delta_prev = mi.Bool(True)
 
+    # At the first vertex only area emitters count: with none, its next-event sample would be thrown away.
+    first_nee = any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface) for e in scene.emitters())
+
     while dr.hint(active, max_iterations=max_depth, label="trace_terms"):
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
         bsdf = si.bsdf(ray)
@@ -73,14 +76,16 @@ def trace_terms(
         indirect += dr.select(from_first_to_env, 0.0, emitted)
 
         active_next = active & si.is_valid() & (depth + 1 < max_depth)
-        active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+        draw_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+        active_em = draw_em & (~first | first_nee)
 
         # The BSDF sample first (max_depth >= 2: every first vertex that sees a surface samples it).
         bs, weight = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)
         albedo += dr.select(first & active_next, weight, 0.0)
 
-        # One emitter sampled from them all; at the first vertex only area emitters count.
-        ds_em, weight_em = scene.sample_emitter_direction(si, sampler.next_2d(active_em), True, active_em)
+        # One emitter sampled from them all; at the first vertex only area emitters count.  Its draws are taken
+        # wherever the BSDF is smooth, traced or not, so the sample streams do not depend on first_nee.
+        ds_em, weight_em = scene.sample_emitter_direction(si, sampler.next_2d(draw_em), True, active_em)
         infinite = mi.has_flag(ds_em.emitter.flags(), mi.EmitterFlags.Infinite)
         keep = active_em & (ds_em.pdf != 0) & (~first | (~ds_em.delta & ~infinite))
         value_em, bsdf_pdf_em = bsdf.eval_pdf(ctx, si, si.to_local(ds_em.d), keep)
