@@ -30,7 +30,7 @@ DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
 DEFAULT_SPP = 64
-# With none of --spp, --target-error, --time-budget: from DEFAULT_SPP, doubling, until the physical total's median
+# With none of --spp, --target-error, --time-budget: from DEFAULT_SPP, adding samples, until the physical total's median
 # relative standard error is DEFAULT_TARGET_ERROR (a report clean enough to project), at most DEFAULT_MAX_SPP.
 DEFAULT_TARGET_ERROR = 0.02
 DEFAULT_MAX_SPP = 1024
@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--spp",
         type=integer,
         default=None,
-        help=f"path-traced samples per pixel, 2 to 65536 (default: {DEFAULT_SPP}, then doubling until the physical "
+        help=f"path-traced samples per pixel, 2 to 65536 (default: {DEFAULT_SPP}, then more until the physical "
         f"total's median relative standard error is {DEFAULT_TARGET_ERROR:g}, at most {DEFAULT_MAX_SPP} spp)",
     )
     p.add_argument(
@@ -93,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--target-error",
         type=number,
         metavar="E",
-        help="add samples (from --spp, doubling) until the physical total's median relative standard error is <= E,"
+        help="add samples (from --spp, as many as the error so far predicts) until the physical total's median relative"
+        " standard error is <= E,"
         f" in (0, 1) (default {DEFAULT_TARGET_ERROR:g} when --spp is not given); the results give the spp reached",
     )
     p.add_argument(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from bench.cli import main
 from bench.gl import render_gbuffer
-from bench.physical.adaptive import median_relative_stderr, pool, render_terms_to_target
+from bench.physical.adaptive import PREDICTION_MARGIN, median_relative_stderr, pool, render_terms_to_target
 from bench.scene import load_scene, with_overrides
 from bench.scene.mitsuba import scene_meshes
 from bench.terms import Estimate
@@ -42,10 +43,14 @@ def test_samples_are_added_until_the_target_is_reached(sphere):
     scene, meshes, hit = sphere
     start, _ = render_terms_to_target(scene, hit, spp=4, seed=1, meshes=meshes)  # no target: one batch
     first = median_relative_stderr(start["total"], hit)
-    target = first / 3  # needs about 9x the samples: 4 -> 8 -> 16 -> 32 -> 64
-    terms, spp = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=target, meshes=meshes)
+    target = first / 3  # needs 9x the samples: 4 spp (3^2 x 1.1, rounded up to a multiple of 4) -> 40 spp
+    steps = []
+    terms, spp = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=target, meshes=meshes,
+                                        progress=steps.append)  # fmt: skip
     assert median_relative_stderr(terms["total"], hit) <= target
-    assert spp in (32, 64, 128) and spp & (spp - 1) == 0  # doubling batches
+    predicted = math.ceil(4 * 9 * PREDICTION_MARGIN / 4) * 4
+    assert steps[-1 if spp == predicted else -2].endswith(f"{predicted - 4} more")  # the first prediction
+    assert spp % 4 == 0 and predicted <= spp <= 2 * predicted and len([s for s in steps if "more" in s]) <= 2
     again, spp_again = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=target, meshes=meshes)
     assert spp_again == spp and np.array_equal(again["total"].mean, terms["total"].mean)  # reproducible
     _, tight = render_terms_to_target(scene, hit, spp=4, seed=1, target_error=1e-6, time_budget=1e-3, meshes=meshes)

@@ -62,8 +62,8 @@ def test_same_seed_same_numbers(in_root, tmp_path, capsys):
 
 
 def test_without_spp_samples_are_added_until_the_default_target(in_root, tmp_path, capsys):
-    # No --spp: from 64 spp, doubling, until the total's median relative standard error is 2 % (at most 1024 spp),
-    # recorded in the settings and the scene's entry; --spp N is exactly N.
+    # No --spp: from 64 spp until the total's median relative standard error is 2 % (at most 1024 spp), recorded
+    # in the settings and the scene's entry; --spp N is exactly N.
     from bench.cli import DEFAULT_MAX_SPP, DEFAULT_SPP, DEFAULT_TARGET_ERROR
 
     assert (DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP) == (64, 0.02, 1024)
@@ -72,7 +72,7 @@ def test_without_spp_samples_are_added_until_the_default_target(in_root, tmp_pat
     results = json.loads(capsys.readouterr().out)
     entry = results["scenes"][0]
     assert results["settings"]["spp"] == 64 and results["settings"]["target_error"] == 0.02
-    assert entry["spp"] in (128, 256, 512, 1024)  # 64 spp give point-sphere about 4 %
+    assert entry["spp"] % 64 == 0 and 128 <= entry["spp"] <= 1024  # 64 spp give point-sphere about 4 %
     assert entry["physical_total_relative_stderr"] <= 0.02 or entry["spp"] == 1024
     assert main([*args, "--spp", "8", "--out", str(tmp_path / "b")]) == 0
     results = json.loads(capsys.readouterr().out)

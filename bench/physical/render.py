@@ -48,7 +48,10 @@ from bench.terms import PHYSICAL_TERMS, Estimate
 
 TERMS = PHYSICAL_TERMS
 LADDER_ESTIMATES = ("unoccluded", "occlusion")  # render_terms' estimates beyond the terms (module docstring)
-MAX_LANES = 1 << 24  # samples per wavefront: 256 spp at 512^2 in 4 (each launch and copy costs ~20 ms)
+# Samples per wavefront.  Each launch and copy costs ~20 ms, but each new size of wavefront first touches its
+# memory (~60 B a sample): 16M-sample wavefronts render 512^2 at 256 spp 20 % faster, 4M ones the default suite
+# (256^2, 64 to 320 spp, scene after scene) 15 % faster.
+MAX_LANES = 1 << 22
 
 
 def path_integrator(max_depth: int, hide_emitters: bool) -> mi.SamplingIntegrator:
