@@ -98,13 +98,14 @@ def render_samples(
             value = fn(ray, chunk_seed, lanes)
             values = value if isinstance(value, dict) else {name: value}
             dr.eval(*values.values())  # one kernel for every output and channel: a block sum each would re-trace
-            blocks = {key: (dr.block_sum(v, k_now), dr.block_sum(v * v, k_now)) for key, v in values.items()}
-            dr.eval(*[b for pair in blocks.values() for b in pair])
+            if k_now == 1:  # one sample per pixel (the exact passes): the values are the sums
+                blocks = {key: (v, v * v if spp > 1 else None) for key, v in values.items()}
+            else:
+                blocks = {key: (dr.block_sum(v, k_now), dr.block_sum(v * v, k_now)) for key, v in values.items()}
+            dr.eval(*[b for pair in blocks.values() for b in pair if b is not None])
             for key, (s1, s2) in blocks.items():
-                sums.setdefault(key, np.zeros((n_pix, 3)))
-                squares.setdefault(key, np.zeros((n_pix, 3)))
-                sums[key] += np.stack([np.asarray(s1[c], dtype=np.float64) for c in range(3)], axis=1)
-                squares[key] += np.stack([np.asarray(s2[c], dtype=np.float64) for c in range(3)], axis=1)
+                sums[key] = sums.get(key, 0.0) + _host(s1, n_pix)
+                squares[key] = squares.get(key, 0.0) + (_host(s2, n_pix) if s2 is not None else 0.0)
         done += k_now
         chunk += 1
     out = {}
@@ -117,6 +118,11 @@ def render_samples(
             stderr = np.zeros_like(mean)
         out[name] = Estimate(mean.reshape(height, width, 3), stderr.reshape(height, width, 3))
     return out
+
+
+def _host(colour: mi.Color3f, n: int) -> np.ndarray:
+    """(n, 3) float64 of a Dr.Jit colour array (of n entries, or one: a constant), in one transfer."""
+    return np.broadcast_to(np.asarray(colour.numpy(), dtype=np.float64).T, (n, 3))
 
 
 def render_pass(scene: Scene, mi_scene: mi.Scene, integrator: mi.SamplingIntegrator, spp: int, seed: int) -> Estimate:
