@@ -678,3 +678,11 @@ def test_the_real_opengl_section_shows_both_images_and_the_map(report):
     assert "Mesa (real OpenGL)" in section and "the kernel" in section and "Mesa − kernel, signed" in section
     assert section.count("<img ") >= 4  # two images, the map and its colour bar
     assert "100.00 %" in section
+
+
+def test_an_exact_physical_total_shows_its_zero_error(tmp_path):
+    # No environment and no indirect light: the total's median relative error is 0, a value, not a missing one.
+    scene = {**synthetic_results()["scenes"][0], "physical_total_relative_stderr": 0.0}
+    write_report(with_scenes(scene), {}, tmp_path)
+    html = (tmp_path / scene["stem"] / "index.html").read_text()
+    assert "<dt>physical total, median relative error</dt><dd>0.00 %</dd>" in html

@@ -331,7 +331,9 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         ("samples per pixel", shown(scene.spp)),
         (
             "physical total, median relative error",
-            f"{100 * scene.physical_total_relative_stderr:.2f} %" if scene.physical_total_relative_stderr else NA,
+            f"{100 * scene.physical_total_relative_stderr:.2f} %"
+            if scene.physical_total_relative_stderr is not None
+            else NA,  # 0 is a value: an exact total (no environment, no indirect light)
         ),
         ("seed", shown(scene.seed)),
     ]
