@@ -109,8 +109,12 @@ def error_ladder(
     options = options or PhysicalOptions()
     hit = gbuffer.hit
 
+    shaded: dict[Scene, dict[str, np.ndarray]] = {}  # a change that changes nothing (Ls = Ld already) is a rung of 0
+
     def gl(s: Scene) -> dict[str, np.ndarray]:
-        return shade_image(s, gbuffer, meshes=meshes)
+        if s not in shaded:
+            shaded[s] = shade_image(s, gbuffer, meshes=meshes)
+        return shaded[s]
 
     def parts(images: dict[str, np.ndarray]) -> np.ndarray:
         return images["emission"] + images["ambient"] + images["diffuse"] + images["specular"]

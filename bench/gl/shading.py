@@ -195,9 +195,17 @@ def light_images(
     """
     meshes = scene_meshes(scene) if meshes is None else meshes
     model = dataclasses.replace(scene.light_model, clamp=False, ambient=(0.0, 0.0, 0.0, 1.0))
+    height, width = gbuffer.shape_index.shape
+    shaded = [
+        shade_pixels(dataclasses.replace(scene, lights=(light,), light_model=model), gbuffer, meshes=meshes)
+        for light in scene.lights
+    ]
+    rows = [[sum((dr.ravel(lit[t]) for t in terms[1:]), dr.ravel(lit[terms[0]])) for _, lit in s] for s in shaded]
+    dr.eval(rows)  # every light's image in one go
     out = []
-    for light in scene.lights:
-        alone = dataclasses.replace(scene, lights=(light,), light_model=model)
-        img = shade_image(alone, gbuffer, meshes=meshes)
-        out.append(sum((img[t] for t in terms), np.zeros_like(img["total"])))
+    for per_shape, values in zip(shaded, rows):
+        image = np.zeros((height * width, 3), dtype=np.float32)
+        for (pix, _), value in zip(per_shape, values):
+            image[pix] = value.numpy().reshape(-1, 3)
+        out.append(image.reshape(height, width, 3))
     return out
