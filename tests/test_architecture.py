@@ -6,7 +6,7 @@ functions count too):
     base      bench (the variant), backend, files, terms, glmath, limits, messages
     scene     bench.scene.*
     sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
-    compare   bench.compare.*, bench.falloff  (no Mitsuba, Dr.Jit only as FLIP's array library: nothing renders)
+    compare   bench.compare.*, bench.falloff  (no Mitsuba, Dr.Jit only as FLIP's and CIEDE2000's array library)
     proofs    bench.equivalence, bench.ladder (both sides at once)
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
@@ -50,9 +50,10 @@ STAGES = [
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}
 NO_RENDERING = ("bench.compare", "bench.falloff")  # may not import these third-party packages:
 RENDERERS = ("mitsuba", "drjit")
-# bench.compare.flip evaluates HDR-FLIP with Dr.Jit as an array library: its kernels filter images the caller
-# passes in and render nothing, so it may import drjit (never mitsuba); every other comparison module neither.
-ARRAY_LIBRARY = {"bench.compare.flip": {"drjit"}}
+# bench.compare.flip evaluates HDR-FLIP and bench.compare.ciede CIEDE2000 with Dr.Jit as an array library: their
+# kernels compute on images and colours the caller passes in and render nothing, so they may import drjit (never
+# mitsuba); every other comparison module neither.
+ARRAY_LIBRARY = {"bench.compare.flip": {"drjit"}, "bench.compare.ciede": {"drjit"}}
 
 
 def module_name(path: Path) -> str:

@@ -2,77 +2,66 @@
 
 Conventions (all written into ``results.json`` by ``CONVENTIONS``):
 
-* t is the GL image, r the path-traced one; metrics average over the pixels
-  where the camera sees a surface (the G-buffer's hit mask) and over the
-  three channels.  Signed errors are GL - physical: positive where GL is brighter.
-* ``rmse`` = sqrt(mean (t - r)^2); ``relmse`` = mean (t - r)^2 / (r^2 + 0.01);
-  ``smape`` = mean |t - r| / (|t| + |r| + 0.01); ``bias_percent`` =
-  100 (mean t - mean r) / mean r.
-* ``psnr_db`` = 10 log10(1 / MSE) after exposure 0 and clamping to [0, 1], the
-  GL framebuffer's own tone map.
-* ``ciede2000_*``: both images are divided by the reference's 99th-percentile
-  luminance (so its highlights sit near Y = 1), clipped to >= 0, converted
-  from linear sRGB to CIE Lab (D65) with colour-science, and compared with
-  CIEDE2000; mean and 95th percentile over the pixels.
-* ``flip_mean``: HDR-FLIP on the same normalised images, exposures pinned to
-  [-2, 2] in 5 steps (FLIP's automatic range fails on dark images), ACES tone
-  mapper, 67 pixels per degree: the testbench's Dr.Jit implementation
-  (``bench.compare.flip``), tested equal to flip-evaluator 1.7 to float32
-  rounding (tests/test_flip.py); a term's value and its replicas are one call,
-  the GL image's tone-mapped layers shared between them.
+* t is the GL image, r the path-traced one; metrics average over the pixels where the camera sees a surface (the
+  G-buffer's hit mask) and over the three channels.  Signed errors are GL - physical: positive where GL is
+  brighter.
+* ``rmse`` = sqrt(mean (t - r)^2); ``relmse`` = mean (t - r)^2 / (r^2 + 0.01); ``smape`` = mean
+  |t - r| / (|t| + |r| + 0.01); ``bias_percent`` = 100 (mean t - mean r) / mean r.
+* ``psnr_db`` = 10 log10(1 / MSE) after exposure 0 and clamping to [0, 1], the GL framebuffer's own tone map.
+* ``ciede2000_*``: both images are divided by the reference's 99th-percentile luminance (so its highlights sit near
+  Y = 1), clipped to >= 0, converted from linear sRGB to CIE Lab (D65) with colour-science's sRGB matrix and white
+  point, and compared with CIEDE2000; mean and 95th percentile over the pixels.  Both steps are the testbench's
+  Dr.Jit implementation (``bench.compare.ciede``), tested equal to colour-science's ``XYZ_to_Lab`` and ``delta_E``
+  'CIE 2000' to 1e-12 (tests/test_ciede.py).
+* ``flip_mean``: HDR-FLIP on the same normalised images, exposures pinned to [-2, 2] in 5 steps (FLIP's automatic
+  range fails on dark images), ACES tone mapper, 67 pixels per degree: the testbench's Dr.Jit implementation
+  (``bench.compare.flip``), tested equal to flip-evaluator 1.7 to float32 rounding (tests/test_flip.py); a term's
+  value and its replicas are one call, the GL image's tone-mapped layers shared between them.
 
-Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard
-error s.  Each pixel metric's standard error is the spread of the metric over
-``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
-bootstrap; FLIP and CIEDE2000 below); deterministic references (s = 0) give 0.  FLIP, which costs five
-LDR-FLIP evaluations per call, is evaluated only over the mask's bounding box
-grown by ``FLIP_RADIUS`` (10 pixels, the farthest a FLIP value looks at
-67 ppd: on the mask the values are the whole image's, bit for bit), and its
-standard error comes from one pair of replicas (``FLIP_REPLICAS`` = 2, the
-first two): as FLIP is local and the noise independent between pixels, the
-pixel-wise differences of the two maps give an unbiased estimate of the
-variance of the mean from every neighbourhood of the image
-(``flip_stderr``).  Its relative error falls as the mask grows: 16 % for
-teapot-gold's total at 512^2 (against 24 full replicas), 30 % on a 128^2
-test image; the spread of four whole replicas would be uncertain by 41 % at
-any size.  A term that is zero on both sides has FLIP and CIEDE2000 0
-without an evaluation.  CIEDE2000's and FLIP's replicas keep the reference's
-normalisation scale (its own noise, 0.02 % for teapot-gold, is left out).
-CIEDE2000 too takes one pair (``CIEDE_REPLICAS`` = 2, ``ciede_stderrs``): a
-pixel's colour difference depends on its own noise only, so the pixel-wise
-differences of the pair give the variance of the mean without bias (itself uncertain by
-about 1 % at 128^2); the 95th percentile's is Bahadur's delta method (the
-variance of the fraction of pixels below it, the same way, over the squared
-density of the differences there), found within 10 % of the spread of 192
-full replicas for teapot-gold at 512^2 (within that spread's own 5 %).  Squared-error metrics
-are biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2):
-``rmse`` carries its noise floor sqrt(mean s^2) alongside, and
-``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected``
-= mean ((t - r)^2 - s^2) / (r^2 + 0.01) remove it (unbiased for the first,
-to first order for the second, whose denominator is noisy too).  Their
-standard errors are the delta-method ones: Var((t - r)^2) = 4 (t - mu)^2 s^2
-+ 2 s^4 for Gaussian r, summed over a pixel's channels as fully correlated
-(they share their light paths, as in ``stats``), pixels independent.
+Uncertainty: the reference is a Monte Carlo estimate with per-pixel standard error s.  Each pixel metric's standard
+error is the spread of the metric over ``REPLICAS`` reference images redrawn as r + s * N(0, 1) (a parametric
+bootstrap, the replicas stacked and each metric evaluated once on all of them, ``replica_means``; FLIP and
+CIEDE2000 below); deterministic references (s = 0) give 0.  FLIP, which costs five LDR-FLIP evaluations per call,
+is evaluated only over the mask's bounding box grown by ``FLIP_RADIUS`` (10 pixels, the farthest a FLIP value looks
+at 67 ppd: on the mask the values are the whole image's, bit for bit), and its standard error comes from one pair
+of replicas (``FLIP_REPLICAS`` = 2, the first two): as FLIP is local and the noise independent between pixels, the
+pixel-wise differences of the two maps give an unbiased estimate of the variance of the mean from every
+neighbourhood of the image (``flip_stderr``).  Its relative error falls as the mask grows: 16 % for teapot-gold's
+total at 512^2 (against 24 full replicas), 30 % on a 128^2 test image; the spread of four whole replicas would be
+uncertain by 41 % at any size.  A term that is zero on both sides has FLIP and CIEDE2000 0 without an evaluation.
+CIEDE2000's and FLIP's replicas keep the reference's normalisation scale (its own noise, 0.02 % for teapot-gold, is
+left out).  CIEDE2000 too takes one pair (``CIEDE_REPLICAS`` = 2, ``ciede_stderrs``): a pixel's colour difference
+depends on its own noise only, so the pixel-wise differences of the pair give the variance of the mean without bias
+(itself uncertain by about 1 % at 128^2); the 95th percentile's is Bahadur's delta method (the variance of the
+fraction of pixels below it, the same way, over the squared density of the differences there), found within 10 % of
+the spread of 192 full replicas for teapot-gold at 512^2 (within that spread's own 5 %).  Squared-error metrics are
+biased upward by the noise itself (E (t - r)^2 = (t - mu)^2 + s^2): ``rmse`` carries its noise floor sqrt(mean s^2)
+alongside, and ``mse_noise_corrected`` = mean ((t - r)^2 - s^2) and ``relmse_noise_corrected`` = mean
+((t - r)^2 - s^2) / (r^2 + 0.01) remove it (unbiased for the first, to first order for the second, whose
+denominator is noisy too).  Their standard errors are the delta-method ones:
+Var((t - r)^2) = 4 (t - mu)^2 s^2 + 2 s^4 for Gaussian r, summed over a pixel's channels as fully correlated (they
+share their light paths, as in ``stats``), pixels independent.
 
-Significance: a per-pixel two-sided z-test of t against r with Sidak
-correction (at least 99.75 % of the pixels must pass at family-wise
-alpha = 0.01, as in Mitsuba's render tests) plus an image-mean z-test, which
-sees a small global bias the per-pixel test misses.  Either failing makes the
-difference "significant"; otherwise it is "within noise".  A float32
-rounding allowance (1e-5 relative, 1e-7 absolute) is added to s, so exact
-(deterministic) terms are judged against float precision, not zero.
+Significance: a per-pixel two-sided z-test of t against r with Sidak correction (at least 99.75 % of the pixels
+must pass at family-wise alpha = 0.01, as in Mitsuba's render tests) plus an image-mean z-test, which sees a small
+global bias the per-pixel test misses.  Either failing makes the difference "significant"; otherwise it is "within
+noise".  A float32 rounding allowance (1e-5 relative, 1e-7 absolute) is added to s, so exact (deterministic) terms
+are judged against float precision, not zero.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from bench.compare import stats
+
+# CIE Lab (D65) of linear sRGB and CIEDE2000 of two Lab arrays, (N, 3) each, in Dr.Jit as colour-science's
+from bench.compare.ciede import delta_e_2000 as _delta_e_lab
+from bench.compare.ciede import lab as _lab
 from bench.compare.flip import hdr_flip_maps
 from bench.limits import check_seed
 from bench.terms import Estimate
@@ -89,7 +78,8 @@ CONVENTIONS = {
     "bias_percent": "100 (mean t - mean r) / mean r",
     "psnr": "10 log10(1 / MSE) after exposure 0 and clamping to [0, 1]",
     "colour_normalisation": "both images / the reference's 99th-percentile luminance (Rec. 709 Y), clipped >= 0",
-    "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65), colour.delta_E method 'CIE 2000'; mean and 95th percentile",
+    "ciede2000": "linear sRGB -> XYZ -> CIE Lab (D65) (colour-science), CIEDE2000 by the testbench's Dr.Jit "
+    "implementation (bench.compare.ciede), tested equal to colour.delta_E method 'CIE 2000'; mean and 95th percentile",
     "flip": "HDR-FLIP on the normalised images (over the mask's bounding box grown by 10 pixels, the same values on "
     "the mask), the testbench's Dr.Jit implementation (bench.compare.flip), tested equal to flip-evaluator 1.7 to "
     "float32 rounding; " + repr(FLIP_PARAMETERS),
@@ -115,32 +105,57 @@ _LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 # ---------------------------------------------------------------------------
-# Metrics: one function per method, (t, r) are (P, 3) arrays of the compared pixels
+# Metrics: one function per method of (t, r), the compared pixels ((P, 3), or any shape), each a function of
+# ``mean``s of per-element terms of (t, r); with ``replica_means`` r stacks replicas (R, P, 3), the result (R,).
+
+Term = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Mean = Callable[[Term, np.ndarray, np.ndarray], "float | np.ndarray"]
+_BLOCK_ELEMENTS = 3 * 2**14  # per block of replica_means: 384 KiB of float64 a term, which stays in L2
 
 
-def rmse(t: np.ndarray, r: np.ndarray) -> float:
-    return float(np.sqrt(np.mean((t - r) ** 2)))
+def _mean(term: Term, t: np.ndarray, r: np.ndarray) -> float:
+    """Mean of ``term(t, r)`` over every element: one image's metric."""
+    return float(np.mean(term(t, r)))
+
+
+def replica_means(term: Term, t: np.ndarray, rs: np.ndarray) -> np.ndarray:
+    """Means of ``term(t, r)`` over pixels and channels for each replica r of ``rs`` (R, P, 3), t (P, 3): ``_mean``
+    replica by replica but for the order of summation, block by block of pixels for all replicas together, so that
+    the terms stay in cache (faster than one replica at a time, or all at once)."""
+    rows = max(1, _BLOCK_ELEMENTS // (rs.shape[0] * rs.shape[-1]))
+    total = sum(np.sum(term(t[i : i + rows], rs[:, i : i + rows]), axis=(-2, -1)) for i in range(0, len(t), rows))
+    return total / t.size
+
+
+def _scalar(x) -> float | np.ndarray:
+    return float(x) if np.ndim(x) == 0 else x
+
+
+def rmse(t: np.ndarray, r: np.ndarray, mean: Mean = _mean) -> float | np.ndarray:
+    return _scalar(np.sqrt(mean(lambda t, r: (t - r) ** 2, t, r)))
 
 
 RELMSE_EPSILON = 0.01  # relMSE's floor in the denominator, as in Mitsuba's and Rousselle et al.'s relMSE
 
 
-def relmse(t: np.ndarray, r: np.ndarray) -> float:
-    return float(np.mean((t - r) ** 2 / (r * r + RELMSE_EPSILON)))
+def relmse(t: np.ndarray, r: np.ndarray, mean: Mean = _mean) -> float | np.ndarray:
+    return _scalar(mean(lambda t, r: (t - r) ** 2 / (r * r + RELMSE_EPSILON), t, r))
 
 
-def smape(t: np.ndarray, r: np.ndarray) -> float:
-    return float(np.mean(np.abs(t - r) / (np.abs(t) + np.abs(r) + 0.01)))
+def smape(t: np.ndarray, r: np.ndarray, mean: Mean = _mean) -> float | np.ndarray:
+    return _scalar(mean(lambda t, r: np.abs(t - r) / (np.abs(t) + np.abs(r) + 0.01), t, r))
 
 
-def bias_percent(t: np.ndarray, r: np.ndarray) -> float:
-    mean_r = float(np.mean(r))
-    return 100.0 * (float(np.mean(t)) - mean_r) / mean_r if mean_r != 0 else math.nan
+def bias_percent(t: np.ndarray, r: np.ndarray, mean: Mean = _mean) -> float | np.ndarray:
+    mean_t, mean_r = mean(lambda t, r: t, t, r), np.asarray(mean(lambda t, r: r, t, r))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _scalar(np.where(mean_r != 0, 100.0 * (mean_t - mean_r) / mean_r, math.nan))
 
 
-def psnr_db(t: np.ndarray, r: np.ndarray) -> float:
-    mse = float(np.mean((np.clip(t, 0, 1) - np.clip(r, 0, 1)) ** 2))
-    return 10.0 * math.log10(1.0 / mse) if mse > 0 else math.inf
+def psnr_db(t: np.ndarray, r: np.ndarray, mean: Mean = _mean) -> float | np.ndarray:
+    mse = np.asarray(mean(lambda t, r: (np.clip(t, 0, 1) - np.clip(r, 0, 1)) ** 2, t, r))
+    with np.errstate(divide="ignore"):
+        return _scalar(np.where(mse > 0, 10.0 * np.log10(1.0 / mse), math.inf))
 
 
 def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,32 +163,10 @@ def _normalised(t: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(t, 0, None) / scale, np.clip(r, 0, None) / scale
 
 
-def _colour():
-    with warnings.catch_warnings():  # colour-science warns about optional plotting packages
-        warnings.simplefilter("ignore")
-        import colour
-    return colour
-
-
-def _lab(rgb: np.ndarray) -> np.ndarray:
-    """CIE Lab (D65) of normalised linear sRGB colours (N, 3): colour-science's sRGB matrix and XYZ_to_Lab."""
-    colour = _colour()
-    srgb = colour.RGB_COLOURSPACES["sRGB"]
-    return colour.XYZ_to_Lab(rgb @ srgb.matrix_RGB_to_XYZ.T, srgb.whitepoint)  # = colour.RGB_to_XYZ(rgb, "sRGB")
-
-
-def _delta_e_lab(lab_t: np.ndarray, lab_r: np.ndarray) -> np.ndarray:
-    return np.asarray(_colour().delta_E(lab_t, lab_r, method="CIE 2000"), dtype=np.float64)
-
-
-def _delta_e(tn: np.ndarray, rn: np.ndarray) -> np.ndarray:
-    """Per-pixel CIEDE2000 of two already normalised linear sRGB images."""
-    return _delta_e_lab(_lab(tn), _lab(rn))
-
-
 def ciede2000(t: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Per-pixel CIEDE2000 between normalised linear sRGB colours."""
-    return _delta_e(*_normalised(t, r))
+    tn, rn = _normalised(t, r)
+    return _delta_e_lab(_lab(tn), _lab(rn))
 
 
 def ciede2000_mean(t: np.ndarray, r: np.ndarray) -> float:
@@ -356,19 +349,17 @@ def ciede_stderrs(de: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, 
 class Reference:
     """The physical side of one term's comparison, prepared once for every GL image compared with it.
 
-    ``r``, ``s``: the estimate's mean and standard error on the mask's pixels
-    (P, 3); ``replicas``: the parametric bootstrap's REPLICAS redrawn
-    references r + s N(0, 1) (none for a deterministic estimate); ``scale``:
-    the colour metrics' normalisation (the reference's 99th-percentile
-    luminance); ``lab``: CIE Lab of the normalised reference and of the
-    first ``CIEDE_REPLICAS`` replicas.
+    ``r``, ``s``: the estimate's mean and standard error on the mask's pixels (P, 3); ``replicas``: the parametric
+    bootstrap's REPLICAS redrawn references r + s N(0, 1), stacked (REPLICAS, P, 3) (none, (0, P, 3), for a
+    deterministic estimate); ``scale``: the colour metrics' normalisation (the reference's 99th-percentile
+    luminance); ``lab``: CIE Lab of the normalised reference and of the first ``CIEDE_REPLICAS`` replicas.
     """
 
     estimate: Estimate
     mask: np.ndarray
     r: np.ndarray
     s: np.ndarray
-    replicas: list[np.ndarray]
+    replicas: np.ndarray
     scale: float
     lab: list[np.ndarray]
 
@@ -377,7 +368,8 @@ def reference(phys: Estimate, mask: np.ndarray, seed: int = 0) -> Reference:
     """``Reference`` of ``phys`` over ``mask``; the replicas are drawn from ``seed``."""
     r, s = phys.mean[mask], phys.stderr[mask]
     rng = np.random.default_rng(check_seed(seed))
-    replicas = [r + s * rng.standard_normal(r.shape) for _ in range(REPLICAS)] if np.any(s > 0) else []
+    # the same draws as REPLICAS calls of r.shape, one after the other
+    replicas = r + s * rng.standard_normal((REPLICAS if np.any(s > 0) else 0, *r.shape))
     scale = _reference_scale(r)
     lab = [_lab(np.clip(x, 0, None) / scale) for x in [r, *replicas[:CIEDE_REPLICAS]]] if len(r) else []
     return Reference(phys, mask, r, s, replicas, scale, lab)
@@ -423,7 +415,7 @@ def compare_term(
         if name in CIEDE_METRICS:
             continue
         value = fn(t, r) if len(t) else math.nan
-        spread = float(np.std([fn(t, rr) for rr in replicas], ddof=1)) if replicas else 0.0
+        spread = float(np.std(fn(t, replicas, mean=replica_means), ddof=1)) if len(replicas) else 0.0
         metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
     black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: CIEDE2000 and FLIP are 0
     if black and len(t):
