@@ -101,7 +101,11 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     progress("JIT start-up in new processes")
     report["cold_start"] = measure_cold_start(cfg)
     report["physical"] = measure_physical(cfg, progress)
+    # The renders below start from an empty allocation cache, as a run-bench process does: the benchmarks above
+    # leave gigabytes of freed blocks of other sizes behind (eight-lights' terms read 1.36x instead of 1.20x).
+    dr.flush_malloc_cache()
     report["terms"] = measure_terms(cfg, progress)
+    dr.flush_malloc_cache()
     e2e_started = time.perf_counter()
     report["end_to_end"] = measure_end_to_end(cfg, progress)
     report["end_to_end"]["elapsed_s"] = time.perf_counter() - e2e_started
