@@ -3,8 +3,10 @@
 ``run_scene`` holds, per pixel, the G-buffer (float64), GL's terms, the
 physical terms with their standard errors (float64), the comparison's and
 the calibration's images, the ladder's rungs and the rounding allowance's
-shaded variants: about ``BYTES_PER_PIXEL`` in all (measured: 2.4 kB per pixel
-for eight-lights.toml at 128 x 128 to 384 x 384, peak resident memory).  The
+shaded variants, FLIP's layers (20 a pixel of the term being compared) and
+the bootstrap's replicas, kept for both comparisons: about ``BYTES_PER_PIXEL``
+in all (measured: 5.2 kB per pixel for eight-lights.toml from 512 x 512 to
+1024 x 1024 at 16 spp, peak resident memory).  The
 path tracer renders wavefronts of ``lanes`` samples (``render_samples``:
 ``max(pixels, min(pixels x spp, MAX_LANES))``), each lane holding a ray, a
 sampler and the integrator's state in Dr.Jit's arrays; tessellation, the
@@ -21,7 +23,7 @@ from bench.physical.render import MAX_LANES
 from bench.scene import SceneError
 
 BASE_BYTES = 512 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled kernels
-BYTES_PER_PIXEL = 4 << 10
+BYTES_PER_PIXEL = 6 << 10
 BYTES_PER_LANE = 256
 BYTES_PER_TRIANGLE = 512
 
