@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from bench.messages import one_line
-from bench.options import OneLineParser, integer, number, resolution, shown
+from bench.options import OneLineParser, bad_input, integer, number, resolution, shown
 
 DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
@@ -173,8 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.variant:
             bench.use_variant(args.variant)  # before anything renders (plugins register per variant)
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
-        print(f"run-bench: {one_line(err)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input("run-bench", err)
     problem = check_options(args)
     if problem:
         parser.error(problem)  # exits 2 with one line
@@ -200,15 +199,13 @@ def _load_and_run(args: argparse.Namespace) -> int:
         ]
         precheck(args, paths, scenes)  # what can be refused is refused before anything renders
     except (SceneError, ExrError, FileNotFoundError) as err:
-        print(f"run-bench: {one_line(err)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input("run-bench", err)
     try:
         if args.check_equivalence:
             return _check_equivalence(args, paths, scenes)
         return _run(args, paths, scenes)
     except (SceneError, ExrError, OSError) as err:
-        print(f"run-bench: {one_line(err)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input("run-bench", err)
 
 
 def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:

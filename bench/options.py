@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from typing import NoReturn
 
 from bench.messages import one_line, truncate
@@ -21,6 +22,12 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         message = re.sub(r"^argument (?:[^ :]+/)?([^ :]+): ", r"\1: ", message)  # "argument -o/--out: " -> "--out: "
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def bad_input(prog: str, message: object) -> int:
+    """Print ``message`` as the one line of bad input, ``prog: ...``, on stderr; the exit status to return (2)."""
+    print(f"{prog}: {one_line(message)}", file=sys.stderr)
+    return EXIT_BAD_INPUT
 
 
 def shown(text: str) -> str:

@@ -20,10 +20,11 @@ option, nothing written; 130 and 143 interrupted by SIGINT and SIGTERM.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, integer
+from bench.options import OneLineParser, bad_input, integer
 
 DEFAULT_OUT = Path("reports") / "compare-image"
 PROG = "run-bench compare-image"
@@ -74,11 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from bench.limits import check_seed, check_spp
-    from bench.messages import one_line
 
-    def fail(message: object) -> int:
-        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    fail = functools.partial(bad_input, PROG)
 
     try:
         if args.spp:

@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, integer, resolution
+from bench.options import OneLineParser, bad_input, integer, resolution
 
 PROG = "run-bench fit"
 DEFAULT_SCENES = Path("scenes")
@@ -62,11 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Fit one scene; the exit status of the module docstring."""
     args = build_parser().parse_args(argv)
-    from bench.messages import one_line
 
-    def fail(message: object) -> int:
-        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    fail = functools.partial(bad_input, PROG)
 
     try:
         import bench  # noqa: F401  (selects the Dr.Jit variant)

@@ -15,10 +15,11 @@ compiler's first message), a file is missing, a scene or option is bad, or
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, integer, resolution
+from bench.options import OneLineParser, bad_input, integer, resolution
 
 DEFAULT_SCENES = Path("scenes")
 DEFAULT_OUT = Path("reports") / "shader"
@@ -78,11 +79,8 @@ def read_source(path: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Check the shader on the scenes; the exit status of the module docstring."""
     args = build_parser().parse_args(argv)
-    from bench.messages import one_line
 
-    def fail(message: object) -> int:
-        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    fail = functools.partial(bad_input, PROG)
 
     if args.physical:
         from bench.limits import check_spp

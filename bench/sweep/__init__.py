@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 import os
 import sys
 import time
@@ -23,7 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bench.options import OneLineParser, integer, resolution
+from bench.options import OneLineParser, bad_input, integer, resolution
 
 if TYPE_CHECKING:
     from bench.sweep.grid import Grid, Point
@@ -77,11 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the sweep; the exit status of the module docstring."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from bench.messages import one_line
 
-    def fail(message: object) -> int:
-        print(f"{PROG}: {one_line(message)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    fail = functools.partial(bad_input, PROG)
 
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         parser.error(f"--workers: expected an integer in [1, {MAX_WORKERS}], got {args.workers}")
