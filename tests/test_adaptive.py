@@ -76,3 +76,16 @@ def test_references_refuse_a_target_error(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])  # fmt: skip
     assert code == 2
     assert "--target-error" in capsys.readouterr().err
+
+
+def test_the_median_relative_error_by_hand():
+    """The report's per-scene figure: over the compared pixels whose total is positive, each pixel's stderr / mean
+    with channels averaged first (stderr mean over mean mean), then the median."""
+    mean = np.array([[[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]], [[0.5, 0.5, 0.5], [0.0, 0.0, 0.0]]])
+    stderr = np.array([[[0.01, 0.02, 0.03], [0.1, 0.1, 0.1]], [[0.0, 0.0, 0.03], [0.4, 0.4, 0.4]]])
+    mask = np.array([[True, True], [True, True]])
+    # pixel (0, 0): 0.02 / 1; (0, 1): 0.1 / 2 = 0.05; (1, 0): 0.01 / 0.5 = 0.02; (1, 1): mean 0, left out
+    assert median_relative_stderr(Estimate(mean, stderr), mask) == pytest.approx(0.02, rel=1e-12)
+    mask[0, 0] = False  # (0.05, 0.02): the median of two is their mean
+    assert median_relative_stderr(Estimate(mean, stderr), mask) == pytest.approx(0.035, rel=1e-12)
+    assert median_relative_stderr(Estimate(mean, stderr), np.array([[False, False], [False, True]])) is None
