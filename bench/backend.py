@@ -18,6 +18,8 @@ import re
 import sysconfig
 from pathlib import Path
 
+from bench.messages import BadInput
+
 MIN_LLVM_MAJOR = 19
 DEFAULT_VARIANT = "llvm_ad_rgb"
 VARIANTS = ("llvm_ad_rgb", "cuda_ad_rgb")
@@ -25,7 +27,7 @@ VARIANTS = ("llvm_ad_rgb", "cuda_ad_rgb")
 _LLVM_NAME = re.compile(r"^libLLVM(?:-(\d+)[.\d]*\.so(?:\.[.\d]+)?|\.so\.(\d+)(?:\.[.\d]+)?)$")
 
 
-class BackendError(ImportError):
+class BackendError(BadInput, ImportError):
     """No usable Dr.Jit backend; the message says what to install or set."""
 
 

@@ -236,11 +236,11 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
             )
     adaptive = "--target-error" if args.target_error is not None else "--time-budget" if args.time_budget else None
     if adaptive and (args.update_references or args.compare_references):
-        raise references.ReferenceError(
+        raise references.ReferencesError(
             f"{adaptive}: references are rendered and compared at a fixed spp; drop {adaptive} (or use --spp)"
         )
     if args.update_references and args.resolution is not None:
-        raise references.ReferenceError(
+        raise references.ReferencesError(
             f"--resolution: references are rendered at each scene's own resolution; drop --resolution to update "
             f"{REFERENCE_DIR}/"
         )
@@ -252,7 +252,7 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                                     ("--specular", own.light_model.specular != scene.light_model.specular),
                                     ("--spot", args.spot != "gl")):  # fmt: skip
                 if differs:
-                    raise references.ReferenceError(
+                    raise references.ReferencesError(
                         f"{option}: the references in {REFERENCE_DIR}/ are rendered with each scene's own resolution "
                         f"and light model and GL's spot profile; drop {option} to compare with them"
                     )

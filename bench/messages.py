@@ -6,6 +6,11 @@ a million numbers.  Messages quote such input only through these helpers:
 ``shown`` (a value, repr-like, truncated), ``key`` (a table key), ``shown_path``
 (a file name), ``listing`` (a list of allowed names) and, last of all,
 ``one_line`` (a whole message, as the command line prints it).
+
+``BadInput`` is the base of every error the user can fix by changing what
+they gave (a scene, a file, an option, the output folder, the machine's
+backend): the command line prints its message as one line and exits 2
+(``bench.command``), whatever stage raised it.
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ LINE_LIMIT = 500  # characters of a whole message
 ELLIPSIS = "..."
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+class BadInput(Exception):
+    """Input the user can fix; its message names the file and key, or the option, in one line."""
 
 
 def escape(text: str) -> str:

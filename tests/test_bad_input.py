@@ -22,7 +22,7 @@ from bench.cli import main
 from bench.compare.metrics import compare_term
 from bench.equivalence import check_equivalence
 from bench.gl.kernel import light_vertices
-from bench.io.references import ReferenceError, check_reference, read_manifest
+from bench.io.references import ReferencesError, check_reference, read_manifest
 from bench.limits import MAX_TRIANGLES, SEED_BOUND
 from bench.messages import LINE_LIMIT, key, one_line, shown, shown_path
 from bench.physical import render_terms
@@ -156,7 +156,7 @@ def test_every_committed_reference_passes_the_up_front_check():
         scene = load_scene(path)
         entry = check_reference(REFERENCE, path.stem, scene_hash(scene), scene.camera.resolution)
         assert entry["resolution"] == list(scene.camera.resolution)
-    with pytest.raises(ReferenceError, match="the reference is 256x256, the render would be 40x30"):
+    with pytest.raises(ReferencesError, match="the reference is 256x256, the render would be 40x30"):
         check_reference(REFERENCE, "point-sphere", "any", (40, 30))
 
 

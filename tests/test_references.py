@@ -25,7 +25,7 @@ from bench.io.references import (
     GL_ATOL,
     GL_RTOL,
     MANIFEST,
-    ReferenceError,
+    ReferencesError,
     compare_with_reference,
     load_reference,
     read_manifest,
@@ -130,19 +130,19 @@ def test_a_changed_render_is_caught(image_regression):
 def test_corrupt_or_mismatched_references_fail_clearly(tmp_path):
     scene = load_scene(ROOT / "scenes" / "point-sphere.toml")
     ref = copy_references(tmp_path, "point-sphere")
-    with pytest.raises(ReferenceError, match="different version of scene"):
+    with pytest.raises(ReferencesError, match="different version of scene"):
         load_reference(ref, "point-sphere", "0123456789abcdef")
-    with pytest.raises(ReferenceError, match="no reference for scene"):
+    with pytest.raises(ReferencesError, match="no reference for scene"):
         load_reference(ref, "teapot-gold")
     small = {name: img[:8, :8] for name, img in render_layers(scene).items()}
-    with pytest.raises(ReferenceError, match="render at the reference's resolution"):
+    with pytest.raises(ReferencesError, match="render at the reference's resolution"):
         compare_with_reference("point-sphere", small, ref, scene_hash(scene), TEST_SPP)
     exr = ref / "point-sphere.exr"
     exr.write_bytes(exr.read_bytes()[:1000])
-    with pytest.raises(ReferenceError, match="checksum"):
+    with pytest.raises(ReferencesError, match="checksum"):
         load_reference(ref, "point-sphere")
     (ref / MANIFEST).write_text("{not json")
-    with pytest.raises(ReferenceError, match="malformed manifest"):
+    with pytest.raises(ReferencesError, match="malformed manifest"):
         read_manifest(ref)
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from bench.gl.gbuffer import GBuffer
 from bench.gl.glsl import SWITCHES, VERTEX_SHADER
 from bench.gl.mesa import gl_api, set_fixed_function, set_light_model, set_lights, set_materials
+from bench.messages import BadInput
 from bench.scene.camera import eye_from_world, transform_points
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import scene_meshes
@@ -60,7 +61,7 @@ __all__ = [
 ]
 
 
-class ShaderError(RuntimeError):
+class ShaderError(BadInput, RuntimeError):
     """A shader does not compile, or the program does not link; the message is the compiler's first line."""
 
     def __init__(self, stage: str, log: str) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 import OpenEXR
 
 from bench.files import atomic_path
+from bench.messages import BadInput
 from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 CHANNELS = ("R", "G", "B")
@@ -34,7 +35,7 @@ _RESERVED = {
 }
 
 
-class ExrError(ValueError):
+class ExrError(BadInput, ValueError):
     """An EXR file is missing, corrupt, or does not hold the expected layers."""
 
 

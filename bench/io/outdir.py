@@ -42,6 +42,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from bench.files import uninterrupted, write_text
+from bench.messages import BadInput
 
 MARKER = ".run-bench"  # in each folder run-bench wrote: the files it wrote there
 MANIFEST = "run-bench.json"  # in --out: the top-level files run-bench wrote
@@ -61,7 +62,7 @@ MARKER_FORMAT, MANIFEST_FORMAT = "run-bench-folder/1", "run-bench-outputs/1"
 _REMOVE_HINT = "remove it or choose another --out"
 
 
-class OutputError(OSError):
+class OutputError(BadInput, OSError):
     """An output cannot be written without replacing something run-bench did not write (the message names it)."""
 
 

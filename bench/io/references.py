@@ -57,8 +57,16 @@ VARIANCE_FLOOR = 1e-4  # per-sample variance floor of Mitsuba's render tests
 BLOCK = 4
 
 
-class ReferenceError(ExrError):
+class ReferencesError(ExrError):
     """A reference is missing, corrupt, or does not match the render it is compared with."""
+
+
+def __getattr__(name: str) -> type[ReferencesError]:
+    # ``ReferenceError`` is the name bench.pytest_plugin imports: resolved on access rather than bound as a module
+    # attribute, which would shadow Python's builtin ReferenceError in this module.
+    if name == "ReferenceError":
+        return ReferencesError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def half_layers(layers: dict[str, np.ndarray]) -> set[str]:
@@ -74,20 +82,20 @@ def read_manifest(ref_dir: Path) -> dict:
     path = Path(ref_dir) / MANIFEST
     where = shown_path(path)
     if not path.is_file():
-        raise ReferenceError(f"{where}: no reference manifest; create references with run-bench --update-references")
+        raise ReferencesError(f"{where}: no reference manifest; create references with run-bench --update-references")
     try:
         manifest = json.loads(path.read_bytes().decode("utf-8-sig"))
     except ValueError as err:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
-        raise ReferenceError(f"{where}: malformed manifest ({one_line(err, 120)})") from None
+        raise ReferencesError(f"{where}: malformed manifest ({one_line(err, 120)})") from None
     except RecursionError:
-        raise ReferenceError(f"{where}: malformed manifest (arrays or objects nested too deeply)") from None
+        raise ReferencesError(f"{where}: malformed manifest (arrays or objects nested too deeply)") from None
     except OSError as err:
-        raise ReferenceError(f"{where}: cannot read the manifest: {err.strerror or err}") from None
+        raise ReferencesError(f"{where}: cannot read the manifest: {err.strerror or err}") from None
     if not isinstance(manifest, dict):
-        raise ReferenceError(f"{where}: malformed manifest (expected a JSON object, got {_json_type(manifest)})")
+        raise ReferencesError(f"{where}: malformed manifest (expected a JSON object, got {_json_type(manifest)})")
     if not isinstance(manifest.get("references"), dict):
         got = _json_type(manifest["references"]) if "references" in manifest else "nothing"
-        raise ReferenceError(f"{where}: references: expected an object of scene entries, got {got}")
+        raise ReferencesError(f"{where}: references: expected an object of scene entries, got {got}")
     return manifest
 
 
@@ -101,17 +109,17 @@ def manifest_entry(ref_dir: Path, stem: str) -> dict:
     path = Path(ref_dir) / MANIFEST
     entry = read_manifest(ref_dir)["references"].get(stem)
     if entry is None:
-        raise ReferenceError(
+        raise ReferencesError(
             f"{shown_path(path)}: no reference for scene {shown(stem)}; create it with run-bench --update-references"
         )
     prefix = f"{shown_path(path)}: references.{key(stem)}"
     if not isinstance(entry, dict):
-        raise ReferenceError(f"{prefix}: expected an object, got {_json_type(entry)}")
+        raise ReferencesError(f"{prefix}: expected an object, got {_json_type(entry)}")
 
     def need(name: str, ok: bool, expected: str) -> None:
         if not ok:
             got = shown(entry[name]) if name in entry else "nothing"
-            raise ReferenceError(f"{prefix}.{name}: expected {expected}, got {got}; restore the manifest from git")
+            raise ReferencesError(f"{prefix}.{name}: expected {expected}, got {got}; restore the manifest from git")
 
     def integer(v: object, low: int) -> bool:
         return isinstance(v, int) and not isinstance(v, bool) and v >= low
@@ -138,7 +146,7 @@ def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], re
     ref_dir.mkdir(parents=True, exist_ok=True)
     try:
         manifest = read_manifest(ref_dir)
-    except ReferenceError:
+    except ReferencesError:
         manifest = {"schema": "bench-references/1", "references": {}}
     for stem, layers, attributes in entries:
         path = write_exr(ref_dir / f"{stem}.exr", layers, attributes, half_layers=half_layers(layers))
@@ -175,7 +183,7 @@ class ReferenceCheck:
 def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """A reference's layers and manifest entry, after checking it is the one the manifest describes.
 
-    Checked, each with a one-line ``ReferenceError``: the manifest's shape and
+    Checked, each with a one-line ``ReferencesError``: the manifest's shape and
     the entry's fields, that the file exists and has the manifest's checksum,
     the scene hash (when given), that the file holds the listed layers, and
     that they have the listed resolution.
@@ -185,12 +193,12 @@ def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> t
     path = ref_dir / entry["file"]
     where = shown_path(path)
     if not path.is_file():
-        raise ReferenceError(f"{where}: reference file missing (listed in {shown_path(ref_dir / MANIFEST)})")
+        raise ReferencesError(f"{where}: reference file missing (listed in {shown_path(ref_dir / MANIFEST)})")
     if _sha256(path) != entry["sha256"]:
-        raise ReferenceError(f"{where}: contents differ from the manifest's checksum (corrupt or edited); "
+        raise ReferencesError(f"{where}: contents differ from the manifest's checksum (corrupt or edited); "
                              "restore it from git")  # fmt: skip
     if scene_hash is not None and entry.get("scene_hash") != scene_hash:
-        raise ReferenceError(
+        raise ReferencesError(
             f"{where}: made for a different version of scene {shown(stem)} (scene_hash "
             f"{shown(entry.get('scene_hash'), 20)}, now {shown(scene_hash, 20)}); if the scene file was changed on "
             "purpose, regenerate with run-bench --update-references"
@@ -198,12 +206,12 @@ def load_reference(ref_dir: Path, stem: str, scene_hash: str | None = None) -> t
     layers, _ = read_exr(path, expect_layers=entry["layers"])
     extra = sorted(set(layers) - set(entry["layers"]))
     if extra:
-        raise ReferenceError(f"{where}: holds layer(s) {listing(extra, show=shown)} the manifest does not list; "
+        raise ReferencesError(f"{where}: holds layer(s) {listing(extra, show=shown)} the manifest does not list; "
                              "restore both from git")  # fmt: skip
     width, height = entry["resolution"]
     for name, image in layers.items():
         if image.shape[:2] != (height, width):
-            raise ReferenceError(
+            raise ReferencesError(
                 f"{where}: layer {shown(name)} is {image.shape[1]}x{image.shape[0]}, the manifest says {width}x{height}"
             )
     return layers, entry
@@ -227,7 +235,7 @@ def check_reference(
     where = shown_path(Path(ref_dir) / entry["file"])
     if tuple(entry["resolution"]) != tuple(resolution):
         w, h = entry["resolution"]
-        raise ReferenceError(
+        raise ReferencesError(
             f"{where}: the reference is {w}x{h}, the render would be {resolution[0]}x{resolution[1]}: references are "
             "rendered at each scene's own resolution; if the scene file's resolution changed on purpose, regenerate "
             "its reference (run-bench --update-references, without --resolution)"
@@ -235,7 +243,7 @@ def check_reference(
     load_reference(ref_dir, stem, scene_hash)
     missing = [name for name in (reference_layers() if layers is None else layers) if name not in entry["layers"]]
     if missing:
-        raise ReferenceError(f"{where}: the reference lacks layer(s) {listing(missing, show=shown)}; restore it "
+        raise ReferencesError(f"{where}: the reference lacks layer(s) {listing(missing, show=shown)}; restore it "
                              "from git")  # fmt: skip
     return entry
 
@@ -269,11 +277,11 @@ def compare_with_reference(
         if name.endswith(".stderr"):
             continue
         if name not in ref:
-            raise ReferenceError(f"{Path(ref_dir) / (stem + '.exr')}: reference lacks layer {name!r}")
+            raise ReferencesError(f"{Path(ref_dir) / (stem + '.exr')}: reference lacks layer {name!r}")
         r = ref[name].astype(np.float64)
         x = np.asarray(image, dtype=np.float64)
         if r.shape != x.shape:
-            raise ReferenceError(
+            raise ReferencesError(
                 f"{Path(ref_dir) / (stem + '.exr')}: layer {name!r} is {r.shape[1]}x{r.shape[0]}, "
                 f"the render {x.shape[1]}x{x.shape[0]}; render at the reference's resolution"
             )

@@ -18,6 +18,7 @@ from pydantic import ValidationError
 
 from bench.compare import CONVENTIONS
 from bench.files import write_text
+from bench.messages import BadInput
 from bench.results.model import SCHEMA, Results, SceneResult, Settings
 
 __all__ = [
@@ -37,7 +38,7 @@ __all__ = [
 ]
 
 
-class ResultsError(ValueError):
+class ResultsError(BadInput, ValueError):
     """A results document (or a part of one) does not match the model; the message names the field."""
 
 

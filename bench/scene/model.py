@@ -46,7 +46,7 @@ from bench.limits import (
     TARGET_SEPARATION,
     UP_SEPARATION,
 )
-from bench.messages import shown
+from bench.messages import BadInput, shown
 
 Color = tuple[float, float, float, float]
 
@@ -55,7 +55,7 @@ SHAPE_TYPES = ("sphere", "rectangle", "cube", "mesh", "teapot")
 NORMAL_MODES = ("face", "vertex", "area", "analytic", "file")
 
 
-class SceneError(ValueError):
+class SceneError(BadInput, ValueError):
     """A scene file or scene value is invalid; the message names file and key."""
 
 
