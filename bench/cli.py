@@ -19,14 +19,15 @@ them in (``bench.io.outdir``).  ``run-bench perf`` runs the benchmarks
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+import textwrap
 import time
 from pathlib import Path
 
+from bench import command
 from bench.messages import one_line
-from bench.options import OneLineParser, bad_input, integer, number, resolution, shown
 
-DEFAULT_SCENES = Path("scenes")
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
 DEFAULT_SPP = 64
@@ -34,64 +35,47 @@ DEFAULT_SPP = 64
 # relative standard error is DEFAULT_TARGET_ERROR (a report clean enough to project), at most DEFAULT_MAX_SPP.
 DEFAULT_TARGET_ERROR = 0.02
 DEFAULT_MAX_SPP = 1024
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
+PROG = "run-bench"
+# Each subcommand: its module (whose main takes the arguments after the name), its usage and what it does.
+SUBCOMMANDS = {
+    "perf": ("bench.perf", "", "benchmarks of the kernel and renders"),
+    "shader": ("bench.shader", "FRAG", "check a GLSL fragment shader"),
+    "compare-image": ("bench.compare_image", "IMAGE --scene S", "check another renderer's image"),
+    "sweep": ("bench.sweep", "GRID", "a parameter sweep and its atlas"),
+    "fit": ("bench.fit", "SCENE", "fit GL's settings to physical light"),
+}
 
 
-def check_options(args: argparse.Namespace) -> str | None:
-    """The first option outside its documented range (``bench.limits``) as 'option: message', or None."""
-    from bench.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, SEED_BOUND
-
-    if args.spp is not None and not MIN_SPP <= args.spp <= MAX_SPP:
-        return (f"--spp: expected an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least 2 samples "
-                f"per pixel), got {shown(str(args.spp))}")  # fmt: skip
-    if args.target_error is not None and not 0 < args.target_error < 1:
-        return f"--target-error: expected a relative error in (0, 1) such as 0.02, got {shown(str(args.target_error))}"
-    if args.time_budget is not None and not 0 < args.time_budget <= 86400:
-        return f"--time-budget: expected seconds in (0, 86400], got {shown(str(args.time_budget))}"
-    if not 0 <= args.seed < SEED_BOUND:
-        return (f"--seed: expected an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in "
-                f"EXR headers), got {shown(str(args.seed))}")  # fmt: skip
-    if args.resolution is not None:
-        w, h = args.resolution
-        if not (1 <= w <= MAX_RESOLUTION and 1 <= h <= MAX_RESOLUTION and w * h <= MAX_PIXELS):
-            return (f"--resolution: width and height must be in [1, {MAX_RESOLUTION}] and the pixels at most "
-                    f"{MAX_PIXELS} (e.g. 4096x4096), got '{w}x{h}'")  # fmt: skip
-    return None
+def _description() -> str:
+    about = ("Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
+             "term. With no arguments: every scene in ./scenes, report in reports/index.html.")  # fmt: skip
+    usage = {name: f"{PROG} {name} {args}".rstrip() for name, (_, args, _) in SUBCOMMANDS.items()}
+    width = max(map(len, usage.values()))
+    lines = [f"  {usage[name]:{width}}  {what}" for name, (_, _, what) in SUBCOMMANDS.items()]
+    return "\n".join([textwrap.fill(about, 79, break_on_hyphens=False), "", "subcommands (each has --help):", *lines])
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(
-        prog="run-bench",
-        description=(
-            "Compare OpenGL's fixed-function lighting (a Dr.Jit kernel) with Mitsuba 3 path-traced light, term by "
-            "term. With no arguments: every scene in ./scenes, report in reports/index.html. "
-            "Subcommands: 'run-bench perf' (benchmarks), 'run-bench shader FRAG' (check a GLSL fragment shader), "
-            "'run-bench compare-image IMAGE --scene S' (check another renderer's image), "
-            "'run-bench sweep GRID' (a parameter sweep over scene variants and its atlas), 'run-bench fit SCENE' "
-            "(the GL settings that best imitate physical light); each has --help."
-        ),
+    p = command.OneLineParser(
+        prog=PROG, description=_description(), formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
-    p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
-    p.add_argument(
-        "--wait",
-        action="store_true",
-        help="if another run-bench is writing to --out, wait for it to finish (default: exit 2 at once)",
-    )
-    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every scene's resolution")
+    command.add_output(p, Path("reports"), "output folder (default: reports)")
+    p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument(
         "--spp",
-        type=integer,
+        type=command.spp,
         default=None,
         help=f"path-traced samples per pixel, 2 to 65536 (default: {DEFAULT_SPP}, then more until the physical "
         f"total's median relative standard error is {DEFAULT_TARGET_ERROR:g}, at most {DEFAULT_MAX_SPP} spp)",
     )
     p.add_argument(
-        "--seed", type=integer, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
+        "--seed", type=command.seed, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 (default 0)"
     )
     p.add_argument(
         "--target-error",
-        type=number,
+        type=command.target_error,
         metavar="E",
         help="add samples (from --spp, as many as the error so far predicts) until the physical total's median relative"
         " standard error is <= E,"
@@ -99,15 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--time-budget",
-        type=number,
+        type=command.seconds,
         metavar="SECONDS",
         help="with or without --target-error: stop adding samples before a scene's physical side overruns SECONDS",
     )
-    p.add_argument(
-        "--variant",
-        choices=("llvm_ad_rgb", "cuda_ad_rgb"),
-        help="Dr.Jit/Mitsuba variant (default: $BENCH_VARIANT or llvm_ad_rgb)",
-    )
+    command.add_variant(p)
     p.add_argument("--shading", choices=("vertex", "fragment"), help="override per-vertex / per-fragment GL lighting")
     p.add_argument("--specular", choices=("blinn", "phong"), help="override Blinn-Phong (GL) / reflect-Phong (lecture)")
     p.add_argument(
@@ -132,80 +112,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="compare the renders with reference/ (z-tests for path-traced layers); exit 1 on a significant change",
     )
     p.add_argument("--json", action="store_true", help="print results.json to stdout")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
-
-
-def resolve_scenes(names: list[str]) -> list[Path]:
-    """Scene paths from command-line names (``bench.scene.loader.resolve_scenes``, with ./scenes)."""
-    from bench.scene.loader import resolve_scenes as resolve
-
-    return resolve(names, DEFAULT_SCENES)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["fit"]:
-        from bench.fit import main as fit_main
-
-        return fit_main(argv[1:])
-    if argv[:1] == ["perf"]:
-        from bench.perf import main as perf_main
-
-        return perf_main(argv[1:])
-    if argv[:1] == ["shader"]:
-        from bench.shader import main as shader_main
-
-        return shader_main(argv[1:])
-    if argv[:1] == ["compare-image"]:
-        from bench.compare_image import main as compare_image_main
-
-        return compare_image_main(argv[1:])
-    if argv[:1] == ["sweep"]:
-        from bench.sweep import main as sweep_main
-
-        return sweep_main(argv[1:])
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
-
-        if args.variant:
-            bench.use_variant(args.variant)  # before anything renders (plugins register per variant)
-    except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
-        return bad_input("run-bench", err)
-    problem = check_options(args)
-    if problem:
-        parser.error(problem)  # exits 2 with one line
-    from bench.files import Interrupted, interrupts_raise
-
-    try:
-        with interrupts_raise():  # SIGINT and SIGTERM unwind through every clean-up (module docstring)
-            return _load_and_run(args)
-    except Interrupted as err:
-        print(f"run-bench: {err}; temporary files removed", file=sys.stderr)
-        return err.exit_code
+    if argv[:1] and argv[0] in SUBCOMMANDS:
+        return importlib.import_module(SUBCOMMANDS[argv[0]][0]).main(argv[1:])
+    args = build_parser().parse_args(argv)
+    return command.run(PROG, lambda: _load_and_run(args), variant=args.variant)
 
 
 def _load_and_run(args: argparse.Namespace) -> int:
-    from bench.io.exr import ExrError
-    from bench.scene import SceneError, load_scene, with_overrides
+    from bench.scene import load_scene, with_overrides
 
-    try:
-        paths = resolve_scenes(args.scenes)
-        scenes = [
-            with_overrides(load_scene(p), resolution=args.resolution, shading=args.shading, specular=args.specular)
-            for p in paths
-        ]
-        precheck(args, paths, scenes)  # what can be refused is refused before anything renders
-    except (SceneError, ExrError, FileNotFoundError) as err:
-        return bad_input("run-bench", err)
-    try:
-        if args.check_equivalence:
-            return _check_equivalence(args, paths, scenes)
-        return _run(args, paths, scenes)
-    except (SceneError, ExrError, OSError) as err:
-        return bad_input("run-bench", err)
+    paths = command.resolve_scenes(args.scenes)
+    scenes = [
+        with_overrides(load_scene(p), resolution=args.resolution, shading=args.shading, specular=args.specular)
+        for p in paths
+    ]
+    precheck(args, paths, scenes)  # what can be refused is refused before anything renders
+    if args.check_equivalence:
+        return _check_equivalence(args, paths, scenes)
+    return _run(args, paths, scenes)
 
 
 def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
@@ -303,7 +232,6 @@ def _warn_no_surface(out, path: Path) -> None:
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     import bench
     from bench import console, pipeline
-    from bench.io.outdir import lock_outputs
     from bench.physical import PhysicalOptions
     from bench.results import build_results, dumps
 
@@ -311,10 +239,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     spp, target_error, max_spp = sampling(args)
     options = PhysicalOptions(spot=args.spot)
 
-    def waiting(pid: int | None) -> None:
-        out.print(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
-
-    with lock_outputs(args.out, wait=args.wait, on_wait=waiting):  # from before rendering to the last rename
+    with command.locked(args.out, args.wait, out.print):  # from before rendering to the last rename
         pipeline.check_outputs([p.stem for p in paths], args.out, files=paths)  # now, not after a long render
         start = time.perf_counter()
         runs = []

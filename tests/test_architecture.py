@@ -10,7 +10,7 @@ functions count too):
     proofs    bench.equivalence, bench.ladder (both sides at once)
     outputs   bench.io.*, bench.results.*
     report    bench.report.*
-    run       bench.pipeline, bench.console, bench.resources
+    run       bench.pipeline, bench.console, bench.resources, bench.command (what every command's main shares)
     tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.pytest_plugin
     cli       bench.cli
 """
@@ -43,7 +43,7 @@ STAGES = [
     ("proofs", ("bench.equivalence", "bench.ladder", "bench.calibrated", "bench.story")),
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
-    ("run", ("bench.pipeline", "bench.console", "bench.resources")),
+    ("run", ("bench.pipeline", "bench.console", "bench.resources", "bench.command")),
     ("tools", ("bench.perf", "bench.shader", "bench.compare_image", "bench.sweep", "bench.fit", "bench.pytest_plugin")),
     ("cli", ("bench.cli",)),
 ]
