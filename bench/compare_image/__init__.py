@@ -20,20 +20,19 @@ option, nothing written; 130 and 143 interrupted by SIGINT and SIGTERM.
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, bad_input, integer
+from bench import command
 
 DEFAULT_OUT = Path("reports") / "compare-image"
 PROG = "run-bench compare-image"
-EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
 DEFAULT_SPP = 64
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(
+    p = command.OneLineParser(
         prog=PROG,
         description=(
             "Compare an image from any renderer, rendered with a scene's camera, with the GL kernel's image of the "
@@ -59,56 +58,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scene's specular choice")
     p.add_argument(
         "--spp",
-        type=integer,
+        type=command.spp_or_none,
         default=DEFAULT_SPP,
         help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
     )
-    p.add_argument("--seed", type=integer, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
-    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--seed", type=command.seed, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Compare the image; the exit status of the module docstring."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    from bench.limits import check_seed, check_spp
+    args = build_parser().parse_args(argv)
+    # ValueError: an image that cannot be read or is not the scene's size (bench.compare_image.load and .check);
+    # RuntimeError: a render that failed.
+    return command.run(PROG, lambda: _loaded(args), bad=(ValueError, RuntimeError))
 
-    fail = functools.partial(bad_input, PROG)
 
-    try:
-        if args.spp:
-            check_spp(args.spp)
-        check_seed(args.seed)
-    except ValueError as err:  # 'spp: ...', 'seed: ...'
-        return fail(f"--{err}")
-    try:
-        import bench  # noqa: F401  (selects the Dr.Jit variant)
-    except ImportError as err:  # no usable LLVM
-        return fail(err)
+def _loaded(args: argparse.Namespace) -> int:
     from bench.compare_image.check import check_size
     from bench.compare_image.load import read_image
-    from bench.files import Interrupted, interrupts_raise
-    from bench.scene import SceneError, load_scene, with_overrides
-    from bench.shader import resolve_scenes
+    from bench.scene import load_scene, with_overrides
 
-    try:
-        path = resolve_scenes([args.scene])[0]
-        scene = with_overrides(load_scene(path), shading=args.shading, specular=args.specular)
-        image = read_image(args.image, args.transfer, args.layer)
-        check_size(image, scene, path.stem)
-    except (SceneError, OSError, ValueError) as err:
-        return fail(err)
-    try:
-        with interrupts_raise():
-            return _run(args, path, scene, image)
-    except Interrupted as err:
-        print(f"{PROG}: {err}; temporary files removed", file=sys.stderr)
-        return err.exit_code
-    except (SceneError, OSError, ValueError, RuntimeError) as err:
-        return fail(err)
+    path = command.resolve_scenes([args.scene])[0]
+    scene = with_overrides(load_scene(path), shading=args.shading, specular=args.specular)
+    image = read_image(args.image, args.transfer, args.layer)
+    check_size(image, scene, path.stem)
+    return _run(args, path, scene, image)
 
 
 def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
@@ -118,20 +94,13 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     from bench.compare_image.page import write_report
     from bench.io import outdir
 
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(text, flush=True)
-
+    say = command.sayer(args.quiet)
     stem = path.stem
     if outdir.reserved_name(stem):
         raise outdir.OutputError(f"{path}: the scene name {stem!r} is taken by the report's own files")
     names = [stem, "results.json", "index.html"]
 
-    def waiting(pid: int | None) -> None:
-        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
-
-    with outdir.lock_outputs(args.out, wait=args.wait, on_wait=waiting):
-        outdir.check_replaceable(args.out, names)  # before rendering, not after
+    with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
         start = time.perf_counter()
         check = check_image(scene, stem, image, spp=args.spp, seed=args.seed)
         with outdir.staging(args.out) as stage:
