@@ -15,22 +15,20 @@ compiler's first message), a file is missing, a scene or option is bad, or
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, bad_input, integer, resolution
+from bench import command
 
-DEFAULT_SCENES = Path("scenes")
 DEFAULT_OUT = Path("reports") / "shader"
 PROG = "run-bench shader"
-EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
 PHYSICAL_SPP = 16  # enough for a bias to a per cent or so in a fraction of a second per scene
 MAX_SOURCE_BYTES = 1 << 20  # a fragment shader is text; anything larger is a wrong file
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(
+    p = command.OneLineParser(
         prog=PROG,
         description=(
             "Render scenes through your GLSL 1.20 fragment shader under Mesa (with the testbench's vertex shader) "
@@ -41,83 +39,55 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("fragment", type=Path, metavar="FRAG", help="the fragment shader (GLSL 1.20 source)")
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"report folder (default: {DEFAULT_OUT})")
-    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every scene's resolution")
+    command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
+    p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scenes' specular choice")
     p.add_argument(
-        "--physical",
-        type=integer,
+        "--spp",
+        type=command.spp_or_none,
         default=PHYSICAL_SPP,
-        metavar="SPP",
-        help=f"path-trace each scene at SPP samples per pixel to set beside it; 0: do not (default: {PHYSICAL_SPP})",
+        help=f"path-trace each scene at SPP samples per pixel, 2 to 65536, to set beside it; 0: do not (default: "
+        f"{PHYSICAL_SPP})",
     )
-    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    # --physical is kept for the scripts that use it; a separate action, so that its errors name the option typed.
+    p.add_argument("--physical", type=command.spp_or_none, dest="spp", metavar="SPP", help="the same as --spp")
     return p
 
 
-def resolve_scenes(names: list[str]) -> list[Path]:
-    """Scene paths from command-line names (``bench.scene.loader.resolve_scenes``, with ./scenes)."""
-    from bench.scene.loader import resolve_scenes as resolve
-
-    return resolve(names, DEFAULT_SCENES)
-
-
 def read_source(path: Path) -> str:
-    """The shader's text; FileNotFoundError / ValueError naming the file."""
+    """The shader's text; FileNotFoundError / BadInput naming the file."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such fragment shader file")
     data = path.read_bytes()
     if len(data) > MAX_SOURCE_BYTES:
-        raise ValueError(f"{path}: {len(data)} bytes; a fragment shader is at most {MAX_SOURCE_BYTES} bytes of text")
+        raise command.BadInput(
+            f"{path}: {len(data)} bytes; a fragment shader is at most {MAX_SOURCE_BYTES} bytes of text"
+        )
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ValueError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+        raise command.BadInput(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Check the shader on the scenes; the exit status of the module docstring."""
     args = build_parser().parse_args(argv)
+    # RuntimeError: no OSMesa, or OpenGL failed (bench.gl.mesa); ValueError: a render that cannot be compared.
+    return command.run(PROG, lambda: _checked(args), bad=(RuntimeError, ValueError))
 
-    fail = functools.partial(bad_input, PROG)
 
-    if args.physical:
-        from bench.limits import check_spp
-
-        try:
-            check_spp(args.physical)
-        except ValueError as err:
-            return fail(f"--physical: {err}")
-    try:
-        import bench  # noqa: F401  (selects the Dr.Jit variant)
-    except ImportError as err:  # no usable LLVM
-        return fail(err)
-    from bench.files import Interrupted, interrupts_raise
+def _checked(args: argparse.Namespace) -> int:
     from bench.gl.mesa_render import ShaderError, check_program
-    from bench.scene import SceneError, load_scene, with_overrides
+    from bench.scene import load_scene, with_overrides
 
     try:
         source = read_source(args.fragment)
-        paths = resolve_scenes(args.scenes)
+        paths = command.resolve_scenes(args.scenes)
         scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
         check_program(source)  # before anything renders: a shader that does not compile is one line, at once
-    except ShaderError as err:
-        return fail(f"{args.fragment}: {err}")
-    except (SceneError, OSError, ValueError) as err:
-        return fail(err)
-    except RuntimeError as err:  # no OSMesa, OpenGL failed
-        return fail(err)
-    try:
-        with interrupts_raise():
-            return _run(args, paths, scenes, source)
-    except Interrupted as err:
-        print(f"{PROG}: {err}; temporary files removed", file=sys.stderr)
-        return err.exit_code
-    except ShaderError as err:
-        return fail(f"{args.fragment}: {err}")
-    except (SceneError, OSError, ValueError, RuntimeError) as err:
-        return fail(err)
+        return _run(args, paths, scenes, source)
+    except ShaderError as err:  # the compiler's message, with the file it is about
+        raise command.BadInput(f"{args.fragment}: {err}") from None
 
 
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str) -> int:
@@ -127,10 +97,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
     from bench.shader.check import check_scene
     from bench.shader.page import write_report
 
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(text, flush=True)
-
+    say = command.sayer(args.quiet)
     stems = [p.stem for p in paths]
     for path, stem in zip(paths, stems):
         if outdir.reserved_name(stem):
@@ -139,15 +106,11 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
         raise outdir.OutputError("two scenes share a name: each writes a folder of that name under --out")
     names = [*stems, "results.json", "index.html"]
 
-    def waiting(pid: int | None) -> None:
-        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
-
-    with outdir.lock_outputs(args.out, wait=args.wait, on_wait=waiting):
-        outdir.check_replaceable(args.out, names)  # before rendering, not after
+    with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
         checks = []
         for path, scene in zip(paths, scenes):
             start = time.perf_counter()
-            check = check_scene(scene, path.stem, source, physical_spp=args.physical)
+            check = check_scene(scene, path.stem, source, physical_spp=args.spp)
             checks.append(check)
             n = check.numbers()
             say(
