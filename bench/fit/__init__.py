@@ -19,21 +19,19 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import sys
 from pathlib import Path
 
-from bench.options import OneLineParser, bad_input, integer, resolution
+from bench import command
 
 PROG = "run-bench fit"
-DEFAULT_SCENES = Path("scenes")
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_OK, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_BAD_INPUT
 OUTPUTS = ("fit.json", "fitted.toml", "gl-calls.c", "index.html")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(
+    p = command.OneLineParser(
         prog=PROG,
         description=(
             "Fit a scene's GL parameters to its path-traced render through the GL kernel's automatic "
@@ -50,84 +48,51 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--term", choices=("total", "diffuse", "specular", "ambient"), default="total",
                    help="the term fitted (default: total, as GL outputs it)")  # fmt: skip
-    p.add_argument("--out", type=Path, help="output folder (default: reports/fit/<scene>)")
-    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override the scene's resolution")
-    p.add_argument("--spp", type=integer, default=64, help="path-traced samples per pixel (default 64)")
-    p.add_argument("--seed", type=integer, default=0, help="random seed of the path tracer (default 0)")
+    command.add_output(p, None, "output folder (default: reports/fit/<scene>)")
+    p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override the scene's resolution")
+    p.add_argument("--spp", type=command.spp, default=64, help="path-traced samples per pixel, 2 to 65536 (default 64)")
+    p.add_argument("--seed", type=command.seed, default=0, help="random seed of the path tracer, 0 <= seed < 2^31 "
+                   "(default 0)")  # fmt: skip
     p.add_argument("--spot", choices=("gl", "mitsuba"), default="gl", help="physical spot profile (default gl)")
-    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Fit one scene; the exit status of the module docstring."""
     args = build_parser().parse_args(argv)
+    # ValueError: nothing to fit, or a physical render too dark to fit to (bench.fit.run, bench.fit.objective).
+    return command.run(PROG, lambda: _loaded(args), bad=(ValueError,))
 
-    fail = functools.partial(bad_input, PROG)
 
-    try:
-        import bench  # noqa: F401  (selects the Dr.Jit variant)
-    except ImportError as err:
-        return fail(err)
-    from bench.files import Interrupted, interrupts_raise
+def _loaded(args: argparse.Namespace) -> int:
     from bench.fit.parameters import parse_parameters
-    from bench.limits import check_seed, check_spp
     from bench.scene import SceneError, load_scene, with_overrides
-    from bench.scene.loader import resolve_scenes
 
-    try:
-        check_spp(args.spp)
-    except ValueError as err:
-        return fail(f"--spp: {err}")
-    try:
-        check_seed(args.seed)
-    except ValueError as err:
-        return fail(f"--seed: {err}")
-    try:
-        (path,) = resolve_scenes([args.scene], DEFAULT_SCENES)
-        scene = with_overrides(load_scene(path), resolution=args.resolution)
-    except (SceneError, OSError) as err:
-        return fail(err)
+    (path,) = command.resolve_scenes([args.scene])
+    scene = with_overrides(load_scene(path), resolution=args.resolution)
     try:
         parameters = parse_parameters(scene, args.params) if args.params is not None else None
-    except SceneError as err:
-        return fail(f"{path}: {err}")
-    out = args.out or Path("reports") / "fit" / path.stem
-    try:
-        with interrupts_raise():
-            return _run(args, path, scene, parameters, out)
-    except Interrupted as err:
-        print(f"{PROG}: {err}; temporary files removed", file=sys.stderr)
-        return err.exit_code
-    except (SceneError, OSError, ValueError) as err:
-        return fail(err)
+    except SceneError as err:  # --params names keys of this scene: say which scene
+        raise SceneError(f"{path}: {err}") from None
+    return _run(args, path, scene, parameters, args.out or Path("reports") / "fit" / path.stem)
 
 
 def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> int:
     from bench.files import write_text
     from bench.fit.outputs import gl_calls, scene_toml
     from bench.fit.page import page_html
+    from bench.fit.parameters import default_parameters
     from bench.fit.run import fit_scene
     from bench.io import outdir
     from bench.physical import PhysicalOptions
 
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(text, flush=True)
-
-    def waiting(pid: int | None) -> None:
-        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {out} to finish")
-
-    from bench.fit.parameters import default_parameters
-
+    say = command.sayer(args.quiet)
     shown = parameters if parameters is not None else default_parameters(scene, args.spot)
     say(f"{path.stem}: fitting {len(shown)} parameter(s) to the path-traced {args.term}"
         + ("" if parameters is not None else " (the defaults for its lights)") + ":")  # fmt: skip
     for p in shown:
         say(f"  {p.name:40s} {p.reason}")
-    with outdir.lock_outputs(out, wait=args.wait, on_wait=waiting):
-        outdir.check_replaceable(out, OUTPUTS)  # before rendering, not after
+    with command.locked(out, args.wait, say, OUTPUTS):  # the names are checked before rendering, not after
         result = fit_scene(scene, path.stem, term=args.term, parameters=parameters, spp=args.spp, seed=args.seed,
                            options=PhysicalOptions(spot=args.spot),
                            progress=lambda what: say(f"{path.stem}: {what}"))  # fmt: skip
