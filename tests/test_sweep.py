@@ -263,7 +263,11 @@ def test_bad_grid_is_one_line_exit_2_and_nothing_written(grid_dir, tmp_path, cap
         ('scene = "base.toml"\nzip = true\n', [], "zip: unknown key"),
         ('scene = "base.toml"\n[run]\nspp = 1\n[[axes]]\nkey = "camera.fov"\nvalues = [30]\n', [], "run.spp: must be"),
         ('scene = "base.toml"\n[[axes]]\nkey = "camera.fov"\nvalues = [30]\n', ["--workers", "0"], "--workers: "),
-        ('scene = "base.toml"\n[[axes]]\nkey = "camera.fov"\nvalues = [30]\n', ["--spp", "1"], "--spp: must be"),
+        (
+            'scene = "base.toml"\n[[axes]]\nkey = "camera.fov"\nvalues = [30]\n',
+            ["--spp", "1"],
+            "--spp: expected an integer in [2, 65536]",
+        ),
     ],
 )
 def test_bad_grid_files_and_options(tmp_path, capsys, text, args, expected):

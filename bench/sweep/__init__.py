@@ -16,28 +16,27 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import functools
 import os
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bench.options import OneLineParser, bad_input, integer, resolution
+from bench import command
 
 if TYPE_CHECKING:
     from bench.sweep.grid import Grid, Point
 
 PROG = "run-bench sweep"
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
 DEFAULT_SPP = 64
 MAX_WORKERS = 1024
 SWEEP_JSON_EVERY = 2.0  # seconds between rewrites of sweep.json while points finish
+INTERRUPTED = "the finished points are kept, a rerun skips them"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(
+    p = command.OneLineParser(
         prog=PROG,
         description=(
             "Run every point of a parameter grid over a base scene (each a full run-bench run of that variant) and "
@@ -45,10 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("grid", type=Path, metavar="GRID", help="the grid file (TOML: a base scene and axes)")
-    p.add_argument("--out", type=Path, help="output folder (default: reports/sweep/<GRID's stem>)")
+    command.add_output(p, None, "output folder (default: reports/sweep/<GRID's stem>)")
     p.add_argument(
         "--workers",
-        type=integer,
+        type=command.bounded(1, MAX_WORKERS),
         metavar="N",
         help="points run at once: 1 runs them in this process; default: the CPU count",
     )
@@ -59,62 +58,28 @@ def build_parser() -> argparse.ArgumentParser:
         "an address (host:port, ray://host:10001) joins that cluster",
     )
     p.add_argument(
-        "--spp", type=integer, help=f"samples per pixel of every point (default: the grid's, or {DEFAULT_SPP})"
+        "--spp", type=command.spp, help=f"samples per pixel of every point (default: the grid's, or {DEFAULT_SPP})"
     )
-    p.add_argument("--seed", type=integer, help="the path tracer's seed for every point (default: the grid's, or 0)")
-    p.add_argument("--resolution", type=resolution, metavar="WxH", help="override every point's resolution")
-    p.add_argument("--spot", choices=("gl", "mitsuba"), default="gl", help="physical spot profile (default: gl)")
     p.add_argument(
-        "--variant",
-        choices=("llvm_ad_rgb", "cuda_ad_rgb"),
-        help="Dr.Jit/Mitsuba variant (default: $BENCH_VARIANT or llvm_ad_rgb)",
+        "--seed", type=command.seed, help="the path tracer's seed for every point (default: the grid's, or 0)"
     )
-    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every point's resolution")
+    p.add_argument("--spot", choices=("gl", "mitsuba"), default="gl", help="physical spot profile (default: gl)")
+    command.add_variant(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the sweep; the exit status of the module docstring."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
+    return command.run(PROG, lambda: _loaded(args), variant=args.variant, interrupted=INTERRUPTED)
 
-    fail = functools.partial(bad_input, PROG)
 
-    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
-        parser.error(f"--workers: expected an integer in [1, {MAX_WORKERS}], got {args.workers}")
-    try:
-        import bench
-
-        if args.variant:
-            bench.use_variant(args.variant)
-    except ImportError as err:  # no usable LLVM, or no GPU for cuda_ad_rgb
-        return fail(err)
-    from bench.files import Interrupted, interrupts_raise
-    from bench.limits import check_seed, check_spp
-    from bench.scene import SceneError
+def _loaded(args: argparse.Namespace) -> int:
     from bench.sweep.grid import expand, load_grid
 
-    try:
-        grid = load_grid(args.grid)
-        for name, check in (("spp", check_spp), ("seed", check_seed)):
-            if getattr(args, name) is not None:
-                try:
-                    check(getattr(args, name))
-                except ValueError as err:
-                    parser.error(f"--{err}")
-        res = args.resolution or grid.run.get("resolution")
-        points = expand(grid, res)
-    except (SceneError, OSError) as err:
-        return fail(err)
-    try:
-        with interrupts_raise():
-            return _sweep(args, grid, points)
-    except Interrupted as err:
-        print(f"{PROG}: {err}; the finished points are kept, a rerun skips them", file=sys.stderr)
-        return err.exit_code
-    except (SceneError, OSError) as err:  # SweepError (Ray), OutputError (--out), a mesh read where it is checked
-        return fail(err)
+    grid = load_grid(args.grid)
+    return _sweep(args, grid, expand(grid, args.resolution or grid.run.get("resolution")))
 
 
 def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
@@ -144,15 +109,8 @@ def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
     at_once = 1 if args.ray and args.ray != "auto" else min(workers, len(set(keys)))
     resources.check_memory(shown_path(grid.path), largest, spp, 0, None if free is None else free // at_once)
 
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(text, flush=True)
-
-    def waiting(pid: int | None) -> None:
-        say(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {out} to finish")
-
-    with outdir.lock_outputs(out, wait=args.wait, on_wait=waiting):
-        outdir.check_replaceable(out, store.output_names(dict.fromkeys(keys)))  # before anything renders
+    say = command.sayer(args.quiet)
+    with command.locked(out, args.wait, say, store.output_names(dict.fromkeys(keys))):  # before anything renders
         entries = [_entry(p, k, grid.stem, store.cached(out, k, grid.stem)) for p, k in zip(points, keys)]
         header: dict[str, Any] = {
             "grid": str(grid.path),
