@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +28,7 @@ from bench import command
 
 if TYPE_CHECKING:
     from bench.sweep.grid import Grid, Point
+    from bench.sweep.run import Task
 
 PROG = "run-bench sweep"
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
@@ -82,20 +85,29 @@ def _loaded(args: argparse.Namespace) -> int:
     return _sweep(args, grid, expand(grid, args.resolution or grid.run.get("resolution")))
 
 
-def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
-    """Run the points not in the cache under the lock on --out, write each as it finishes, then the atlas."""
+@dataclass(frozen=True)
+class Plan:
+    """How a sweep runs: where, with what settings, how many at once, and each point's cache key."""
+
+    out: Path
+    spp: int
+    seed: int
+    workers: int
+    settings: dict[str, Any]  # what changes a point's numbers, with the software (the cache key's parts)
+    software: dict[str, str]
+    keys: list[str]
+
+
+def plan(args: argparse.Namespace, grid: Grid, points: list[Point]) -> Plan:
+    """The sweep's plan; GridError or ResourceError, before anything is locked or rendered, if it cannot run."""
     import bench
     from bench import resources
-    from bench.files import Interrupted
     from bench.io import outdir
     from bench.messages import shown_path
     from bench.results import software_versions
     from bench.sweep import store
-    from bench.sweep.atlas import render_atlas
-    from bench.sweep.grid import GridError, describe
-    from bench.sweep.run import Task, execute
+    from bench.sweep.grid import GridError
 
-    out = args.out or Path("reports") / "sweep" / grid.path.stem
     spp = args.spp if args.spp is not None else grid.run.get("spp", DEFAULT_SPP)
     seed = args.seed if args.seed is not None else grid.run.get("seed", 0)
     workers = args.workers or os.cpu_count() or 1
@@ -108,71 +120,117 @@ def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
     free = resources.available_bytes()
     at_once = 1 if args.ray and args.ray != "auto" else min(workers, len(set(keys)))
     resources.check_memory(shown_path(grid.path), largest, spp, 0, None if free is None else free // at_once)
+    out = args.out or Path("reports") / "sweep" / grid.path.stem
+    return Plan(out, spp, seed, workers, settings, software, keys)
 
+
+def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
+    """Run the points not in the cache under the lock on --out, write each as it finishes, then the atlas."""
+    from bench.sweep import store
+    from bench.sweep.atlas import render_atlas
+
+    how = plan(args, grid, points)
     say = command.sayer(args.quiet)
-    with command.locked(out, args.wait, say, store.output_names(dict.fromkeys(keys))):  # before anything renders
-        entries = [_entry(p, k, grid.stem, store.cached(out, k, grid.stem)) for p, k in zip(points, keys)]
-        header: dict[str, Any] = {
-            "grid": str(grid.path),
-            "name": grid.name,
-            "description": grid.description,
-            "base_scene": str(grid.base),
-            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "settings": {**settings, "resolution": list(args.resolution or grid.run.get("resolution") or []) or None},
-            "software": software,
-            "combine": grid.combine,
-            "axes": describe(grid),
-            "execution": {
-                "mode": "ray" if args.ray else "serial" if workers == 1 else "pool",
-                "workers": workers,
-                "ray_address": args.ray,
-                "points_run": 0,
-                "seconds": 0.0,
-                "points_per_second": None,
-            },
-        }
-        todo = {}
-        for p, k, e in zip(points, keys, entries):
-            if e["status"] == "pending" and k not in todo:
-                todo[k] = Task(p.index, k, grid.stem, p.data, str(grid.base), spp, seed, args.spot, bench.variant())
+    with command.locked(how.out, args.wait, say, store.output_names(dict.fromkeys(how.keys))):
+        entries = [_entry(p, k, grid.stem, store.cached(how.out, k, grid.stem)) for p, k in zip(points, how.keys)]
+        header = _header(args, grid, how)
+        todo = _tasks(grid, points, how, entries)
         say(
             f"{grid.path}: {len(points)} points, {len(points) - sum(e['status'] == 'pending' for e in entries)} "
-            f"cached, {len(todo)} to run ({header['execution']['mode']}, {workers} workers) into {out}"
+            f"cached, {len(todo)} to run ({header['execution']['mode']}, {how.workers} workers) into {how.out}"
         )
-        started, finished, written = time.perf_counter(), [], [0.0]
-
-        def on_done(result: dict[str, Any]) -> None:
-            mine = [e for e, k in zip(entries, keys) if k == result["key"]]
-            now = time.perf_counter()  # sweep.json grows with the points: rewritten every SWEEP_JSON_EVERY s
-            due = now - written[0] >= SWEEP_JSON_EVERY
-            _record(out, result, mine, lambda: store.sweep_document(header, entries) if due else None,
-                    {"settings": settings, "software": software})  # fmt: skip
-            written[0] = now if due else written[0]
-            finished.append(result["key"])
-            what = f"FAILED: {result['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)"
-            say(f"[{len(finished)}/{len(todo)}] {', '.join(mine[0]['labels'])}: {what}")
-
-        try:
-            mode = execute(list(todo.values()), on_done, workers=workers, ray_address=args.ray)
-        except Interrupted:  # the finished points are in their folders: say so in sweep.json too
-            store.store_sweep(out, store.sweep_document(header, entries), None)
-            raise
-        seconds = time.perf_counter() - started
-        header["execution"].update(
-            mode=mode,
-            points_run=len(todo),
-            seconds=seconds,
-            points_per_second=len(todo) / seconds if todo and seconds > 0 else None,
-        )
+        _run_points(args, how, header, entries, todo, say)
         text = store.sweep_document(header, entries)
-        store.store_sweep(out, text, render_atlas(_plain(text), grid.figures))
+        store.store_sweep(how.out, text, render_atlas(json.loads(text), grid.figures))
+    return _summary(entries, header["execution"], how.out, say)
+
+
+def _header(args: argparse.Namespace, grid: Grid, how: Plan) -> dict[str, Any]:
+    """sweep.json's fields before its points: the grid, the settings, the software and how the points run."""
+    from bench.sweep.grid import describe
+
+    return {
+        "grid": str(grid.path),
+        "name": grid.name,
+        "description": grid.description,
+        "base_scene": str(grid.base),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "settings": {**how.settings, "resolution": list(args.resolution or grid.run.get("resolution") or []) or None},
+        "software": how.software,
+        "combine": grid.combine,
+        "axes": describe(grid),
+        "execution": {
+            "mode": "ray" if args.ray else "serial" if how.workers == 1 else "pool",
+            "workers": how.workers,
+            "ray_address": args.ray,
+            "points_run": 0,
+            "seconds": 0.0,
+            "points_per_second": None,
+        },
+    }
+
+
+def _tasks(grid: Grid, points: list[Point], how: Plan, entries: list[dict[str, Any]]) -> dict[str, Task]:
+    """A task per cache key still pending (points that are the same scene run once)."""
+    from bench.sweep.run import Task
+
+    todo = {}
+    for p, k, e in zip(points, how.keys, entries):
+        if e["status"] == "pending" and k not in todo:
+            todo[k] = Task(p.index, k, grid.stem, p.data, str(grid.base), how.spp, how.seed,
+                           how.settings["spot"], how.settings["variant"])  # fmt: skip
+    return todo
+
+
+def _run_points(
+    args: argparse.Namespace,
+    how: Plan,
+    header: dict[str, Any],
+    entries: list[dict[str, Any]],
+    todo: dict[str, Task],
+    say: Callable[[str], None],
+) -> None:
+    """Run ``todo``, recording each point as it finishes (``_record``); the header's execution gets the timing."""
+    from bench.files import Interrupted
+    from bench.sweep import store
+    from bench.sweep.run import execute
+
+    started, finished, written = time.perf_counter(), [], [0.0]
+
+    def on_done(result: dict[str, Any]) -> None:
+        mine = [e for e, k in zip(entries, how.keys) if k == result["key"]]
+        now = time.perf_counter()  # sweep.json grows with the points: rewritten every SWEEP_JSON_EVERY s
+        due = now - written[0] >= SWEEP_JSON_EVERY
+        _record(how.out, result, mine, lambda: store.sweep_document(header, entries) if due else None,
+                {"settings": how.settings, "software": how.software})  # fmt: skip
+        written[0] = now if due else written[0]
+        finished.append(result["key"])
+        what = f"FAILED: {result['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)"
+        say(f"[{len(finished)}/{len(todo)}] {', '.join(mine[0]['labels'])}: {what}")
+
+    try:
+        mode = execute(list(todo.values()), on_done, workers=how.workers, ray_address=args.ray)
+    except Interrupted:  # the finished points are in their folders: say so in sweep.json too
+        store.store_sweep(how.out, store.sweep_document(header, entries), None)
+        raise
+    seconds = time.perf_counter() - started
+    header["execution"].update(
+        mode=mode,
+        points_run=len(todo),
+        seconds=seconds,
+        points_per_second=len(todo) / seconds if todo and seconds > 0 else None,
+    )
+
+
+def _summary(entries: list[dict[str, Any]], execution: dict[str, Any], out: Path, say: Callable[[str], None]) -> int:
+    """Say how the sweep went; its exit status."""
     failed = [e for e in entries if e["status"] != "done"]
     unequal = [e for e in entries if e["status"] == "done" and not e["figures"]["equivalence_passed"]]
-    rate = header["execution"]["points_per_second"]
+    rate = execution["points_per_second"]
     cached = sum(e["cached"] for e in entries)
     say(
-        f"{len(points)} points: {len(points) - len(failed)} done ({cached} cached), {len(failed)} failed; "
-        f"{len(todo)} run in {seconds:.1f} s"
+        f"{len(entries)} points: {len(entries) - len(failed)} done ({cached} cached), {len(failed)} failed; "
+        f"{execution['points_run']} run in {execution['seconds']:.1f} s"
         + (f" ({rate:.2f} points/s)" if rate else "")
         + f"; atlas: {(out / 'index.html').resolve()}"
     )
@@ -229,9 +287,3 @@ def _entry(point: Point, key: str, stem: str, cached: dict[str, Any] | None) -> 
         "figures": cached["figures"] if cached else None,
         "seconds": cached.get("seconds") if cached else None,
     }
-
-
-def _plain(text: str) -> dict[str, Any]:
-    import json
-
-    return json.loads(text)
