@@ -49,6 +49,7 @@ import dataclasses
 import numpy as np
 
 from bench.compare.calibration import light_scales
+from bench.compare.stats import image_mean_stderr
 from bench.gl import light_images, shade_image
 from bench.physical import (
     SCENE_CONVENTIONS,
@@ -157,9 +158,7 @@ def error_ladder(
         return float(img[hit].sum() / n)
 
     def mean_se(est: Estimate) -> float:
-        # Channels of a pixel share their light paths: average their errors (fully correlated), pixels independent.
-        per_pixel = est.stderr[hit].mean(axis=-1)
-        return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
+        return image_mean_stderr(est.stderr[hit])
 
     errors = dict.fromkeys(STEPS, 0.0)
     errors["cos theta_i and the normalised specular lobe"] = mean_se(unoccluded)

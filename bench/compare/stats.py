@@ -4,7 +4,8 @@ Following Mitsuba 3's render tests: each pixel's z = |x - r| / stderr is
 tested at the Sidak-corrected level alpha_N = 1 - (1 - alpha)^(1/N), and the
 image passes when at least ``min_fraction`` of the pixels pass.  Because the
 per-pixel test cannot see a small global bias, the image mean is tested too:
-z = (mean x - mean r) / (sqrt(sum stderr^2) / N) over the N pixels.
+z = (mean x - mean r) / (sqrt(sum stderr^2) / N) over the N pixels, the
+channels of each pixel averaged first (``image_mean_stderr``).
 """
 
 from __future__ import annotations
@@ -56,20 +57,30 @@ def pixel_z_test(
     return PixelTest(passed=fraction >= min_fraction, fraction_passed=fraction, threshold=threshold)
 
 
-def mean_z_test(x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float = 0.01) -> MeanTest:
-    """Two-sided z-test of the image means.
+def image_mean_stderr(stderr: np.ndarray) -> float:
+    """The standard error of an image's mean from its pixels' standard errors: sqrt(sum s^2) / N over N pixels.
 
     Pixels are independent samples, but the colour channels of one pixel come
-    from the same light paths: for (..., 3) inputs the channels are averaged
-    first and their errors taken as fully correlated (the average of the
-    channel errors, an upper bound).  Treating them as independent
-    underestimates the error of the mean by up to sqrt(3).
+    from the same light paths: for (..., 3) inputs the channels' errors are
+    averaged first, taken as fully correlated (an upper bound).  Treating
+    them as independent underestimates the error of the mean by up to
+    sqrt(3).  0 for no pixels.
     """
-    x, r, stderr = (np.asarray(a, dtype=np.float64) for a in (x, r, stderr))
+    s = np.asarray(stderr, dtype=np.float64)
+    if s.ndim >= 2 and s.shape[-1] == 3:
+        s = s.mean(axis=-1)
+    s = s.reshape(-1)
+    return float(np.sqrt(np.sum(s**2)) / max(s.size, 1))
+
+
+def mean_z_test(x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float = 0.01) -> MeanTest:
+    """Two-sided z-test of the image means, the error of the mean from ``image_mean_stderr`` (for (..., 3)
+    inputs the channels of a pixel averaged and their errors taken as fully correlated)."""
+    x, r = (np.asarray(a, dtype=np.float64) for a in (x, r))
     if x.ndim >= 2 and x.shape[-1] == 3:
-        x, r, stderr = x.mean(axis=-1), r.mean(axis=-1), stderr.mean(axis=-1)
-    x, r, stderr = x.reshape(-1), r.reshape(-1), stderr.reshape(-1)
+        x, r = x.mean(axis=-1), r.mean(axis=-1)
+    x, r = x.reshape(-1), r.reshape(-1)
     diff = float(x.mean() - r.mean())
-    se = float(np.sqrt(np.sum(stderr**2)) / x.size)
+    se = image_mean_stderr(stderr)
     z = diff / se if se > 0 else (0.0 if diff == 0 else math.copysign(math.inf, diff))
     return MeanTest(passed=abs(z) <= _norm_isf(alpha / 2.0), z=z, difference=diff, stderr=se)
