@@ -141,7 +141,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     say(
         f"{stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['compared_pixels']:6d} px  "
         f"max |Δ| {_g(n['max_abs_difference'])}  RMSE {_g(n['rmse'])}  "
-        f"within {100.0 * n['within_tolerance']:6.2f} %  ({time.perf_counter() - start:.1f} s)"
+        f"within {_share(n['within_tolerance'])}  ({time.perf_counter() - start:.1f} s)"
         + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
     )
     say(
@@ -149,6 +149,10 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
         f"report: {(args.out / 'index.html').resolve()}"
     )
     return EXIT_OK if n["passed"] else EXIT_DIFFERS
+
+
+def _share(x: float | None) -> str:
+    return "   n/a  " if x is None else f"{100.0 * x:6.2f} %"
 
 
 def _g(x: float | None) -> str:

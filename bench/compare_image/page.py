@@ -103,6 +103,11 @@ def scene_images(check: ImageCheck) -> dict[str, np.ndarray]:
     return images
 
 
+def _share(x: float | None) -> str:
+    """A share as a percentage; None (nothing compared) as "n/a"."""
+    return fmt(None) if x is None else f"{100.0 * x:.2f} %"
+
+
 def _rgb(values: list[float | None]) -> str:
     return "(" + ", ".join(fmt(v, 6) for v in values) + ")"
 
@@ -149,7 +154,7 @@ def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
         ("max |image − kernel|", fmt(numbers["max_abs_difference"], 3)),
         ("RMSE", fmt(numbers["rmse"], 3)),
         ("mean signed difference", fmt(numbers["mean_signed_difference"], 3)),
-        ("within tolerance", f"{100.0 * numbers['within_tolerance']:.2f} % ({numbers['pixels_outside']} outside)"),
+        ("within tolerance", f"{_share(numbers['within_tolerance'])} ({numbers['pixels_outside']} outside)"),
         ("not a finite number", str(numbers["non_finite_pixels"])),
     ]
     figures = [

@@ -153,7 +153,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
             say(
                 f"{path.stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['interior_pixels']:6d} px  "
                 f"max |Δ| {_g(n['max_abs_difference'])}  RMSE {_g(n['rmse'])}  "
-                f"within {100.0 * n['within_tolerance']:6.2f} %  ({time.perf_counter() - start:.1f} s)"
+                f"within {_share(n['within_tolerance'])}  ({time.perf_counter() - start:.1f} s)"
                 + ("  (nothing compared: the camera sees no interior pixel)" if not n["interior_pixels"] else "")
             )
         with outdir.staging(args.out) as stage:
@@ -163,6 +163,10 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
     say(f"{args.fragment}: {'matches GL on every scene' if passed else 'differs from GL'}; "
         f"report: {(args.out / 'index.html').resolve()}")  # fmt: skip
     return EXIT_OK if passed else EXIT_DIFFERS
+
+
+def _share(x: float | None) -> str:
+    return "   n/a  " if x is None else f"{100.0 * x:6.2f} %"
 
 
 def _g(x: float | None) -> str:

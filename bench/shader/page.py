@@ -67,6 +67,11 @@ def write_scene(folder: Path, check: ShaderCheck) -> None:
         write_bytes(folder / name, png_bytes(rgb))
 
 
+def _share(x: float | None) -> str:
+    """A share as a percentage; None (nothing compared) as "n/a"."""
+    return fmt(None) if x is None else f"{100.0 * x:.2f} %"
+
+
 def _rgb(values: Sequence[float | None]) -> str:
     return "(" + ", ".join(fmt(v, 6) for v in values) + ")"
 
@@ -87,7 +92,7 @@ def _scene_section(check: ShaderCheck, numbers: dict) -> str:
         ("max |shader − kernel|", fmt(numbers["max_abs_difference"], 3)),
         ("RMSE", fmt(numbers["rmse"], 3)),
         ("mean signed difference", fmt(numbers["mean_signed_difference"], 3)),
-        ("within tolerance", f"{100.0 * numbers['within_tolerance']:.2f} % ({numbers['pixels_outside']} outside)"),
+        ("within tolerance", f"{_share(numbers['within_tolerance'])} ({numbers['pixels_outside']} outside)"),
         ("not a finite number", str(numbers["non_finite_pixels"])),
         ("specular", numbers["specular"]),
     ]
@@ -137,7 +142,7 @@ def page_html(checks: Sequence[ShaderCheck], numbers: Sequence[dict], shader_pat
     summary = "".join(
         f'<tr><td><a href="#{html.escape(c.stem)}">{html.escape(c.stem)}</a></td><td>{n["interior_pixels"]}</td>'
         f"<td>{fmt(n['max_abs_difference'], 3)}</td><td>{fmt(n['rmse'], 3)}</td>"
-        f"<td>{100.0 * n['within_tolerance']:.2f} %</td><td>{'matches' if n['passed'] else 'differs'}</td></tr>"
+        f"<td>{_share(n['within_tolerance'])}</td><td>{'matches' if n['passed'] else 'differs'}</td></tr>"
         for c, n in zip(checks, numbers)
     )
     sections = "\n".join(_scene_section(c, n) for c, n in zip(checks, numbers))
