@@ -5,9 +5,10 @@ its shading unless overridden).  Compared are the pixels of
 ``bench.compare_image.pixels.compared_pixels``.  The tolerance, per pixel and
 channel, with k the kernel's value:
 
-* float (EXR): |image - k| <= 1e-5 + 2e-5 |k| + (1/128) (|dk/dx| + |dk/dy|).
+* float (EXR): |image - k| <= 1e-5 + 2e-5 |k| + (1/128) (|dk/dx| + |dk/dy|)
+  (``bench.gl.pixel_check.tolerance``).
   The first two terms are two float32 evaluations of the same equation
-  (``bench.gl.mesa_render.ATOL``, ``RTOL``: the vertex-by-vertex conformance
+  (``bench.gl.pixel_check.ATOL``, ``RTOL``: the vertex-by-vertex conformance
   bound); the last is the sample point moved by ``SUBPIXEL`` = 1/128 pixel, a
   rasteriser's vertex snapping (and the other triangle across a continuous
   edge), times the kernel's gradient by central differences.  A half-float
@@ -19,8 +20,9 @@ channel, with k the kernel's value:
   as a framebuffer holds it, must lie in that interval widened on both sides
   by the float tolerance above (of the clamped k).
 
-A value that is not a finite number is outside any tolerance.  The path
-tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
+A value that is not a finite number is outside any tolerance.  The figures
+are those of ``bench.gl.pixel_check`` (None where nothing is compared).  The
+path tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
 standard error) is compared with both the image and the kernel by
 ``bench.compare.metrics.compare_term`` (the metrics and z-tests of a normal
 run), on the same pixels; that comparison is information and no verdict.
@@ -28,8 +30,8 @@ run), on the same pixels; that comparison is information and no verdict.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -38,7 +40,7 @@ from bench.compare.metrics import compare_term
 from bench.compare_image.load import InputImage
 from bench.compare_image.pixels import SUBPIXEL, compared_pixels
 from bench.gl import render_gbuffer, shade_image
-from bench.gl.mesa_render import ATOL, RTOL, gradient_bound
+from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, tolerance
 from bench.messages import shown_path
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
@@ -51,18 +53,6 @@ TOLERANCE = (
     "2^-11 |value| + 2^-25; PNG (N bits): k clamped to [0, 1] within the linear values that round to the stored "
     "code, f(e ± 0.5 / (2^N − 1)) through the transfer function f, widened by that float tolerance"
 )
-WORST = 5  # pixels listed in the report
-
-
-def _finite(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def float_tolerance(kernel: np.ndarray, compared: np.ndarray) -> np.ndarray:
-    """(H, W, 3): ATOL + RTOL |k| + SUBPIXEL x gradient on the compared pixels, 0 elsewhere (module docstring)."""
-    k = np.asarray(kernel, dtype=np.float64)
-    tol = ATOL + RTOL * np.abs(k) + SUBPIXEL * gradient_bound(k)
-    return np.where(compared[..., None], tol, 0.0)
 
 
 @dataclass(frozen=True)
@@ -82,15 +72,19 @@ class ImageCheck:
     seed: int = 0
     physical_numbers: dict[str, Any] = field(default_factory=dict)
 
+    @cached_property
+    def pixels(self) -> PixelCheck:
+        """The pixel check: the kernel's value within [low, high] on the compared pixels."""
+        return PixelCheck.within_interval(self.image.rgb, self.kernel, self.compared, self.low, self.high)
+
     @property
     def outside(self) -> np.ndarray:
         """(H, W) bool: compared pixels where a channel is outside the tolerance (or not a finite number)."""
-        within = (self.kernel >= self.low) & (self.kernel <= self.high) & np.isfinite(self.image.rgb)
-        return self.compared & ~within.all(axis=-1)
+        return self.pixels.outside
 
     @property
     def passed(self) -> bool:
-        return not self.outside.any()
+        return self.pixels.passed
 
     @property
     def difference(self) -> np.ndarray:
@@ -99,32 +93,8 @@ class ImageCheck:
 
     def numbers(self) -> dict[str, Any]:
         """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""
-        m = self.compared
-        n = int(m.sum())
-        diff = self.difference
-        d = diff[m]
-        finite = np.isfinite(d).all(axis=-1)
-        out = self.outside
-        # how far each channel lies from the middle of its interval, in half widths (beyond 1: outside)
-        half = np.maximum((self.high - self.low) / 2.0, 1e-300)
-        ratio = np.abs(self.kernel - (self.low + self.high) / 2.0) / half
-        ratio = np.nan_to_num(np.where(np.isfinite(self.image.rgb), ratio, np.inf), nan=np.inf)
-        ratio = np.where(m, ratio.max(axis=-1), -1.0)
-        worst = []
-        for flat in np.argsort(-ratio, axis=None, kind="stable")[: min(WORST, n)]:
-            y, x = divmod(int(flat), self.kernel.shape[1])
-            worst.append(
-                {
-                    "x": x,
-                    "y": y,
-                    "image": [_finite(v) for v in self.image.rgb[y, x]],
-                    "kernel": [float(v) for v in self.kernel[y, x]],
-                    "low": [float(v) for v in self.low[y, x]],
-                    "high": [float(v) for v in self.high[y, x]],
-                    "times_tolerance": _finite(float(ratio[y, x])),
-                }
-            )
-        ok = bool(n) and bool(finite.all())
+        shown = {"image": self.image.rgb, "kernel": self.kernel, "low": self.low, "high": self.high}
+        f = self.pixels.figures(shown).as_dict()
         result: dict[str, Any] = {
             "scene": self.scene.name,
             "resolution": list(self.scene.camera.resolution),
@@ -138,15 +108,7 @@ class ImageCheck:
                 "bits": self.image.bits,
             },
             "visible_pixels": self.visible,
-            "compared_pixels": n,
-            "max_abs_difference": _finite(float(np.abs(d).max())) if ok else (None if n else 0.0),
-            "rmse": _finite(float(np.sqrt(np.mean(d**2)))) if ok else (None if n else 0.0),
-            "mean_signed_difference": _finite(float(d.mean())) if ok else None,
-            "within_tolerance": float(1.0 - out.sum() / n) if n else 1.0,
-            "pixels_outside": int(out.sum()),
-            "non_finite_pixels": int((~finite).sum()),
-            "worst_pixels": worst,
-            "passed": self.passed,
+            **f,
         }
         if self.physical is not None:
             result["physical"] = {"spp": self.physical_spp, "seed": self.seed, **self.physical_numbers}
@@ -155,7 +117,7 @@ class ImageCheck:
 
 def bounds(image: InputImage, kernel: np.ndarray, compared: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(low, high): the interval the kernel's value must lie in per pixel and channel (module docstring)."""
-    tol = float_tolerance(kernel, compared)
+    tol = tolerance(kernel, compared, SUBPIXEL)
     with np.errstate(invalid="ignore"):
         return image.low - tol, image.high + tol
 

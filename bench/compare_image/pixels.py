@@ -28,22 +28,14 @@ import math
 import numpy as np
 
 from bench.gl import GBuffer
+from bench.gl.pixel_check import same_shape_neighbourhood
 from bench.scene import Scene
 from bench.scene.camera import eye_from_world, transform_points
 from bench.scene.geometry import TriangleMesh
 
 SUBPIXEL = 1.0 / 128.0  # pixels: a rasteriser's vertex snapping (at most 0.0028 pixel) with a margin
 
-
-def same_shape_neighbourhood(shape_index: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the pixel and its eight neighbours hit the same shape (pixels at the image's border: False)."""
-    height, width = shape_index.shape
-    padded = np.pad(shape_index, 1, constant_values=-2)
-    same = shape_index >= 0
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            same &= padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width] == shape_index
-    return same
+__all__ = ["SUBPIXEL", "compared_pixels", "discontinuity_edges", "near_discontinuity", "same_shape_neighbourhood"]
 
 
 def discontinuity_edges(mesh: TriangleMesh, eye: np.ndarray) -> np.ndarray:

@@ -41,6 +41,7 @@ import numpy as np
 from bench.gl.gbuffer import GBuffer
 from bench.gl.glsl import SWITCHES, VERTEX_SHADER
 from bench.gl.mesa import gl_api, set_fixed_function, set_light_model, set_lights, set_materials
+from bench.gl.pixel_check import gradient_bound, same_shape_neighbourhood, tolerance
 from bench.scene.camera import eye_from_world, transform_points
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import scene_meshes
@@ -359,25 +360,19 @@ def interior_pixels(image: MesaImage, gbuffer: GBuffer) -> np.ndarray:
     few centres that lie on an inner edge within the snapping distance.
     """
     same = (image.shape_index == gbuffer.shape_index) & (image.prim_index == gbuffer.prim_index) & image.covered
-    padded = np.pad(np.where(same, image.shape_index, -2), 1, constant_values=-2)
-    height, width = same.shape
-    interior = same.copy()
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            interior &= padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width] == image.shape_index
-    return interior
+    return same_shape_neighbourhood(np.where(same, image.shape_index, -1))
 
 
 # Mesa against the kernel, pixel by pixel (tests/test_mesa_images.py, bench.shader): the tolerance and its sources.
-RTOL, ATOL = 2e-5, 1e-5  # the float32 equation, two implementations (tests/test_mesa_conformance.py)
 INTERPOLATION_SHIFT = 1e-4  # pixels: llvmpipe's interpolation against the rays' barycentrics, as a displacement
 
 
 def image_tolerance(reference: np.ndarray, interior: np.ndarray) -> np.ndarray:
     """(H, W, 3) per-pixel tolerance of a Mesa image against the kernel's ``reference`` on ``interior`` pixels.
 
-    ATOL + RTOL |c| is the float32 evaluation of the same equation by Mesa and
-    the kernel (measured vertex by vertex in the conformance test).  On top,
+    ``bench.gl.pixel_check.tolerance`` with this shift.  ATOL + RTOL |c| is the
+    float32 evaluation of the same equation by Mesa and the kernel (measured
+    vertex by vertex in the conformance test).  On top,
     GL interpolates the attributes (position and normal per fragment, colour
     per vertex) perspective-correctly from its plane equations in float32,
     the G-buffer from Mitsuba's float32 hit barycentrics: the two agree like a
@@ -389,15 +384,4 @@ def image_tolerance(reference: np.ndarray, interior: np.ndarray) -> np.ndarray:
     on the same shape) which bounds the change along any displacement of
     that length.  Outside ``interior`` the tolerance is 0.
     """
-    c = np.asarray(reference, dtype=np.float64)
-    tol = ATOL + RTOL * np.abs(c) + INTERPOLATION_SHIFT * gradient_bound(c)
-    return np.where(interior[..., None], tol, 0.0)
-
-
-def gradient_bound(image: np.ndarray) -> np.ndarray:
-    """|d/dx| + |d/dy| per pixel and channel of an (H, W, C) image, by central differences (per pixel)."""
-    c = np.asarray(image, dtype=np.float64)
-    padded = np.pad(c, ((1, 1), (1, 1), (0, 0)), mode="edge")
-    gx = np.abs(padded[1:-1, 2:] - padded[1:-1, :-2]) / 2.0
-    gy = np.abs(padded[2:, 1:-1] - padded[:-2, 1:-1]) / 2.0
-    return gx + gy
+    return tolerance(reference, interior, INTERPOLATION_SHIFT)

@@ -5,10 +5,11 @@ says: per vertex with GL's fixed-function pipeline (Gouraud), per fragment
 with the testbench's GLSL 1.20 implementation of GL 2.1's equation
 (``bench.gl.glsl``), and compares it with the kernel's total on the interior
 pixels (``bench.gl.mesa_render.interior_pixels``) with the tolerance of
-``image_tolerance`` (float32 evaluation and interpolation, derived there).
-Per-vertex reflect-Phong has no OpenGL counterpart (fixed function knows only
-the half vector) and is reported as not compared, as is a machine without
-OSMesa.
+``image_tolerance`` (float32 evaluation and interpolation, derived there), by
+the pixel check of ``bench.gl.pixel_check``; with no interior pixel its
+figures are None (nothing compared), and so is ``passed``.  Per-vertex
+reflect-Phong has no OpenGL counterpart (fixed function knows only the half
+vector) and is reported as not compared, as is a machine without OSMesa.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from bench.gl.gbuffer import GBuffer
 from bench.gl.glsl import FRAGMENT_SHADER
 from bench.gl.mesa import mesa_available
 from bench.gl.mesa_render import image_tolerance, interior_pixels, render_scene
+from bench.gl.pixel_check import PixelCheck
 from bench.scene.geometry import TriangleMesh
 from bench.scene.model import Scene
 
@@ -42,14 +44,12 @@ def check_against_mesa(
     image = render_scene(scene, FRAGMENT_SHADER if model.shading == "fragment" else None, meshes=meshes)
     interior = interior_pixels(image, gbuffer)
     want = np.asarray(kernel_total, dtype=np.float64)
-    diff = np.abs(image.rgb - want)
-    ok = diff <= image_tolerance(want, interior)
-    n = int(interior.sum())
+    figures = PixelCheck.against_tolerance(image.rgb, want, interior, image_tolerance(want, interior)).figures({})
     summary.update(
         compared=True,
-        interior_pixels=n,
-        within_tolerance=float(ok[interior].all(axis=-1).mean()) if n else None,
-        max_abs_difference=float(diff[interior].max()) if n else None,
-        passed=bool(ok[interior].all()) if n else None,
+        interior_pixels=figures.compared_pixels,
+        within_tolerance=figures.within_tolerance,
+        max_abs_difference=figures.max_abs_difference,
+        passed=figures.passed if figures.compared_pixels else None,
     )
     return summary, image.rgb.astype(np.float32)

@@ -5,21 +5,22 @@ The kernel's image is GL's equation per fragment (``shade_image(..., shading=
 what Mesa's framebuffer holds after ``bench.gl.mesa_render.render_scene``.  They
 are compared on the interior pixels (``interior_pixels``) with the tolerance of
 ``bench.gl.mesa_render.image_tolerance``, the one the testbench's own GLSL meets
-on every default scene (``tests/test_mesa_images.py``).  Optionally the
-path-traced total (``bench.physical.render_terms``) is set beside them.
+on every default scene (``tests/test_mesa_images.py``), by the pixel check of
+``bench.gl.pixel_check``.  Optionally the path-traced total
+(``bench.physical.render_terms``) is set beside them.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
 from bench.gl import render_gbuffer, shade_image
-from bench.gl.mesa_render import ATOL, INTERPOLATION_SHIFT, RTOL, interior_pixels, render_scene
-from bench.gl.mesa_render import image_tolerance as _image_tolerance
+from bench.gl.mesa_render import INTERPOLATION_SHIFT, image_tolerance, interior_pixels, render_scene
+from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
 from bench.terms import Estimate
@@ -29,16 +30,12 @@ TOLERANCE = (
     "kernel's image (float32 evaluation of the same equation, and GL's interpolation against the rays' "
     "barycentrics as a shift of the sample point), on interior pixels"
 )
-WORST = 5  # pixels listed in the report
-
-
-def _finite(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 @dataclass(frozen=True)
 class ShaderCheck:
-    """A scene's images and the numbers of the comparison (``numbers``)."""
+    """A scene's images and the numbers of the comparison (``numbers``; with no interior pixel its figures are
+    None, ``bench.gl.pixel_check``)."""
 
     stem: str
     scene: Scene
@@ -50,53 +47,31 @@ class ShaderCheck:
     physical: Estimate | None = None  # the path-traced total, when asked for
     physical_spp: int = 0
 
+    @cached_property
+    def pixels(self) -> PixelCheck:
+        """The pixel check of the shader's image against the kernel's on the interior."""
+        return PixelCheck.against_tolerance(self.shader, self.kernel, self.interior, self.tolerance)
+
     @property
     def outside(self) -> np.ndarray:
         """(H, W) bool: interior pixels where a channel is beyond the tolerance (or not a finite number)."""
-        within = np.abs(self.shader.astype(np.float64) - self.kernel) <= self.tolerance
-        return self.interior & ~within.all(axis=-1)
+        return self.pixels.outside
 
     @property
     def passed(self) -> bool:
-        return not self.outside.any()
+        return self.pixels.passed
 
     def numbers(self) -> dict[str, Any]:
         """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""
-        n = int(self.interior.sum())
-        diff = self.shader.astype(np.float64) - self.kernel
-        d = diff[self.interior]
-        finite = np.isfinite(d).all(axis=-1)
-        out = self.outside
-        # the pixels furthest beyond their tolerance (|difference| / tolerance; not a number counts as infinitely far)
-        ratio = np.abs(np.nan_to_num(diff, nan=np.inf)) / np.where(self.tolerance > 0, self.tolerance, 1.0)
-        ratio = np.where(self.interior, ratio.max(axis=-1), -1.0)
-        worst = []
-        for flat in np.argsort(-ratio, axis=None, kind="stable")[: min(WORST, n)]:
-            y, x = divmod(int(flat), self.kernel.shape[1])
-            worst.append(
-                {
-                    "x": x,
-                    "y": y,
-                    "shader": [_finite(v) for v in self.shader[y, x]],
-                    "kernel": [float(v) for v in self.kernel[y, x]],
-                    "tolerance": [float(v) for v in self.tolerance[y, x]],
-                    "times_tolerance": _finite(float(ratio[y, x])),
-                }
-            )
+        f = self.pixels.figures({"shader": self.shader, "kernel": self.kernel, "tolerance": self.tolerance}).as_dict()
         result: dict[str, Any] = {
             "scene": self.scene.name,
             "resolution": list(self.scene.camera.resolution),
             "specular": self.scene.light_model.specular,
             "visible_pixels": self.visible,
-            "interior_pixels": n,
-            "max_abs_difference": _finite(float(np.abs(d).max())) if n and finite.all() else (None if n else 0.0),
-            "rmse": _finite(float(np.sqrt(np.mean(d**2)))) if n and finite.all() else (None if n else 0.0),
-            "within_tolerance": float(1.0 - out.sum() / n) if n else 1.0,
-            "pixels_outside": int(out.sum()),
-            "non_finite_pixels": int((~finite).sum()),
-            "mean_signed_difference": _finite(float(d.mean())) if n and finite.all() else None,
-            "worst_pixels": worst,
-            "passed": self.passed,
+            "interior_pixels": f.pop("compared_pixels"),
+            **{k: f[k] for k in ("max_abs_difference", "rmse", "within_tolerance", "pixels_outside")},
+            **{k: f[k] for k in ("non_finite_pixels", "mean_signed_difference", "worst_pixels", "passed")},
         }
         if self.physical is not None:
             result["physical"] = physical_numbers(self)
@@ -114,8 +89,8 @@ def physical_numbers(check: ShaderCheck) -> dict[str, Any]:
     for name, image in (("shader", check.shader), ("kernel", check.kernel)):
         d = image.astype(np.float64)[m] - mean[m]
         out[name] = {
-            "rmse": _finite(float(np.sqrt(np.mean(d**2)))) if m.any() else None,
-            "bias_percent": _finite(100.0 * float(d.mean()) / reference) if m.any() and reference > 0 else None,
+            "rmse": finite(float(np.sqrt(np.mean(d**2)))) if m.any() else None,
+            "bias_percent": finite(100.0 * float(d.mean()) / reference) if m.any() and reference > 0 else None,
         }
     out["physical_mean"] = reference
     out["physical_mean_stderr"] = se_mean  # the image mean's standard error (pixels independent)
@@ -141,7 +116,7 @@ def check_scene(scene: Scene, stem: str, fragment_source: str, *, physical_spp: 
         shader=np.ascontiguousarray(image.rgb),
         kernel=kernel,
         interior=interior,
-        tolerance=_image_tolerance(kernel, interior),
+        tolerance=image_tolerance(kernel, interior),
         visible=int(gb.hit.sum()),
         physical=physical,
         physical_spp=physical_spp,
