@@ -120,6 +120,27 @@ def test_small_global_bias_needs_the_image_mean_test():
     assert out.significance["pixel_test"]["passed"] and not out.significance["mean_test"]["passed"]
 
 
+def test_the_image_mean_stderr_takes_a_pixels_channels_as_fully_correlated():
+    # closed form: the channel-averaged standard error's root-sum-square over the N pixels
+    rng = np.random.default_rng(3)
+    s = rng.uniform(0.01, 0.2, (7, 9, 3))
+    want = math.sqrt(float(np.sum(s.mean(axis=-1) ** 2))) / (7 * 9)
+    assert stats.image_mean_stderr(s) == pytest.approx(want, rel=1e-12)
+    assert stats.image_mean_stderr(s.reshape(-1, 3)) == pytest.approx(want, rel=1e-12)  # masked pixels: (N, 3)
+    # equal channels: independent treatment (3N values) would be sqrt(3) too small
+    equal = np.repeat(s[..., :1], 3, axis=-1)
+    correlated = stats.image_mean_stderr(equal)
+    independent = math.sqrt(float(np.sum(equal**2))) / equal.size
+    assert correlated == pytest.approx(math.sqrt(float(np.sum(s[..., 0] ** 2))) / (7 * 9), rel=1e-12)
+    assert correlated / independent == pytest.approx(math.sqrt(3), rel=1e-12)
+    # one value per pixel (no channels), and no pixels at all
+    assert stats.image_mean_stderr(s[..., 0]) == pytest.approx(math.sqrt(float(np.sum(s[..., 0] ** 2))) / 63)
+    assert stats.image_mean_stderr(np.zeros((0, 3))) == 0.0
+    # the image-mean z-test divides by it
+    x, r = const(0.5, (7, 9, 3)), const(0.4, (7, 9, 3))
+    assert stats.mean_z_test(x, r, s).stderr == stats.image_mean_stderr(s)
+
+
 def test_deterministic_terms_are_judged_at_float_precision():
     exact = Estimate(const(0.3), const(0.0))
     assert compare_term(const(0.3) * (1 + 2e-7), exact, MASK).significance["verdict"] == "within noise"
