@@ -94,6 +94,19 @@ def test_the_kernels_own_image_as_exr_matches_and_is_set_beside_the_path_tracer(
     assert "matches the kernel on scene teapot-gold" in capsys.readouterr().out
 
 
+def test_the_physical_means_standard_error_takes_the_channels_as_correlated(tmp_path):
+    from bench.compare_image.check import check_image
+    from bench.compare_image.load import read_image
+
+    scene = load_scene(ROOT / "scenes" / "point-sphere.toml")
+    image = read_image(write_rgb(tmp_path / "k.exr", kernel("point-sphere")))
+    check = check_image(scene, "point-sphere", image, spp=4)
+    s = check.physical.stderr[check.compared]  # (N, 3): the compared pixels' per-channel standard errors
+    by_hand = np.sqrt(np.sum(s.mean(axis=-1) ** 2)) / len(s)  # a pixel's channels share their light paths
+    assert check.numbers()["physical"]["physical_mean_stderr"] == pytest.approx(by_hand, rel=1e-12)
+    assert by_hand > 1.2 * np.sqrt(np.sum(s**2)) / s.size  # independent treatment: too small
+
+
 def test_a_perturbed_image_differs_and_the_report_shows_where(tmp_path):
     import mitsuba as mi
 

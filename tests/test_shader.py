@@ -144,6 +144,19 @@ def test_the_physical_render_is_set_beside_it(tmp_path):
     assert (out / "point-sphere" / "physical.png").is_file()
 
 
+def test_the_physical_means_standard_error_takes_the_channels_as_correlated():
+    from bench.scene import load_scene, with_overrides
+    from bench.shader.check import check_scene
+
+    scene = with_overrides(load_scene(ROOT / "scenes" / "point-sphere.toml"), resolution=(48, 48))
+    check = check_scene(scene, "point-sphere", (EXAMPLES / "gl21-blinn.frag").read_text(), physical_spp=4)
+    physical = check.numbers()["physical"]
+    s = check.physical.stderr[check.interior]  # (N, 3): the interior pixels' per-channel standard errors
+    by_hand = np.sqrt(np.sum(s.mean(axis=-1) ** 2)) / len(s)  # a pixel's channels share their light paths
+    assert physical["physical_mean_stderr"] == pytest.approx(by_hand, rel=1e-12)
+    assert physical["physical_mean_stderr"] > 1.2 * np.sqrt(np.sum(s**2)) / s.size  # independent: too small
+
+
 def test_the_readme_states_the_contract():
     readme = (ROOT / "README.md").read_text()
     section = readme.split("## Checking your own shader", 1)[1].split("\n## ", 1)[0]

@@ -25,7 +25,9 @@ are those of ``bench.gl.pixel_check`` (None where nothing is compared).  The
 path tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
 standard error) is compared with both the image and the kernel by
 ``bench.compare.metrics.compare_term`` (the metrics and z-tests of a normal
-run), on the same pixels; that comparison is information and no verdict.
+run), on the same pixels, and its mean there given with the standard error of
+``bench.compare.stats.image_mean_stderr``; that comparison is information and
+no verdict.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from bench.compare.metrics import compare_term
+from bench.compare.stats import image_mean_stderr
 from bench.compare_image.load import InputImage
 from bench.compare_image.pixels import SUBPIXEL, compared_pixels
 from bench.gl import render_gbuffer, shade_image
@@ -135,9 +138,8 @@ def physical_comparison(
         out[name] = {"metrics": c.metrics, "significance": c.significance}
         if not finite:
             out[name]["note"] = "values that are not finite numbers counted as 0; FLIP not computed"
-    m = compared
-    out["physical_mean"] = float(physical.mean[m].mean())
-    out["physical_mean_stderr"] = float(np.sqrt(np.sum(physical.stderr[m] ** 2)) / physical.stderr[m].size)
+    out["physical_mean"] = float(physical.mean[compared].mean())
+    out["physical_mean_stderr"] = image_mean_stderr(physical.stderr[compared])
     return out
 
 

@@ -7,7 +7,8 @@ are compared on the interior pixels (``interior_pixels``) with the tolerance of
 ``bench.gl.mesa_render.image_tolerance``, the one the testbench's own GLSL meets
 on every default scene (``tests/test_mesa_images.py``), by the pixel check of
 ``bench.gl.pixel_check``.  Optionally the path-traced total
-(``bench.physical.render_terms``) is set beside them.
+(``bench.physical.render_terms``) is set beside them, its mean over the
+interior with the standard error of ``bench.compare.stats.image_mean_stderr``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from bench.compare.stats import image_mean_stderr
 from bench.gl import render_gbuffer, shade_image
 from bench.gl.mesa_render import INTERPOLATION_SHIFT, image_tolerance, interior_pixels, render_scene
 from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite
@@ -79,13 +81,13 @@ class ShaderCheck:
 
 
 def physical_numbers(check: ShaderCheck) -> dict[str, Any]:
-    """Shader and kernel against the path-traced total on the same interior pixels: bias and RMSE."""
+    """Shader and kernel against the path-traced total on the same interior pixels: bias and RMSE; the total's
+    mean there with its standard error (``image_mean_stderr``: a pixel's channels share their light paths)."""
     assert check.physical is not None
-    mean, stderr = check.physical.mean.astype(np.float64), check.physical.stderr.astype(np.float64)
+    mean, stderr = check.physical.mean.astype(np.float64), check.physical.stderr
     m = check.interior
     out: dict[str, Any] = {"spp": check.physical_spp}
     reference = float(mean[m].mean()) if m.any() else 0.0
-    se_mean = float(np.sqrt(np.sum(stderr[m] ** 2)) / max(stderr[m].size, 1)) if m.any() else 0.0
     for name, image in (("shader", check.shader), ("kernel", check.kernel)):
         d = image.astype(np.float64)[m] - mean[m]
         out[name] = {
@@ -93,7 +95,7 @@ def physical_numbers(check: ShaderCheck) -> dict[str, Any]:
             "bias_percent": finite(100.0 * float(d.mean()) / reference) if m.any() and reference > 0 else None,
         }
     out["physical_mean"] = reference
-    out["physical_mean_stderr"] = se_mean  # the image mean's standard error (pixels independent)
+    out["physical_mean_stderr"] = image_mean_stderr(stderr[m])
     return out
 
 
