@@ -30,8 +30,6 @@ pytest-regressions' ``--force-regen``).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -241,31 +239,18 @@ def has_reference(ref_dir: Path, name: str) -> bool:
 def store_reference(
     ref_dir: Path, name: str, layers: Mapping[str, np.ndarray], attributes: Mapping[str, str | int | float]
 ) -> Path:
-    """Write ``<ref_dir>/<name>.exr`` and its manifest entry (the fields of ``update_references``); returns the file."""
-    from bench.files import write_text
-    from bench.io.exr import write_exr
-    from bench.io.references import MANIFEST, ReferenceError, half_layers, read_manifest
+    """Write ``<ref_dir>/<name>.exr`` and its manifest entry (``update_references``); returns the file.
+
+    A manifest that is there but does not parse raises ``ReferenceError`` rather
+    than being replaced: it may list other tests' references.
+    """
+    from bench.io.references import MANIFEST, read_manifest, update_references
 
     ref_dir = Path(ref_dir)
-    ref_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        manifest = read_manifest(ref_dir)
-    except ReferenceError:
-        if (ref_dir / MANIFEST).exists():
-            raise
-        manifest = {"schema": "bench-references/1", "references": {}}
-    layers = dict(layers)
-    path = write_exr(ref_dir / f"{name}.exr", layers, dict(attributes), half_layers=half_layers(layers))
-    height, width = next(iter(layers.values())).shape[:2]
-    manifest["references"][name] = {
-        "file": path.name,
-        "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-        "layers": sorted(layers),
-        "resolution": [int(width), int(height)],
-        **{k: attributes[k] for k in ("scene_hash", "spp", "seed", "variant") if k in attributes},
-    }
-    write_text(ref_dir / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
-    return path
+    if (ref_dir / MANIFEST).exists():
+        read_manifest(ref_dir)
+    update_references([(name, dict(layers), dict(attributes))], ref_dir)
+    return ref_dir / f"{name}.exr"
 
 
 def layer_scores(
@@ -280,11 +265,7 @@ def layer_scores(
     (> 1 fails; Monte Carlo layers: the 4 x 4 block's |z| over the Sidak-corrected bound) and compared (H, W) bool:
     the statistics of ``compare_with_reference``, per pixel, for the failure's EXR and page."""
     from bench.compare import stats
-    from bench.io.references import BLOCK, GL_ATOL, GL_RTOL, HALF_REL, HALF_SUBNORMAL, VARIANCE_FLOOR
-
-    def block_mean(a: np.ndarray) -> np.ndarray:
-        h, w = (a.shape[0] // BLOCK) * BLOCK, (a.shape[1] // BLOCK) * BLOCK
-        return a[:h, :w].reshape(h // BLOCK, BLOCK, w // BLOCK, BLOCK, -1).mean(axis=(1, 3))
+    from bench.io.references import BLOCK, blocks, deterministic_tolerance, monte_carlo_stderr
 
     out = {}
     for name, image in layers.items():
@@ -292,10 +273,8 @@ def layer_scores(
             continue
         x, r = np.asarray(image, dtype=np.float64), ref[name].astype(np.float64)
         if name in _monte_carlo(layers):
-            s_ref = ref[f"{name}.stderr"].astype(np.float64)
-            s_new2 = np.maximum(s_ref**2 * spp_ref, VARIANCE_FLOOR) / spp
-            s = np.sqrt(s_new2 + s_ref**2 + (HALF_REL * np.abs(r)) ** 2 + HALF_SUBNORMAL**2)
-            xb, rb, sb = block_mean(x), block_mean(r), np.sqrt(block_mean(s**2) / BLOCK**2)
+            s = monte_carlo_stderr(r, ref[f"{name}.stderr"].astype(np.float64), spp_ref, spp)
+            xb, rb, sb = blocks(x, r, s)
             bound = stats.pixel_z_test(xb, rb, sb, alpha=alpha).threshold
             z = np.abs(xb - rb) / np.maximum(sb, 1e-7) / bound
             score = np.zeros_like(x)
@@ -303,8 +282,7 @@ def layer_scores(
             compared = np.zeros(x.shape[:2], dtype=bool)
             compared[: z.shape[0] * BLOCK, : z.shape[1] * BLOCK] = True
         else:
-            extra = np.zeros_like(r) if allowance is None or name not in allowance else allowance[name]
-            tol = GL_RTOL * np.abs(r) + GL_ATOL + extra
+            tol = deterministic_tolerance(r, None if allowance is None else allowance.get(name))
             compared = np.isfinite(tol).all(axis=-1)
             score = np.where(np.isfinite(tol), np.abs(x - r) / tol, 0.0)
         out[name] = (np.nan_to_num(score, nan=np.inf), compared)

@@ -142,11 +142,12 @@ def update_references(entries: list[tuple[str, dict[str, np.ndarray], dict]], re
         manifest = {"schema": "bench-references/1", "references": {}}
     for stem, layers, attributes in entries:
         path = write_exr(ref_dir / f"{stem}.exr", layers, attributes, half_layers=half_layers(layers))
+        height, width = next(iter(layers.values())).shape[:2]  # write_exr holds every layer to one shape
         manifest["references"][stem] = {
             "file": path.name,
             "sha256": _sha256(path),
             "layers": sorted(layers),
-            "resolution": [int(layers["gl.total"].shape[1]), int(layers["gl.total"].shape[0])],
+            "resolution": [int(width), int(height)],
             **{k: attributes[k] for k in ("scene_hash", "spp", "seed", "variant") if k in attributes},
         }
     return write_text(ref_dir / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
@@ -240,10 +241,30 @@ def check_reference(
     return entry
 
 
-def _block_mean(a: np.ndarray) -> np.ndarray:
+def block_mean(a: np.ndarray) -> np.ndarray:
     """Means over BLOCK x BLOCK pixel blocks of an (H, W, 3) image (a partial edge block is dropped)."""
     h, w = (a.shape[0] // BLOCK) * BLOCK, (a.shape[1] // BLOCK) * BLOCK
     return a[:h, :w].reshape(h // BLOCK, BLOCK, w // BLOCK, BLOCK, -1).mean(axis=(1, 3))
+
+
+def deterministic_tolerance(reference: np.ndarray, allowance: np.ndarray | None = None) -> np.ndarray:
+    """|new - ref| may be at most this per pixel and channel in a deterministic layer: 1e-5 |ref| + 1e-6 (float32
+    rounding of the shading) plus ``allowance`` (``rounding_allowance``; inf: not compared)."""
+    tol = GL_RTOL * np.abs(reference) + GL_ATOL
+    return tol if allowance is None else tol + allowance
+
+
+def monte_carlo_stderr(reference: np.ndarray, reference_stderr: np.ndarray, spp_ref: float, spp: int) -> np.ndarray:
+    """The standard error of new - ref per pixel and channel in a Monte Carlo layer (module docstring): the new
+    render's from the reference's per-sample variance, floored, the reference's own, and half-float rounding."""
+    s_new2 = np.maximum(reference_stderr**2 * spp_ref, VARIANCE_FLOOR) / spp
+    return np.sqrt(s_new2 + reference_stderr**2 + (HALF_REL * np.abs(reference)) ** 2 + HALF_SUBNORMAL**2)
+
+
+def blocks(x: np.ndarray, r: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The BLOCK x BLOCK means of the new render ``x`` and the reference ``r`` and the standard error ``s``
+    of their difference carried to the block means (the pixels' errors independent)."""
+    return block_mean(x), block_mean(r), np.sqrt(block_mean(s**2) / BLOCK**2)
 
 
 def compare_with_reference(
@@ -279,18 +300,16 @@ def compare_with_reference(
             )
         term = name.split(".", 1)[1]
         if name.startswith("phys.") and term in MONTE_CARLO:
-            s_ref = ref[f"{name}.stderr"].astype(np.float64)
-            s_new2 = np.maximum(s_ref**2 * spp_ref, VARIANCE_FLOOR) / spp
-            s = np.sqrt(s_new2 + s_ref**2 + (HALF_REL * np.abs(r)) ** 2 + HALF_SUBNORMAL**2)
-            xb, rb, sb = _block_mean(x), _block_mean(r), np.sqrt(_block_mean(s**2) / BLOCK**2)
+            s = monte_carlo_stderr(r, ref[f"{name}.stderr"].astype(np.float64), spp_ref, spp)
+            xb, rb, sb = blocks(x, r, s)
             pixel = stats.pixel_z_test(xb, rb, sb, alpha=alpha)
             mean = stats.mean_z_test(x, r, s, alpha=alpha)
             detail = f"{100 * pixel.fraction_passed:.2f}% of {BLOCK}x{BLOCK} blocks pass, image-mean z {mean.z:+.2f}"
             checks.append(LayerCheck(name, pixel.passed and mean.passed, detail))
         else:
             rounding = np.zeros_like(r) if allowance is None or name not in allowance else allowance[name]
-            beyond_shading = np.abs(x - r) > GL_RTOL * np.abs(r) + GL_ATOL
-            err = np.abs(x - r) - (GL_RTOL * np.abs(r) + GL_ATOL + rounding)
+            beyond_shading = np.abs(x - r) > deterministic_tolerance(r)
+            err = np.abs(x - r) - deterministic_tolerance(r, rounding)
             worst = float(np.max(np.abs(x - r)))
             detail = f"max |difference| {worst:.2e}"
             if allowance is not None:
