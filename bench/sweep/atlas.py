@@ -20,7 +20,8 @@ from urllib.parse import quote
 import jinja2
 from markupsafe import Markup
 
-from bench.report.charts import WITHIN_FILL, Axis, _attrs, _el, _extent, _legend, _svg, _text
+from bench.report import svg
+from bench.report.charts import WITHIN_FILL
 from bench.report.format import fmt, fmt_pm
 from bench.sweep.figures import default_figures, figure, figure_label
 
@@ -66,8 +67,8 @@ def _colour(value: float | None, scale: tuple[float, float], signed: bool) -> tu
 
 
 def _link(cell: _Cell, body: str) -> str:
-    inner = _el("title", cell.tip) + body
-    return f"<a {_attrs(href=cell.href)}>{inner}</a>" if cell.href else f"<g>{inner}</g>"
+    inner = svg.el("title", cell.tip) + body
+    return f"<a {svg.attrs(href=cell.href)}>{inner}</a>" if cell.href else f"<g>{inner}</g>"
 
 
 def heat_map(
@@ -86,15 +87,15 @@ def heat_map(
     height = int(top + cell_h * len(row_labels) + 52)
     scale = _scale(list(cells.values()))
     parts = [
-        _text(width / 2, 15, title, cls="chart-title"),
-        _text(label_w + cell_w * len(col_labels) / 2, 33, col_name),
-        _text(label_w - 8, top - 8, f"{row_name} ↓", "end", "small"),
+        svg.text(width / 2, 15, title, cls="chart-title"),
+        svg.text(label_w + cell_w * len(col_labels) / 2, 33, col_name),
+        svg.text(label_w - 8, top - 8, f"{row_name} ↓", "end", "small"),
     ]
     for c, label in enumerate(col_labels):
-        parts.append(_text(label_w + cell_w * (c + 0.5), top - 8, label))
+        parts.append(svg.text(label_w + cell_w * (c + 0.5), top - 8, label))
     for r, label in enumerate(row_labels):
         y = top + cell_h * r
-        parts.append(_text(label_w - 8, y + cell_h / 2 + 4, label, "end"))
+        parts.append(svg.text(label_w - 8, y + cell_h / 2 + 4, label, "end"))
         for c in range(len(col_labels)):
             cell = cells.get((r, c))
             if cell is None:
@@ -102,20 +103,22 @@ def heat_map(
             fill, strength = _colour(cell.value, scale, signed)
             x = label_w + cell_w * c
             ink = "#ffffff" if strength > 0.62 else "#1d2329"
-            body = _el("rect", x=float(x), y=float(y), width=float(cell_w - 2), height=float(cell_h - 2), fill=fill)
+            body = svg.el("rect", x=float(x), y=float(y), width=float(cell_w - 2), height=float(cell_h - 2), fill=fill)
             text = fmt_pm(cell.value, cell.stderr) if cell.value is not None else (cell.note or "n/a")
-            body += _el("text", text, x=x + cell_w / 2, y=y + 18.0, text_anchor="middle", fill=ink)
+            body += svg.el("text", text, x=x + cell_w / 2, y=y + 18.0, text_anchor="middle", fill=ink)
             if cell.note and cell.value is not None:
                 note = cell.note if len(cell.note) <= 22 else cell.note[:21] + "…"
-                body += _el("text", note, x=x + cell_w / 2, y=y + 33.0, text_anchor="middle", fill=ink, class_="small")
+                body += svg.el(
+                    "text", note, x=x + cell_w / 2, y=y + 33.0, text_anchor="middle", fill=ink, class_="small"
+                )
             parts.append(_link(cell, body))
     top_value = scale[0]
     key = (
         f"colour: {'−' if signed else '0 … '}{fmt(top_value, 3)}{' … 0 … +' + fmt(top_value, 3) if signed else ''}"
         " (log-like scale); grey: no value; click a cell for its scene page"
     )
-    parts.append(_text(12, height - 14, key, "start", "small"))
-    return _svg(width, height, title, "".join(parts))
+    parts.append(svg.text(12, height - 14, key, "start", "small"))
+    return svg.root(width, height, title, "".join(parts))
 
 
 def line_plot(
@@ -126,8 +129,8 @@ def line_plot(
     n = len(cells)
     if xs is not None:
         log = min(xs) > 0 and max(xs) / min(xs) >= 20
-        xr = _extent(xs, log) or (0.0, 1.0)
-        x = Axis(*xr, left, width - right, log=log)
+        xr = svg.extent(xs, log) or (0.0, 1.0)
+        x = svg.Axis(*xr, left, width - right, log=log)
         positions = [x(v) for v in xs]
         ticks = [(x(t), fmt(t, 3)) for t in x.ticks()]
     else:
@@ -137,50 +140,53 @@ def line_plot(
     ends = [
         v for c in cells if c.value is not None for v in (c.value, c.value + (c.stderr or 0), c.value - (c.stderr or 0))
     ]
-    yr = _extent(ends, log=False)
+    yr = svg.extent(ends, log=False)
     if yr is None:
-        return _svg(
-            width, 80, title, _text(width / 2, 15, title, cls="chart-title") + _text(width / 2, 50, "no data (n/a)")
+        return svg.root(
+            width,
+            80,
+            title,
+            svg.text(width / 2, 15, title, cls="chart-title") + svg.text(width / 2, 50, "no data (n/a)"),
         )
-    y = Axis(*yr, height - bottom, top)
+    y = svg.Axis(*yr, height - bottom, top)
     plot = {
         "x": float(left),
         "y": float(top),
         "width": float(width - left - right),
         "height": float(height - bottom - top),
     }
-    parts = [_el("rect", **plot, class_="plot-bg")]
+    parts = [svg.el("rect", **plot, class_="plot-bg")]
     for pos, label in ticks:
-        parts.append(_el("line", x1=pos, y1=float(top), x2=pos, y2=float(height - bottom), class_="grid"))
-        parts.append(_text(pos, height - bottom + 14, label))
+        parts.append(svg.el("line", x1=pos, y1=float(top), x2=pos, y2=float(height - bottom), class_="grid"))
+        parts.append(svg.text(pos, height - bottom + 14, label))
     for t in y.ticks():
-        parts.append(_el("line", x1=float(left), y1=y(t), x2=float(width - right), y2=y(t), class_="grid"))
-        parts.append(_text(left - 5, y(t) + 4, fmt(t, 3), "end"))
+        parts.append(svg.el("line", x1=float(left), y1=y(t), x2=float(width - right), y2=y(t), class_="grid"))
+        parts.append(svg.text(left - 5, y(t) + 4, fmt(t, 3), "end"))
     if y.lo < 0 < y.hi:
-        parts.append(_el("line", x1=float(left), y1=y(0), x2=float(width - right), y2=y(0), class_="unity"))
+        parts.append(svg.el("line", x1=float(left), y1=y(0), x2=float(width - right), y2=y(0), class_="unity"))
     line = [f"{p:.1f},{y(c.value):.1f}" for p, c in zip(positions, cells) if c.value is not None]
     if len(line) > 1:
-        parts.append(_el("polyline", points=" ".join(line), fill="none", stroke=LINE_COLOUR, stroke_width=1.5))
+        parts.append(svg.el("polyline", points=" ".join(line), fill="none", stroke=LINE_COLOUR, stroke_width=1.5))
     for p, c in zip(positions, cells):
         if c.value is None:
             if c.note:
-                parts.append(_text(p, height - bottom - 6, c.note, cls="small"))
+                parts.append(svg.text(p, height - bottom - 6, c.note, cls="small"))
             continue
         body = ""
         if c.stderr:
             y0, y1 = y(c.value - c.stderr), y(c.value + c.stderr)
-            body += _el("line", x1=p, y1=y0, x2=p, y2=y1, class_="whisker")
-            body += _el("line", x1=p - 4, y1=y0, x2=p + 4, y2=y0, class_="whisker")
-            body += _el("line", x1=p - 4, y1=y1, x2=p + 4, y2=y1, class_="whisker")
-        body += _el("circle", cx=p, cy=y(c.value), r=4.5, fill=LINE_COLOUR)
+            body += svg.el("line", x1=p, y1=y0, x2=p, y2=y1, class_="whisker")
+            body += svg.el("line", x1=p - 4, y1=y0, x2=p + 4, y2=y0, class_="whisker")
+            body += svg.el("line", x1=p - 4, y1=y1, x2=p + 4, y2=y1, class_="whisker")
+        body += svg.el("circle", cx=p, cy=y(c.value), r=4.5, fill=LINE_COLOUR)
         parts.append(_link(c, body))
     parts += [
-        _el("rect", **plot, class_="frame-line"),
-        _text(width / 2, 15, title, cls="chart-title"),
-        _text((left + width - right) / 2, height - bottom + 32, x_name),
-        _text(12, height - 12, "± one standard error; click a point for its scene page", "start", "small"),
+        svg.el("rect", **plot, class_="frame-line"),
+        svg.text(width / 2, 15, title, cls="chart-title"),
+        svg.text((left + width - right) / 2, height - bottom + 32, x_name),
+        svg.text(12, height - 12, "± one standard error; click a point for its scene page", "start", "small"),
     ]
-    return _svg(width, height, title, "".join(parts))
+    return svg.root(width, height, title, "".join(parts))
 
 
 def falloff_ranges(points: Sequence[Mapping[str, Any]], light: int = 0) -> Markup | None:
@@ -197,37 +203,37 @@ def falloff_ranges(points: Sequence[Mapping[str, Any]], light: int = 0) -> Marku
     label_w = min(300, 16 + 6.4 * max(len(" · ".join(p["labels"])) for p, _ in rows))
     width, row_h, top = int(label_w + 520), 20, 34
     height = top + row_h * len(rows) + 64
-    x = Axis(*(_extent([d for d in ds if d and d > 0], log=True) or (0.1, 10.0)), label_w, width - 16, log=True)
+    x = svg.Axis(*(svg.extent([d for d in ds if d and d > 0], log=True) or (0.1, 10.0)), label_w, width - 16, log=True)
     title = f"Where GL's attenuation is within 10 % of 1/d² (light {light})"
-    parts = [_text(width / 2, 15, title, cls="chart-title")]
+    parts = [svg.text(width / 2, 15, title, cls="chart-title")]
     bottom = top + row_h * len(rows)
     for t in x.ticks():
-        parts.append(_el("line", x1=x(t), y1=float(top), x2=x(t), y2=float(bottom), class_="grid"))
-        parts.append(_text(x(t), bottom + 14, fmt(t, 3)))
+        parts.append(svg.el("line", x1=x(t), y1=float(top), x2=x(t), y2=float(bottom), class_="grid"))
+        parts.append(svg.text(x(t), bottom + 14, fmt(t, 3)))
     for i, (p, e) in enumerate(rows):
         y = top + row_h * i
         if i and p["coords"][:1] != rows[i - 1][0]["coords"][:1]:
-            parts.append(_el("line", x1=8.0, y1=float(y), x2=float(width - 16), y2=float(y), stroke="#8a949e"))
+            parts.append(svg.el("line", x1=8.0, y1=float(y), x2=float(width - 16), y2=float(y), stroke="#8a949e"))
         lo, hi = e["distance_range"]
-        body = _text(label_w - 8, y + 14, " · ".join(p["labels"]), "end")
-        body += _el("rect", x=x(lo), y=y + 7.0, width=max(x(hi) - x(lo), 1.0), height=6.0, fill=RANGE_FILL)
+        body = svg.text(label_w - 8, y + 14, " · ".join(p["labels"]), "end")
+        body += svg.el("rect", x=x(lo), y=y + 7.0, width=max(x(hi) - x(lo), 1.0), height=6.0, fill=RANGE_FILL)
         for a, b in e["within_10_percent"]:
-            body += _el(
+            body += svg.el(
                 "rect", x=x(a), y=y + 3.0, width=max(x(b) - x(a), 1.5), height=14.0, fill=WITHIN_FILL, stroke="#1b9e77"
             )
         for c in e["crossings"]:
-            body += _el("line", x1=x(c), y1=y + 1.0, x2=x(c), y2=y + 19.0, stroke=CROSS_COLOUR, stroke_width=1.5)
+            body += svg.el("line", x1=x(c), y1=y + 1.0, x2=x(c), y2=y + 19.0, stroke=CROSS_COLOUR, stroke_width=1.5)
         within = ", ".join(f"{fmt(a, 3)}–{fmt(b, 3)}" for a, b in e["within_10_percent"]) or "nowhere"
         tip = f"{', '.join(p['labels'])}: distances {fmt(lo, 3)}–{fmt(hi, 3)}; within 10 % at d = {within}"
         parts.append(_link(_Cell(None, None, "", quote(p["page"]), tip), body))
-    parts.append(_text((label_w + width - 16) / 2, bottom + 30, f"distance d to light {light} (log scale)"))
+    parts.append(svg.text((label_w + width - 16) / 2, bottom + 30, f"distance d to light {light} (log scale)"))
     legend = [
         (RANGE_FILL, "fill", "distances the point's pixels see"),
         (WITHIN_FILL, "fill", "GL within 10 % of 1/d²"),
         (CROSS_COLOUR, None, "GL crosses 1/d²"),
     ]
-    parts.append(_legend(legend, 12, bottom + 50, width - 8))
-    return _svg(width, height, title, "".join(parts))
+    parts.append(svg.legend(legend, 12, bottom + 50, width - 8))
+    return svg.root(width, height, title, "".join(parts))
 
 
 def atlas_charts(doc: Mapping[str, Any], figures: Sequence[str] | None) -> list[dict[str, Any]]:
