@@ -21,30 +21,17 @@ naming the field) before anything is written. Numbers that do not exist (null, N
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import jinja2
 import numpy as np
 
 from bench.files import write_text
+from bench.report import kit
 from bench.report.format import slug
 from bench.report.views import card, perf_view, scene_page, software_view
 from bench.results import Results, parse_results
-
-
-@functools.cache  # the templates are compiled once per process (a sweep writes many pages)
-def _environment() -> jinja2.Environment:
-    """Templates from ``bench/report/templates``, every ``{{ value }}`` HTML-escaped."""
-    return jinja2.Environment(
-        loader=jinja2.PackageLoader("bench.report", "templates"),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
 
 
 def write_report(
@@ -62,7 +49,7 @@ def write_report(
     """
     results = parse_results(results)
     out_dir = Path(out_dir)
-    env = _environment()
+    env = kit.environment()
     taken = {"index.html"}  # no scene folder may take the index's name
     cards = []
     for scene in results.scenes:

@@ -17,10 +17,9 @@ from itertools import product
 from typing import Any
 from urllib.parse import quote
 
-import jinja2
 from markupsafe import Markup
 
-from bench.report import svg
+from bench.report import kit, svg
 from bench.report.charts import WITHIN_FILL
 from bench.report.format import fmt, fmt_pm
 from bench.sweep.figures import default_figures, figure, figure_label
@@ -293,15 +292,6 @@ def _row(point: Mapping[str, Any]) -> dict[str, Any]:
 
 def render_atlas(doc: Mapping[str, Any], figures: Sequence[str] | None = None) -> str:
     """The atlas page's HTML for sweep document ``doc`` (sweep.json's data)."""
-    env = jinja2.Environment(
-        loader=jinja2.ChoiceLoader(
-            [jinja2.PackageLoader("bench.sweep", "templates"), jinja2.PackageLoader("bench.report", "templates")]
-        ),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
     points = doc["points"]
     page = {
         "doc": doc,
@@ -314,4 +304,4 @@ def render_atlas(doc: Mapping[str, Any], figures: Sequence[str] | None = None) -
         "counts": {s: sum(p["status"] == s for p in points) for s in ("done", "failed", "pending")},
         "cached": sum(bool(p.get("cached")) for p in points),
     }
-    return env.get_template("atlas.html.j2").render(page=page)
+    return kit.render("atlas.html.j2", page=page)
