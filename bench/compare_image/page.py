@@ -1,4 +1,4 @@
-"""The report of ``run-bench compare-image``: PNG maps and one self-contained HTML page, and the page's pieces.
+"""The report of ``run-bench compare-image``: PNG maps and one self-contained HTML page.
 
 Images (in ``--out/<scene>/``): ``image.png`` (the given image's linear values)
 and ``kernel.png`` (the kernel's), both as a GL framebuffer shows them
@@ -7,14 +7,12 @@ path tracing ``physical.png``; ``difference.png``, the Rec. 709 luminance of
 image − kernel on the compared pixels on a diverging scale (red: the image is
 brighter), symmetric about 0 and scaled to the largest difference, other pixels
 grey; ``outside.png``, the pixels beyond the tolerance in magenta over the
-kernel's image in grey, pixels not compared dark.  The page inlines them all.
-``figure``, ``signed_map``, ``beyond_map`` and ``document`` are shared with the
-pytest plugin's failure page (``bench.pytest_plugin``).
+kernel's image in grey, pixels not compared dark.  The page (the template
+``compare_image.html.j2`` of ``bench.report.kit``) inlines them all.
 """
 
 from __future__ import annotations
 
-import html
 import json
 from pathlib import Path
 from typing import Any
@@ -24,70 +22,9 @@ import numpy as np
 from bench.compare_image.check import TOLERANCE, ImageCheck
 from bench.compare_image.pixels import SUBPIXEL
 from bench.files import write_bytes, write_text
+from bench.report import kit
 from bench.report.format import fmt, fmt_pm
-from bench.report.images import DIVERGING, REC709, apply_lut, colour_bar, framebuffer_bytes, png_bytes, png_data_uri
-from bench.shader.page import NOT_COMPARED, OUTSIDE, STYLE
-
-
-def signed_map(difference: np.ndarray, compared: np.ndarray) -> tuple[np.ndarray, float]:
-    """The signed luminance of an (H, W, 3) difference on the ``compared`` pixels as (H, W, 3) uint8 (diverging,
-    symmetric, others grey), and the magnitude at the ends of its scale."""
-    dy = np.nan_to_num(np.asarray(difference, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0) @ REC709
-    top = float(np.abs(dy[compared]).max()) if compared.any() else 0.0
-    top = top if top > 0 else 1e-6  # an exact match still gets a scale
-    rgb = apply_lut(dy, -top, top, DIVERGING)
-    rgb[~compared] = 128
-    return rgb, top
-
-
-def beyond_map(base: np.ndarray, compared: np.ndarray, outside: np.ndarray) -> np.ndarray:
-    """``outside`` pixels in magenta, the other compared ones as ``base``'s luminance in grey, the rest dark."""
-    grey = np.clip(np.nan_to_num(np.asarray(base, dtype=np.float64), nan=0.0) @ REC709, 0.0, 1.0)
-    rgb = np.repeat(np.round(64 + 128 * grey)[..., None], 3, axis=-1).astype(np.uint8)
-    rgb[~compared] = NOT_COMPARED
-    rgb[outside] = OUTSIDE
-    return rgb
-
-
-def figure(rgb: np.ndarray, caption: str, width: int, extra: str = "") -> str:
-    """An inline PNG of an (H, W, 3) uint8 image with its caption."""
-    return (
-        f'<figure style="width:{width}px"><img src="{png_data_uri(rgb)}" width="{width}" '
-        f'alt="{html.escape(caption)}">{extra}<figcaption>{html.escape(caption)}</figcaption></figure>'
-    )
-
-
-def signed_figure(difference: np.ndarray, compared: np.ndarray, label: str, width: int) -> str:
-    """``signed_map`` as a figure with its colour bar."""
-    rgb, top = signed_map(difference, compared)
-    bar = colour_bar(DIVERGING, -top, top, label)
-    ticks = "".join(f"<span>{html.escape(t)}</span>" for t in bar.ticks)
-    return figure(
-        rgb,
-        bar.label,
-        width,
-        f'<div class="bar"><img src="{bar.strip}" width="{width}" height="10" alt="">{ticks}</div>',
-    )
-
-
-def table(rows: list[tuple[str, str]]) -> str:
-    return (
-        "<table>"
-        + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)
-        + ("</table>")
-    )
-
-
-def document(title: str, body: str) -> str:
-    """A whole self-contained HTML page (no scripts, images inline)."""
-    return (
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>\n'
-        f"<style>{STYLE}</style></head><body>\n{body}\n</body></html>\n"
-    )
-
-
-def display_width(image: np.ndarray) -> int:
-    return max(160, min(320, image.shape[1] * 2))
+from bench.report.images import framebuffer_bytes, png_bytes
 
 
 def scene_images(check: ImageCheck) -> dict[str, np.ndarray]:
@@ -95,16 +32,12 @@ def scene_images(check: ImageCheck) -> dict[str, np.ndarray]:
     images = {
         "image.png": framebuffer_bytes(check.image.rgb),
         "kernel.png": framebuffer_bytes(check.kernel),
-        "difference.png": signed_map(check.difference, check.compared)[0],
-        "outside.png": beyond_map(check.kernel, check.compared, check.outside),
+        "difference.png": kit.signed_map(check.difference, check.compared)[0],
+        "outside.png": kit.beyond_map(check.kernel, check.compared, check.outside),
     }
     if check.physical is not None:
         images["physical.png"] = framebuffer_bytes(check.physical.mean)
     return images
-
-
-def _rgb(values: list[float | None]) -> str:
-    return "(" + ", ".join(fmt(v, 6) for v in values) + ")"
 
 
 def _metric(c: dict[str, Any], name: str) -> str:
@@ -112,37 +45,31 @@ def _metric(c: dict[str, Any], name: str) -> str:
     return fmt_pm(m.get("value"), m.get("stderr"))
 
 
-def _physical_section(numbers: dict[str, Any]) -> str:
-    physical = numbers["physical"]
-    if "image" not in physical:
-        return f"<h2>Path traced ({physical['spp']} spp)</h2><p>{html.escape(physical.get('note', ''))}</p>"
-    rows = ""
-    for who in ("image", "kernel"):
+def _physical_view(physical: dict[str, Any]) -> dict[str, Any]:
+    """The section against the path-traced total: per image (the given one, the kernel's) its metrics and verdict,
+    or, where there are none, the note saying why."""
+    rows = []
+    for who in ("image", "kernel") if "image" in physical else ():
         c = physical[who]
         sig = c["significance"]
-        rows += (
-            f"<tr><td>{who}</td><td>{_metric(c, 'rmse')}</td><td>{_metric(c, 'bias_percent')}</td>"
-            f"<td>{_metric(c, 'relmse')}</td><td>{_metric(c, 'psnr_db')}</td><td>{_metric(c, 'ciede2000_mean')}"
-            f"</td><td>{_metric(c, 'flip_mean')}</td><td>{html.escape(sig['verdict'])} "
-            f"({100 * sig['pixel_test']['fraction_passed']:.2f} % of pixels pass, image-mean z "
-            f"{fmt(sig['mean_test']['z'], 3)})</td></tr>"
+        verdict = (
+            f"{sig['verdict']} ({100 * sig['pixel_test']['fraction_passed']:.2f} % of pixels pass, image-mean z "
+            f"{fmt(sig['mean_test']['z'], 3)})"
         )
-    return f"""<h2>Against the path-traced total ({physical["spp"]} spp, seed {physical["seed"]})</h2>
-<p>The metrics of a normal run (<code>bench.compare.metrics.compare_term</code>: uncertainties from the path tracer's
-standard error, z-tests at family-wise alpha 0.01) on the compared pixels; path-traced mean
-{fmt(physical["physical_mean"], 4)} ± {fmt(physical["physical_mean_stderr"], 2)}. For information: the verdict is
-against the kernel.</p>
-<table><tr><th></th><th>RMSE</th><th>bias %</th><th>relMSE</th><th>PSNR dB</th><th>CIEDE2000</th><th>FLIP</th>
-<th>against the path tracer's noise</th></tr>{rows}</table>"""
+        metrics = (_metric(c, m) for m in ("rmse", "bias_percent", "relmse", "psnr_db", "ciede2000_mean", "flip_mean"))
+        rows.append((who, *metrics, verdict))
+    return {
+        "spp": physical["spp"],
+        "seed": physical.get("seed"),
+        "mean": f"{fmt(physical.get('physical_mean'), 4)} ± {fmt(physical.get('physical_mean_stderr'), 2)}",
+        "rows": rows,
+        "note": physical.get("note", ""),
+    }
 
 
-def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
-    """The whole report as one self-contained HTML page."""
-    width = display_width(check.kernel)
-    images = scene_images(check)
-    verdict = "matches" if numbers["passed"] else "differs"
-    name = html.escape(str(check.image.path))
-    rows = [
+def _rows(check: ImageCheck, numbers: dict[str, Any]) -> list[tuple[str, str]]:
+    """The comparison's figures as (name, value) rows."""
+    return [
         ("input", check.image.describe()),
         ("scene", f"{check.stem}: {check.scene.name} ({numbers['shading']} shading, {numbers['specular']} specular)"),
         ("pixels compared", f"{numbers['compared_pixels']} of {numbers['visible_pixels']} visible"),
@@ -152,31 +79,33 @@ def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
         ("within tolerance", f"{100.0 * numbers['within_tolerance']:.2f} % ({numbers['pixels_outside']} outside)"),
         ("not a finite number", str(numbers["non_finite_pixels"])),
     ]
+
+
+def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
+    """The whole report as one self-contained HTML page."""
+    width = kit.display_width(check.kernel)
+    images = scene_images(check)
+    label = "ΔY = Y(image − kernel); red: the image is brighter"
     figures = [
-        figure(images["image.png"], f"{check.image.path.name} ({check.image.format})", width),
-        figure(images["kernel.png"], "kernel (GL's equation, the scene's light model)", width),
-        signed_figure(check.difference, check.compared, "ΔY = Y(image − kernel); red: the image is brighter", width),
-        figure(images["outside.png"], "beyond the tolerance (magenta)", width),
+        kit.figure(images["image.png"], f"{check.image.path.name} ({check.image.format})", width),
+        kit.figure(images["kernel.png"], "kernel (GL's equation, the scene's light model)", width),
+        kit.signed_figure(check.difference, check.compared, label, width),
+        kit.figure(images["outside.png"], kit.BEYOND, width),
     ]
     if check.physical is not None:
-        figures.append(figure(images["physical.png"], f"path traced, {check.physical_spp} spp", width))
-    worst = "".join(
-        f"<tr><td>({p['x']}, {p['y']})</td><td>{_rgb(p['image'])}</td><td>{_rgb(p['kernel'])}</td>"
-        f"<td>{_rgb(p['low'])} to {_rgb(p['high'])}</td><td>{fmt(p['times_tolerance'], 3)}</td></tr>"
-        for p in numbers["worst_pixels"]
+        figures.append(kit.figure(images["physical.png"], f"path traced, {check.physical_spp} spp", width))
+    return kit.render(
+        "compare_image.html.j2",
+        name=str(check.image.path),
+        file_name=check.image.path.name,
+        passed=numbers["passed"],
+        subpixel=f"{SUBPIXEL:g}",
+        tolerance=TOLERANCE,
+        rows=_rows(check, numbers),
+        figures=figures,
+        worst=kit.worst_table(numbers["worst_pixels"], "image", interval=True),
+        physical=_physical_view(numbers["physical"]) if "physical" in numbers else None,
     )
-    body = f"""<h1>{name} against GL's equation: <span class="{verdict}">{verdict}</span></h1>
-<p>Compared are the pixels where the rays through the pixel and its eight neighbours hit the same shape and no edge
-across which the image may jump (a silhouette, a crease, a mesh's boundary) passes within {SUBPIXEL:g} pixel of
-its centre. Tolerance, {html.escape(TOLERANCE)}.</p>
-{table(rows)}
-<div class="figures">{"".join(figures)}</div>
-<h3>Furthest beyond the tolerance (pixel x, y from the top left; × tolerance: the kernel's distance from the middle
-of the interval allowed, in half widths: beyond 1 is outside)</h3>
-<table><tr><th>pixel</th><th>image RGB</th><th>kernel RGB</th><th>kernel allowed in</th><th>× tolerance</th></tr>
-{worst}</table>
-{_physical_section(numbers) if "physical" in numbers else ""}"""
-    return document(f"run-bench compare-image: {check.image.path.name}", body)
 
 
 def _plain(x: Any) -> Any:
