@@ -323,12 +323,10 @@ def write_failure(
     test: str,
 ) -> tuple[Path, Path]:
     """Write ``<name>.diff.exr`` and ``<name>.html`` for a failed ``check`` into ``folder``; returns their paths."""
-    import html
-
-    from bench.compare_image.page import beyond_map, display_width, document, figure, signed_figure
     from bench.files import write_text
     from bench.io.exr import write_exr
     from bench.io.references import load_reference
+    from bench.report import kit
     from bench.report.images import framebuffer_bytes
 
     ref, entry = load_reference(ref_dir, name)
@@ -345,29 +343,24 @@ def write_failure(
             continue
         detail = next(c.detail for c in check.checks if c.layer == layer)
         outside = compared & (score > 1.0).any(axis=-1)
-        width = display_width(x)
+        width = kit.display_width(x)
         figures = [
-            figure(framebuffer_bytes(x), "test", width),
-            figure(framebuffer_bytes(r), "reference", width),
-            signed_figure(x - r, compared, "ΔY = Y(test − reference); red: the test is brighter", width),
-            figure(beyond_map(r, compared, outside), "beyond the tolerance (magenta)", width),
+            kit.figure(framebuffer_bytes(x), "test", width),
+            kit.figure(framebuffer_bytes(r), "reference", width),
+            kit.signed_figure(x - r, compared, "ΔY = Y(test − reference); red: the test is brighter", width),
+            kit.figure(kit.beyond_map(r, compared, outside), kit.BEYOND, width),
         ]
-        sections.append(
-            f'<h2>{html.escape(layer)} <span class="differs">differs</span></h2>'
-            f"<p>{html.escape(detail)}; {int(outside.sum())} pixels beyond the tolerance</p>"
-            f'<div class="figures">{"".join(figures)}</div>'
-        )
-    spp_note = f" ({entry['spp']} spp)" if _monte_carlo(ref) else ""
+        sections.append({"layer": layer, "detail": detail, "outside": int(outside.sum()), "figures": figures})
     folder.mkdir(parents=True, exist_ok=True)
     exr = write_exr(folder / f"{file_name(name)}.diff.exr", diff_layers, {"test": test, "reference": name})
-    body = (
-        f"<h1>{html.escape(test)}: differs from reference {html.escape(name)}</h1>"
-        f"<p>Reference: {html.escape(str(Path(ref_dir) / entry['file']))}{spp_note}. Deterministic "
-        "layers: |test − reference| ≤ 1e-5 |reference| + 1e-6 + allowance; Monte Carlo layers: z-tests on 4 × 4 "
-        "pixel blocks and the image mean (bench.io.references). Failures:</p>"
-        f"<pre>{html.escape(chr(10).join(check.failures()))}</pre>{''.join(sections)}"
-        f"<p>Every compared layer, its reference, difference and score (beyond 1 fails): "
-        f"{html.escape(exr.name)}</p>"
+    page = kit.render(
+        "image_regression.html.j2",
+        test=test,
+        name=name,
+        reference=str(Path(ref_dir) / entry["file"]),
+        spp=entry["spp"] if _monte_carlo(ref) else None,
+        failures="\n".join(check.failures()),
+        sections=sections,
+        exr=exr.name,
     )
-    page = write_text(folder / f"{file_name(name)}.html", document(f"image_regression: {name}", body))
-    return exr, page
+    return exr, write_text(folder / f"{file_name(name)}.html", page)
