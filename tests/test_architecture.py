@@ -13,6 +13,9 @@ functions count too):
     run       bench.pipeline, bench.console, bench.resources
     tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.pytest_plugin
     cli       bench.cli
+
+The tools are siblings: none imports another (what two of them share belongs in an earlier stage). And a
+module's private names (``_name``) are its own package's: no module imports one from another package.
 """
 
 from __future__ import annotations
@@ -56,6 +59,9 @@ RENDERERS = ("mitsuba", "drjit")
 ARRAY_LIBRARY = {"bench.compare.flip": {"drjit"}, "bench.compare.ciede": {"drjit"}}
 
 
+TOOLS = dict(STAGES)["tools"]
+
+
 def module_name(path: Path) -> str:
     parts = path.relative_to(ROOT.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
@@ -95,6 +101,37 @@ def test_imports_only_earlier_stages(name):
         target = target if target in MODULES else target.rsplit(".", 1)[0]  # bench.x.y where y is a name
         assert rank(target) <= rank(name), f"{name} ({STAGES[rank(name)][0]}) imports {target} (later stage)"
         assert SIBLINGS.get(group(name)) != group(target), f"{name} imports its sibling {target}"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in TOOLS))
+def test_no_tool_imports_another_tool(name):
+    for target in sorted(t for t in imports(name) if t.split(".")[0] == "bench"):
+        target = target if target in MODULES else target.rsplit(".", 1)[0]
+        other = group(target)
+        assert other not in TOOLS or other == group(name), f"{name} imports {target}, of another tool ({other})"
+
+
+def package(name: str) -> str:
+    """The package a module belongs to: itself for a package's ``__init__``, else its parent."""
+    return name if MODULES[name].name == "__init__.py" else name.rsplit(".", 1)[0]
+
+
+def private_imports(name: str) -> list[tuple[str, str]]:
+    """(module, private name) for every ``from module import _name`` in ``name`` (dunder names are not private)."""
+    return [
+        (node.module, alias.name)
+        for node in ast.walk(ast.parse(MODULES[name].read_text()))
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0
+        for alias in node.names
+        if alias.name.startswith("_") and not alias.name.startswith("__")
+    ]
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_module_imports_another_packages_private_names(name):
+    for module, private in private_imports(name):
+        owner = package(module) if module in MODULES else module.split(".")[0]
+        assert owner == package(name), f"{name} imports {module}'s private name {private}"
 
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in NO_RENDERING))  # not bench.compare_image
