@@ -93,6 +93,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     from bench.compare_image.check import check_image
     from bench.compare_image.page import write_report
     from bench.io import outdir
+    from bench.report.format import sci, share
 
     say = command.sayer(args.quiet)
     stem = path.stem
@@ -109,8 +110,8 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     n = check.numbers()
     say(
         f"{stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['compared_pixels']:6d} px  "
-        f"max |Δ| {_g(n['max_abs_difference'])}  RMSE {_g(n['rmse'])}  "
-        f"within {_share(n['within_tolerance'])}  ({time.perf_counter() - start:.1f} s)"
+        f"max |Δ| {sci(n['max_abs_difference'])}  RMSE {sci(n['rmse'])}  "
+        f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
         + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
     )
     say(
@@ -118,14 +119,6 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
         f"report: {(args.out / 'index.html').resolve()}"
     )
     return EXIT_OK if n["passed"] else EXIT_DIFFERS
-
-
-def _share(x: float | None) -> str:
-    return "   n/a  " if x is None else f"{100.0 * x:6.2f} %"
-
-
-def _g(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.2e}"
 
 
 if __name__ == "__main__":

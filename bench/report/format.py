@@ -31,6 +31,19 @@ def fmt(x: Any, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
 
+def share(x: Any, width: int = 0) -> str:
+    """A fraction as a percentage with two decimals, right-aligned in ``width``; "n/a" for None (nothing
+    compared)."""
+    v = number(x)
+    return f"{NA:>{width}}" if v is None or math.isnan(v) else f"{100.0 * v:{max(width - 2, 0)}.2f} %"
+
+
+def sci(x: Any) -> str:
+    """A number in scientific notation with three significant digits; "n/a" for a non-number."""
+    v = number(x)
+    return NA if v is None else f"{v:.2e}"
+
+
 def fmt_pm(value: Any, stderr: Any = None) -> str:
     """``value ± stderr``, the error rounded to one significant digit (two when it starts with 1 or 2)
     and the value to the same decimal place.
