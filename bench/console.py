@@ -17,7 +17,7 @@ from rich.table import Table
 
 from bench.equivalence import EquivalenceResult
 from bench.results import SceneResult
-from bench.results.model import Measured
+from bench.results_model import Measured
 
 
 def console(quiet: bool = False) -> Console:

@@ -5,10 +5,11 @@ functions count too):
 
     base      bench (the variant), backend, files, terms, glmath, limits, messages
     scene     bench.scene.*
+    model     bench.results_model (the typed results, which the later stages produce)
     sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
     compare   bench.compare.*, bench.falloff  (no Mitsuba, Dr.Jit only as FLIP's and CIEDE2000's array library)
     proofs    bench.equivalence, bench.ladder (both sides at once)
-    outputs   bench.io.*, bench.results.*
+    outputs   bench.io.*, bench.results.* (results.json: the model's document and its files)
     report    bench.report.*
     run       bench.pipeline, bench.console, bench.resources
     tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.pytest_plugin
@@ -38,6 +39,7 @@ STAGES = [
         ),
     ),
     ("scene", ("bench.scene",)),
+    ("model", ("bench.results_model",)),
     ("sides", ("bench.gl", "bench.physical")),
     ("compare", ("bench.compare", "bench.falloff")),
     ("proofs", ("bench.equivalence", "bench.ladder", "bench.calibrated", "bench.story")),

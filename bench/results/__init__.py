@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from bench.compare import CONVENTIONS
 from bench.files import write_text
-from bench.results.model import SCHEMA, Results, SceneResult, Settings
+from bench.results_model import SCHEMA, Results, SceneResult, Settings
 
 __all__ = [
     "SCHEMA",
