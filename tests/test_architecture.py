@@ -3,7 +3,7 @@
 Stages, in the order the data flows (a module may import its own stage and earlier ones; imports inside
 functions count too):
 
-    base      bench (the variant), backend, files, terms, glmath, limits, messages
+    base      bench (the variant), backend, files, terms, glmath, limits, messages, jsonsafe
     scene     bench.scene.*
     model     bench.results_model (the typed results, which the later stages produce)
     sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
@@ -35,6 +35,7 @@ STAGES = [
             "bench.glmath",
             "bench.limits",
             "bench.messages",
+            "bench.jsonsafe",
             "bench.options",
         ),
     ),

@@ -63,6 +63,7 @@ from bench.compare import stats
 from bench.compare.ciede import delta_e_2000 as _delta_e_lab
 from bench.compare.ciede import lab as _lab
 from bench.compare.flip import hdr_flip_maps
+from bench.jsonsafe import finite
 from bench.limits import check_seed
 from bench.terms import Estimate
 
@@ -301,10 +302,6 @@ class TermComparison:
     flip: np.ndarray  # (H, W)
 
 
-def _json_number(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.ndarray | None = None) -> dict:
     """mean w ((t - r)^2 - s^2) over (P, 3) pixels and its delta-method standard error (module docstring)."""
     if len(t) == 0:
@@ -315,7 +312,7 @@ def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.
     # per pixel and channel; (t - mu)^2 estimated without bias by (t - r)^2 - s^2 (>= 0)
     sd = w * np.sqrt(4.0 * np.maximum(e2 - s * s, 0.0) * s * s + 2.0 * s**4)
     stderr = float(np.sqrt(np.sum(sd.sum(axis=-1) ** 2)) / r.size)
-    return {"value": _json_number(value), "stderr": _json_number(stderr)}
+    return {"value": finite(value), "stderr": finite(stderr)}
 
 
 CIEDE_METRICS = ("ciede2000_mean", "ciede2000_p95")
@@ -388,7 +385,7 @@ def _ciede_metrics(t: np.ndarray, ref: Reference) -> dict:
     de, *replica_de = (_delta_e_lab(lab_t, lab) for lab in ref.lab)
     values = float(np.mean(de)), float(np.percentile(de, 95))
     spreads = ciede_stderrs(de, *replica_de) if replica_de else (0.0, 0.0)
-    return {name: {"value": _json_number(v), "stderr": _json_number(float(e))}
+    return {name: {"value": finite(v), "stderr": finite(float(e))}
             for name, v, e in zip(CIEDE_METRICS, values, spreads)}  # fmt: skip
 
 
@@ -416,7 +413,7 @@ def compare_term(
             continue
         value = fn(t, r) if len(t) else math.nan
         spread = float(np.std(fn(t, replicas, mean=replica_means), ddof=1)) if len(replicas) else 0.0
-        metrics[name] = {"value": _json_number(value), "stderr": _json_number(spread)}
+        metrics[name] = {"value": finite(value), "stderr": finite(spread)}
     black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: CIEDE2000 and FLIP are 0
     if black and len(t):
         metrics.update({name: {"value": 0.0, "stderr": 0.0} for name in CIEDE_METRICS})
@@ -438,11 +435,11 @@ def compare_term(
         if maps:
             flip_spread = flip_stderr([(maps[0], maps[1])], mask)
     flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
-    metrics["flip_mean"] = {"value": _json_number(flip_value), "stderr": _json_number(flip_spread)}
-    metrics["rmse_noise_floor"] = _json_number(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
+    metrics["flip_mean"] = {"value": finite(flip_value), "stderr": finite(flip_spread)}
+    metrics["rmse_noise_floor"] = finite(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
     metrics["per_channel"] = {
-        "rmse": [_json_number(rmse(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
-        "bias_percent": [_json_number(bias_percent(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+        "rmse": [finite(rmse(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+        "bias_percent": [finite(bias_percent(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
     }
 
     allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
@@ -451,7 +448,7 @@ def compare_term(
     significance = {
         "verdict": "within noise" if pixel.passed and mean_test.passed else "significant",
         "pixel_test": {"fraction_passed": pixel.fraction_passed, "threshold": pixel.threshold, "passed": pixel.passed},
-        "mean_test": {"z": _json_number(mean_test.z), "difference": mean_test.difference, "stderr": mean_test.stderr,
+        "mean_test": {"z": finite(mean_test.z), "difference": mean_test.difference, "stderr": mean_test.stderr,
                       "passed": mean_test.passed},
     }  # fmt: skip
     signed = np.where(mask[..., None], gl - phys.mean, 0.0).astype(np.float32)

@@ -23,6 +23,7 @@ from bench.fit.objective import Objective
 from bench.fit.parameters import Parameter, default_parameters
 from bench.fit.solve import FitResult, fit_parameters
 from bench.gl import render_gbuffer, shade_image
+from bench.jsonsafe import finite
 from bench.limits import check_seed, check_spp
 from bench.physical import PhysicalOptions, render_terms
 from bench.scene import Scene, scene_hash
@@ -85,10 +86,6 @@ class SceneFit:
         }
 
 
-def _number(x: float) -> float | None:
-    return x if math.isfinite(x) else None
-
-
 def _ratio(a: float, b: float) -> float | None:
     return a / b if b > 0 and math.isfinite(b) else None
 
@@ -138,6 +135,6 @@ def fit_scene(
         "physical.stderr": physical[term].stderr,
     }
     hit = gb.hit
-    bias = {k.removeprefix("gl."): _number(bias_percent(images[k][hit], images["physical"][hit]))
+    bias = {k.removeprefix("gl."): finite(bias_percent(images[k][hit], images["physical"][hit]))
             for k in ("gl.configured", "gl.calibrated", "gl.fitted")}  # fmt: skip
     return SceneFit(stem, scene, term, fit, defaults, spp, seed, options, losses, bias, images, hit)

@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from markupsafe import Markup
+
+from bench.jsonsafe import jsonsafe
 
 NA = "n/a"
 
@@ -66,7 +68,7 @@ def compact(x: Any) -> str:
         return x
     if isinstance(x, Sequence) and all(number(e) is not None or isinstance(e, str | bool) for e in x):
         return "[" + ", ".join(compact(e) for e in x) + "]"
-    return json.dumps(jsonable(x), ensure_ascii=False, separators=(", ", ": "))
+    return json.dumps(jsonsafe(x), ensure_ascii=False, separators=(", ", ": "), default=str)
 
 
 def shown(x: Any) -> str:
@@ -74,23 +76,9 @@ def shown(x: Any) -> str:
     return NA if x is None or x == "" or x == [] else compact(x)
 
 
-def jsonable(x: Any) -> Any:
-    """Plain JSON data: NaN and infinities become None, numpy scalars and arrays become Python ones."""
-    if isinstance(x, Mapping):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple | np.ndarray):
-        return [jsonable(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
-    if isinstance(x, bool | str) or x is None:
-        return x
-    v = number(x)
-    if v is not None:
-        return v if math.isfinite(v) else None
-    return str(x)
-
-
 def script_json(obj: Any) -> Markup:
     """JSON safe to place inside an inline ``<script>``: ``<``, ``>``, ``&``, U+2028/9 escaped as \\uXXXX."""
-    text = json.dumps(jsonable(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    text = json.dumps(jsonsafe(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
     for ch in "<>&\u2028\u2029":
         text = text.replace(ch, f"\\u{ord(ch):04x}")
     return Markup(text)

@@ -18,6 +18,7 @@ from pydantic import ValidationError
 
 from bench.compare import CONVENTIONS
 from bench.files import write_text
+from bench.jsonsafe import jsonsafe
 from bench.results_model import SCHEMA, Results, SceneResult, Settings
 
 __all__ = [
@@ -99,7 +100,7 @@ def build_results(scene_results: list[SceneResult], settings: Mapping[str, Any])
 
 def dumps(results: Results) -> str:
     """JSON text: NaN and infinities as null, indented, ASCII."""
-    return json.dumps(results.model_dump(mode="json", by_alias=True), indent=1, allow_nan=False)
+    return json.dumps(jsonsafe(results.model_dump(mode="json", by_alias=True)), indent=1, allow_nan=False)
 
 
 def write_json(path: str | Path, results: Results) -> Path:

@@ -8,11 +8,11 @@ null where none exists), so a reader can cross-check sweep.json against the poin
 
 from __future__ import annotations
 
-import math
 import re
 from typing import Any
 
-from bench.results import SceneResult
+from bench.jsonsafe import finite, jsonsafe
+from bench.results_model import Ladder, SceneResult, TermMetrics
 
 # name: (label, signed: a diverging colour scale around 0)
 FIGURES = {
@@ -40,58 +40,44 @@ def check_figure(name: Any) -> str | None:
     return f"unknown figure {shown(name)} (known: {known}; a term is one of {', '.join(TERMS)})"
 
 
-def plain(x: Any) -> Any:
-    """JSON data with NaN and infinities as null, as results.json writes them (integers stay integers)."""
-    if isinstance(x, dict):
-        return {str(k): plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [plain(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
+RUNG = ("name", "kind", "value", "contribution", "stderr", "verdict", "percent_of_physical")
+FALLOFF = ("light", "kc", "kl", "kq", "distance_range", "crossings", "within_10_percent")
+
+
+def _total(metrics: dict[str, TermMetrics] | None, name: str) -> dict[str, Any] | None:
+    total = (metrics or {}).get("total")
+    return None if total is None else getattr(total, name).model_dump()
+
+
+def _largest_rung(ladder: Ladder | None) -> dict[str, Any] | None:
+    """The significant rung (after GL as configured) with the largest |contribution|, or None."""
+    steps = [s for s in ladder.steps[1:] if finite(s.contribution) is not None and s.verdict == "significant"] \
+        if ladder else []  # fmt: skip
+    if not steps:
         return None
-    return x
-
-
-def _measured(block: dict[str, Any] | None, name: str) -> dict[str, Any] | None:
-    return None if block is None or name not in block else block[name]
+    top = max(steps, key=lambda s: abs(s.contribution))
+    return {k: getattr(top, k) for k in RUNG}
 
 
 def headline_figures(result: SceneResult) -> dict[str, Any]:
     """The point's figures for sweep.json: biases and errors with their uncertainties, the largest significant rung,
     per positional light the falloff's crossings and within-10 % ranges (as results.json holds them)."""
-    data = plain(result.model_dump(mode="json"))
-    metrics = data["metrics"] or {}
-    calibrated = (data["calibration"] or {}).get("metrics") or {}
-    rung = None
-    if data["ladder"]:
-        steps = [
-            s for s in data["ladder"]["steps"][1:] if s["contribution"] is not None and s["verdict"] == "significant"
-        ]
-        if steps:
-            top = max(steps, key=lambda s: abs(s["contribution"]))
-            rung = {
-                k: top[k] for k in ("name", "kind", "value", "contribution", "stderr", "verdict", "percent_of_physical")
-            }
-    return {
-        "equivalence_passed": data["equivalence"]["passed"],
-        "withheld": data["withheld"],
-        "spp": data["spp"],
-        "physical_total_relative_stderr": data["physical_total_relative_stderr"],
-        "calibrated_total_bias_percent": _measured(calibrated.get("total"), "bias_percent"),
-        "calibrated_total_rmse": _measured(calibrated.get("total"), "rmse"),
-        "total_bias_percent": _measured(metrics.get("total"), "bias_percent"),
-        "total_rmse": _measured(metrics.get("total"), "rmse"),
-        "bias_percent": {t: m["bias_percent"] for t, m in metrics.items()},
-        "largest_rung": rung,
-        "falloff": [
-            {k: f[k] for k in ("light", "kc", "kl", "kq", "distance_range", "crossings", "within_10_percent")}
-            for f in data["falloff"]
-        ],
-        "summary": data["summary"],
+    calibrated = result.calibration.metrics if result.calibration else None
+    figures = {
+        "equivalence_passed": result.equivalence.passed,
+        "withheld": result.withheld,
+        "spp": result.spp,
+        "physical_total_relative_stderr": result.physical_total_relative_stderr,
+        "calibrated_total_bias_percent": _total(calibrated, "bias_percent"),
+        "calibrated_total_rmse": _total(calibrated, "rmse"),
+        "total_bias_percent": _total(result.metrics, "bias_percent"),
+        "total_rmse": _total(result.metrics, "rmse"),
+        "bias_percent": {t: m.bias_percent.model_dump() for t, m in (result.metrics or {}).items()},
+        "largest_rung": _largest_rung(result.ladder),
+        "falloff": [{k: getattr(f, k) for k in FALLOFF} for f in result.falloff],
+        "summary": result.summary,
     }
-
-
-def _finite(x: Any) -> float | None:
-    return float(x) if isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) else None
+    return jsonsafe(figures)
 
 
 def figure(figures: dict[str, Any] | None, name: str) -> tuple[float | None, float | None, str]:
@@ -106,7 +92,7 @@ def figure(figures: dict[str, Any] | None, name: str) -> tuple[float | None, flo
             return None, None, "no falloff"
         crossings = entry["crossings"]
         return (
-            (_finite(crossings[0]), 0.0, "" if len(crossings) < 2 else f"{len(crossings)} crossings")
+            (finite(crossings[0]), 0.0, "" if len(crossings) < 2 else f"{len(crossings)} crossings")
             if crossings
             else (None, None, "no crossing")
         )
@@ -114,12 +100,12 @@ def figure(figures: dict[str, Any] | None, name: str) -> tuple[float | None, flo
         rung = figures.get("largest_rung")
         if not rung:
             return None, None, "" if figures.get("withheld") else "none significant"
-        return _finite(rung["contribution"]), _finite(rung["stderr"]), rung["name"]
+        return finite(rung["contribution"]), finite(rung["stderr"]), rung["name"]
     m = _PATTERNS[0].fullmatch(name)
     block = (figures.get("bias_percent") or {}).get(m.group(1)) if m else figures.get(name)
     if not block:
         return None, None, ""
-    return _finite(block.get("value")), _finite(block.get("stderr")), ""
+    return finite(block.get("value")), finite(block.get("stderr")), ""
 
 
 def figure_label(name: str) -> tuple[str, bool]:

@@ -29,7 +29,7 @@ from typing import Any
 
 from bench.files import write_text
 from bench.io import outdir
-from bench.sweep.figures import plain
+from bench.jsonsafe import jsonsafe
 
 POINT_FILE = "point.json"
 POINT_FORMAT, SWEEP_FORMAT = "bench-sweep-point/1", "bench-sweep/1"
@@ -102,4 +102,4 @@ def store_sweep(out: Path, sweep_text: str, atlas_html: str | None) -> None:
 
 def sweep_document(header: Mapping[str, Any], points: list[dict[str, Any]]) -> str:
     """sweep.json's text: format, the header (grid, settings, execution) and the points."""
-    return json.dumps(plain({"format": SWEEP_FORMAT, **header, "points": points}), indent=1, allow_nan=False) + "\n"
+    return json.dumps(jsonsafe({"format": SWEEP_FORMAT, **header, "points": points}), indent=1, allow_nan=False) + "\n"
