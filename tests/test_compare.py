@@ -250,7 +250,7 @@ def test_ciede2000s_standard_errors_agree_with_the_full_bootstrap():
     independent; Bahadur's delta method for the percentile) against their spread over 200 full replicas (relative
     error 1/sqrt(2 x 199) = 5 %), the estimates averaged over 4 seeds (one pair uncertain by about 1 % for the
     mean, 4 % for the percentile, on this 128^2 image): within 3 combined standard errors."""
-    from bench.compare.metrics import _LUMA, CIEDE_REPLICAS, _delta_e_lab, _lab
+    from bench.compare.metrics import CIEDE_REPLICAS, LUMINANCE, _delta_e_lab, _lab
 
     assert CIEDE_REPLICAS == 2
     n = 128
@@ -260,7 +260,7 @@ def test_ciede2000s_standard_errors_agree_with_the_full_bootstrap():
     se = 0.05 * ref + 0.005
     mask = np.ones((n, n), dtype=bool)
     out = [compare_term(gl, Estimate(ref, se), mask, seed, flip=False).metrics for seed in range(4)]
-    scale = float(np.percentile(ref.reshape(-1, 3) @ _LUMA, 99))
+    scale = float(np.percentile(ref.reshape(-1, 3) @ LUMINANCE, 99))
     lab_t = _lab(gl.reshape(-1, 3) / scale)
     rng = np.random.default_rng(8)
     draws = [_delta_e_lab(lab_t, _lab(np.clip(ref + se * rng.standard_normal(ref.shape), 0, None).reshape(-1, 3)

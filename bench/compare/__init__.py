@@ -9,6 +9,7 @@ Dr.Jit as FLIP's and CIEDE2000's array library only: nothing here renders.
 from bench.compare.metrics import (
     CONVENTIONS,
     FLIP_PARAMETERS,
+    LUMINANCE,
     PIXEL_METRICS,
     REPLICAS,
     TERM_PAIRS,
@@ -34,6 +35,7 @@ from bench.compare.metrics import (
 __all__ = [
     "CONVENTIONS",
     "FLIP_PARAMETERS",
+    "LUMINANCE",
     "PIXEL_METRICS",
     "REPLICAS",
     "TERM_PAIRS",

@@ -102,7 +102,7 @@ TERM_PAIRS = {
     "specular": ("specular",),
     "total": ("total",),
 }
-_LUMA = np.array([0.2126, 0.7152, 0.0722])
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 (sRGB) luminance Y of linear RGB
 
 
 # ---------------------------------------------------------------------------
@@ -193,7 +193,7 @@ def _flip_normalised(test: np.ndarray, references: list[np.ndarray], scale: floa
 
 def _reference_scale(reference: np.ndarray) -> float:
     """``_normalised``'s divisor: the reference's 99th-percentile luminance (1 where that is 0)."""
-    y = np.clip(reference.reshape(-1, 3), 0, None) @ _LUMA
+    y = np.clip(reference.reshape(-1, 3), 0, None) @ LUMINANCE
     scale = float(np.percentile(y, 99)) if y.size else 0.0
     return scale if scale > 0 else 1.0
 

@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from bench.compare import LUMINANCE
 from bench.report.format import fmt
 
-REC709 = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)  # luminance weights of linear RGB
+REC709 = LUMINANCE.astype(np.float32)  # the maps' luminance, in the images' own precision
 
 
 def png_bytes(rgb: np.ndarray) -> bytes:
