@@ -37,6 +37,8 @@ import numpy as np
 from bench.compare.calibration import light_scales
 from bench.gl import light_images, shade_image
 from bench.physical import with_light_scales
+from bench.results_model import CalibratedAmbient, CalibratedLight, TermMetrics
+from bench.results_model import Calibration as CalibrationResult
 from bench.scene import Scene
 from bench.terms import Estimate
 
@@ -58,34 +60,39 @@ class Calibration:
     scene: Scene  # the calibrated GL scene
     gl: dict[str, np.ndarray]  # its GL images, as configured
 
-    def lights(self) -> list[dict]:
+    def lights(self) -> list[CalibratedLight]:
         """Per light: the scale, its error, the equivalent GL colours and physical intensity."""
         out = []
         for i, (light, g, se, used) in enumerate(zip(self.scene.lights, self.scales, self.stderr, self.used)):
             configured = [c / g if g > 0 else 0.0 for c in light.diffuse[:3]]
             out.append(
-                {
-                    "light": i,
-                    "scale": float(g),
-                    "stderr": float(se),
-                    "lights_anything": bool(used),
-                    "gl_diffuse": [float(c) for c in light.diffuse[:3]],
-                    "gl_specular": [float(c) for c in light.specular[:3]],
-                    "physical_intensity": [math.pi * c / g if g > 0 else None for c in configured],
-                }
+                CalibratedLight(
+                    light=i,
+                    scale=float(g),
+                    stderr=float(se),
+                    lights_anything=bool(used),
+                    gl_diffuse=tuple(float(c) for c in light.diffuse[:3]),
+                    gl_specular=tuple(float(c) for c in light.specular[:3]),
+                    physical_intensity=tuple(math.pi * c / g if g > 0 else None for c in configured),
+                )
             )
         return out
 
-    def ambient(self) -> dict:
+    def ambient(self) -> CalibratedAmbient:
         """The global ambient's scale, its error, the calibrated GL colour and the equivalent environment radiance."""
         g = self.ambient_scale
-        gl = [float(c) for c in self.scene.light_model.ambient[:3]]
-        return {
-            "scale": g,
-            "stderr": self.ambient_stderr,
-            "gl_ambient": gl,
-            "environment_radiance": [c / (g * g) if g > 0 else None for c in gl],
-        }
+        gl = tuple(float(c) for c in self.scene.light_model.ambient[:3])
+        return CalibratedAmbient(
+            scale=g,
+            stderr=self.ambient_stderr,
+            gl_ambient=gl,
+            environment_radiance=tuple(c / (g * g) if g > 0 else None for c in gl),
+        )
+
+    def result(self, metrics: dict[str, TermMetrics]) -> CalibrationResult:
+        """The calibration's entry of results.json, with ``metrics``: the calibrated GL against physical."""
+        return CalibrationResult(method=METHOD, lights=self.lights(), ambient=self.ambient(),
+                                 residual_rms=self.residual_rms, metrics=metrics)  # fmt: skip
 
 
 def calibrate(scene: Scene, gbuffer, meshes, physical: dict[str, Estimate]) -> Calibration:

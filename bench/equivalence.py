@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,37 +21,17 @@ from bench.glmath import spot_cosine, spot_cutoff_cosine
 from bench.limits import check_seed
 from bench.physical import PhysicalOptions, build_scene, equivalent_gl_scene, path_integrator, render_direct_lights
 from bench.physical.render import render_pass
+from bench.results_model import EquivalenceResult, TermCheckResult
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import geometry_scene, scene_meshes
 from bench.scene.model import Scene
 
-
-@dataclass(frozen=True)
-class TermCheck:
-    """One term of the equivalence check."""
-
-    term: str
-    passed: bool
-    max_rel_error: float  # over the compared pixels
-    compared: int  # pixels compared
-    excluded: int  # lit pixels left out as ambiguous (terminator, shadow or cutoff edges)
-    detail: str = ""
+TermCheck = TermCheckResult  # one term of the check
 
 
-@dataclass(frozen=True)
-class EquivalenceResult:
-    checks: tuple[TermCheck, ...]
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
-
-    def summary(self) -> str:
-        return "; ".join(
-            f"{c.term}: {'ok' if c.passed else 'FAILED'} ({c.detail or f'max rel {c.max_rel_error:.2e}'}, "
-            f"{c.compared} px, {c.excluded} excluded)"
-            for c in self.checks
-        )
+def _result(checks: list[TermCheck]) -> EquivalenceResult:
+    """The check's result: passed when every term's check passed (vacuously, when there are none)."""
+    return EquivalenceResult(passed=all(c.passed for c in checks), checks=checks)
 
 
 REL_TOL = 1e-4
@@ -118,7 +97,7 @@ def check_equivalence(
     meshes = scene_meshes(gl_scene) if meshes is None else meshes
     gb = render_gbuffer(gl_scene, meshes) if gbuffer is None else gbuffer
     if not gb.hit.any():
-        return EquivalenceResult(())  # the camera sees no surface: nothing to check, vacuously the same lights
+        return _result([])  # the camera sees no surface: nothing to check, vacuously the same lights
     gl = shade_image(gl_scene, gb, meshes=meshes, shadows=True)
     mask = _unambiguous(gl_scene, gb, geometry_scene(meshes)[0])
     checks = []
@@ -140,6 +119,7 @@ def check_equivalence(
                 max_rel_error=float(rel[above_floor].max()) if above_floor.any() else 0.0,
                 compared=int(mask.sum()),
                 excluded=int((lit & ~mask).sum()),
+                detail="",
             )
         )
     convex = len(scene.shapes) == 1 and scene.shapes[0].type in ("cube", "rectangle", "sphere")
@@ -147,7 +127,7 @@ def check_equivalence(
         width, height = scene.camera.resolution
         spp = ambient_spp or min(max(math.ceil(AMBIENT_SAMPLES / (width * height)), 16), 256)
         checks.append(_check_ambient(gl_scene, meshes, gb, spp, seed))
-    return EquivalenceResult(tuple(checks))
+    return _result(checks)
 
 
 def _check_ambient(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, spp: int, seed: int) -> TermCheck:

@@ -58,6 +58,7 @@ from bench.physical import (
     render_direct_lights,
     with_light_scales,
 )
+from bench.results_model import Ladder, LadderStep, Measured
 from bench.scene import Scene
 
 STEPS = (
@@ -94,21 +95,10 @@ def unit_scales(scene: Scene, gbuffer, meshes) -> np.ndarray:
     return np.asarray(scales)
 
 
-def error_ladder(
-    scene: Scene,
-    gbuffer,
-    meshes,
-    physical: dict[str, Estimate],
-    options: PhysicalOptions | None = None,
-) -> dict:
-    """The ladder's rungs for ``scene``: names, kinds, image means, contributions, errors and verdicts.
-
-    ``physical`` is ``render_terms``' output: its terms and, from the same
-    paths, the unoccluded environment (rung 4) and its occlusion (rung 6).
-    """
-    options = options or PhysicalOptions()
-    hit = gbuffer.hit
-
+def _rung_images(
+    scene: Scene, gbuffer, meshes, physical: dict[str, Estimate], options: PhysicalOptions
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Each rung's image, in ``STEPS`` order, and the light units u_i of the light-units rung."""
     shaded: dict[Scene, dict[str, np.ndarray]] = {}  # a change that changes nothing (Ls = Ld already) is a rung of 0
 
     def gl(s: Scene) -> dict[str, np.ndarray]:
@@ -150,47 +140,75 @@ def error_ladder(
         shadowed,  # environment occlusion
         physical["total"].mean,  # indirect light
     ]
+    return rungs, units
+
+
+def _mean_stderr(est: Estimate, hit: np.ndarray) -> float:
+    """The standard error of an estimate's mean over ``hit`` (all channels)."""
+    # Channels of a pixel share their light paths: average their errors (fully correlated), pixels independent.
+    per_pixel = est.stderr[hit].mean(axis=-1)
+    return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
+
+
+def _rung_errors(physical: dict[str, Estimate], hit: np.ndarray) -> dict[str, float]:
+    """Each rung's standard error: 0 for the deterministic ones, the traced part's for the Monte Carlo ones."""
+    errors = dict.fromkeys(STEPS, 0.0)
+    errors["cos theta_i and the normalised specular lobe"] = _mean_stderr(physical["unoccluded"], hit)
+    # ambient - unoccluded is the blocked environment light, sample by sample: its error is exact
+    errors["environment occlusion"] = _mean_stderr(physical["occlusion"], hit)
+    # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample
+    errors["indirect light"] = _mean_stderr(physical["indirect"], hit)
+    return errors
+
+
+def _step(name: str, value: float, previous: float, se: float, physical_mean: float, rmse: float | None) -> LadderStep:
+    """One rung: its contribution value - previous, judged against ``se`` and float32 rounding."""
+    contribution = value - previous
+    allowance = ROUNDING[0] * max(abs(value), abs(previous)) + ROUNDING[1]
+    return LadderStep(
+        name=name,
+        kind=KINDS[name],
+        value=value,
+        contribution=contribution,
+        stderr=se,
+        z=contribution / se if se > 0 else None,
+        verdict="significant" if abs(contribution) > Z_CRITICAL * se + allowance else "within noise",
+        percent_of_physical=100.0 * contribution / physical_mean if physical_mean else None,
+        rmse_to_physical=rmse,
+    )
+
+
+def error_ladder(
+    scene: Scene,
+    gbuffer,
+    meshes,
+    physical: dict[str, Estimate],
+    options: PhysicalOptions | None = None,
+) -> Ladder:
+    """The ladder's rungs for ``scene``: names, kinds, image means, contributions, errors and verdicts.
+
+    ``physical`` is ``render_terms``' output: its terms and, from the same
+    paths, the unoccluded environment (rung 4) and its occlusion (rung 6).
+    """
+    hit = gbuffer.hit
+    rungs, units = _rung_images(scene, gbuffer, meshes, physical, options or PhysicalOptions())
     total = rungs[-1]
     n = max(int(hit.sum()) * 3, 1)
 
     def mean(img: np.ndarray) -> float:
         return float(img[hit].sum() / n)
 
-    def mean_se(est: Estimate) -> float:
-        # Channels of a pixel share their light paths: average their errors (fully correlated), pixels independent.
-        per_pixel = est.stderr[hit].mean(axis=-1)
-        return float(np.sqrt(np.sum(per_pixel**2)) / max(per_pixel.size, 1))
-
-    errors = dict.fromkeys(STEPS, 0.0)
-    errors["cos theta_i and the normalised specular lobe"] = mean_se(unoccluded)
-    # ambient - unoccluded is the blocked environment light, sample by sample: its error is exact
-    errors["environment occlusion"] = mean_se(physical["occlusion"])
-    # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample
-    errors["indirect light"] = mean_se(physical["indirect"])
+    errors = _rung_errors(physical, hit)
     physical_mean = mean(total)
     steps = []
     for i, (name, img) in enumerate(zip(STEPS, rungs, strict=True)):
         value = mean(img)
         previous = mean(rungs[i - 1]) if i else value
-        contribution = value - previous
-        se = errors[name]
-        allowance = ROUNDING[0] * max(abs(value), abs(previous)) + ROUNDING[1]
-        steps.append(
-            {
-                "name": name,
-                "kind": KINDS[name],
-                "value": value,
-                "contribution": contribution,
-                "stderr": se,
-                "z": contribution / se if se > 0 else None,
-                "verdict": "significant" if abs(contribution) > Z_CRITICAL * se + allowance else "within noise",
-                "percent_of_physical": 100.0 * contribution / physical_mean if physical_mean else None,
-                "rmse_to_physical": float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None,
-            }
-        )
-    return {
-        "metric": "mean radiance over the pixels that see a surface (all channels); contributions: rung - previous",
-        "steps": steps,
-        "total_difference": {"value": physical_mean - mean(rungs[0]), "stderr": mean_se(physical["total"])},
-        "light_units": [float(u) for u in units],
-    }
+        rmse = float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None
+        steps.append(_step(name, value, previous, errors[name], physical_mean, rmse))
+    return Ladder(
+        metric="mean radiance over the pixels that see a surface (all channels); contributions: rung - previous",
+        steps=steps,
+        total_difference=Measured(value=physical_mean - mean(rungs[0]), stderr=_mean_stderr(physical["total"], hit)),
+        light_units=[float(u) for u in units],
+    )

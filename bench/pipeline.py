@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.calibrated import METHOD as CALIBRATION_METHOD
 from bench.calibrated import calibrate
 from bench.compare import compare_terms, reference_terms
 from bench.compare.falloff import analyse_light, measured_falloff
@@ -35,7 +34,16 @@ from bench.physical import PhysicalOptions, mapping_notes, render_light_images
 from bench.physical.adaptive import median_relative_stderr, render_terms_to_target
 from bench.report import write_report
 from bench.report.format import slug
-from bench.results import Results, SceneResult, parse_scene_result, write_json
+from bench.results import Results, write_json
+from bench.results_model import Calibration as CalibrationResult
+from bench.results_model import (
+    FalloffAnalysis,
+    Ladder,
+    PhysicalOptionsResult,
+    SceneParameters,
+    SceneResult,
+    TermMetrics,
+)
 from bench.scene import Scene, scene_hash
 from bench.scene.mitsuba import scene_meshes
 from bench.scene.ranges import check_ranges
@@ -110,78 +118,86 @@ def run_scene(
     if mesa_image is not None:
         images["opengl.mesa"] = mesa_image  # the report's real-OpenGL section
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
-    metrics, falloff, ladder, calibration, summary, withheld = None, [], None, None, None, None
+    metrics, calibration, falloff, ladder, summary, withheld = None, None, [], None, None, None
     if not sees_surface:
         withheld = NO_SURFACE
     elif equivalence.passed:
-        step("comparison")
-        references = reference_terms(physical, gb.hit, seed)  # the physical side of both comparisons, once
-        comparison = compare_terms(gl, physical, gb.hit, seed, references=references)
-        metrics = {t: {**c.metrics, "significance": c.significance} for t, c in comparison.items()}
-        for t, c in comparison.items():
-            images[f"signed.{t}"] = c.signed
-        images["flip.total"] = comparison["total"].flip
-        step("calibration")
-        calibrated = calibrate(scene, gb, meshes, physical)
-        calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False, references=references)
-        images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
-        images["phys.calibrated"] = physical["total"].mean
-        images["signed.calibrated"] = calibrated_comparison["total"].signed
-        calibration = {
-            "method": CALIBRATION_METHOD,
-            "lights": calibrated.lights(),
-            "ambient": calibrated.ambient(),
-            "residual_rms": calibrated.residual_rms,
-            "metrics": {t: {**c.metrics, "significance": c.significance} for t, c in calibrated_comparison.items()},
-        }
-        step("falloff")
-        falloff = falloff_analyses(scene, gb, meshes, options)
-        step("error ladder")
-        ladder = error_ladder(scene, gb, meshes, physical, options)
-        summary = what_dominates(
-            scene,
-            metrics["total"]["bias_percent"]["value"],
-            calibration["metrics"]["total"]["bias_percent"]["value"],
-            ladder,
-            [float(g) for g, used in zip(calibrated.scales, calibrated.used) if used],
-            calibrated.ambient_scale if max(scene.light_model.ambient[:3]) > 0 else None,
-            calibration["metrics"]["total"]["rmse"]["value"],
-        )
+        metrics, calibration, falloff, ladder, summary = compare_scene(scene, gb, meshes, gl, physical, seed, options,
+                                                                       images, step)  # fmt: skip
     else:
         withheld = "the equivalence self-check failed: " + equivalence.summary()
 
-    result = parse_scene_result(
-        {
-            "stem": stem,
-            "name": scene.name,
-            "description": scene.description,
-            "file": str(scene.path) if scene.path else None,
-            "scene_hash": scene_hash(scene),
-            "resolution": scene.camera.resolution,
-            "spp": spp,
-            "seed": seed,
-            "physical_total_relative_stderr": median_relative_stderr(physical["total"], gb.hit),
-            "physical_options": dataclasses.asdict(options),
-            "parameters": {"camera": scene.camera, "light_model": scene.light_model, "lights": list(scene.lights),
-                           "shapes": list(scene.shapes)},
-            "mapping_notes": mapping_notes(scene, options),
-            "opengl": opengl,
-            "equivalence": {"passed": equivalence.passed,
-                            "checks": [dataclasses.asdict(c) for c in equivalence.checks]},
-            "metrics": metrics,
-            "falloff": falloff,
-            "ladder": ladder,
-            "calibration": calibration,
-            "summary": summary,
-            "withheld": withheld,
-            "seconds": time.perf_counter() - started,
-        },
-        stem,
+    result = SceneResult(
+        stem=stem,
+        name=scene.name,
+        description=scene.description,
+        file=str(scene.path) if scene.path else None,
+        scene_hash=scene_hash(scene),
+        resolution=scene.camera.resolution,
+        spp=spp,
+        seed=seed,
+        physical_total_relative_stderr=median_relative_stderr(physical["total"], gb.hit),
+        physical_options=PhysicalOptionsResult(spot=options.spot, bsdf=options.bsdf, max_depth=options.max_depth),
+        parameters=SceneParameters(camera=scene.camera, light_model=scene.light_model, lights=list(scene.lights),
+                                   shapes=list(scene.shapes)),
+        mapping_notes=mapping_notes(scene, options),
+        opengl=opengl,
+        equivalence=equivalence,
+        metrics=metrics,
+        falloff=falloff,
+        ladder=ladder,
+        calibration=calibration,
+        summary=summary,
+        withheld=withheld,
+        seconds=time.perf_counter() - started,
     )  # fmt: skip
     return SceneRun(stem, scene, result, images, gl, physical, rounding)
 
 
-def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list[dict]:
+def compare_scene(
+    scene: Scene,
+    gb,
+    meshes,
+    gl: dict[str, np.ndarray],
+    physical: dict[str, Estimate],
+    seed: int,
+    options: PhysicalOptions,
+    images: dict[str, np.ndarray],
+    step: Callable[[str], None],
+) -> tuple[dict[str, TermMetrics], CalibrationResult, list[FalloffAnalysis], Ladder, str]:
+    """The comparison of a scene that passed the self-check: the per-term metrics, the calibrated figures, the
+    falloff, the ladder and what dominates; the report's signed, FLIP and calibrated images go into ``images``."""
+    step("comparison")
+    references = reference_terms(physical, gb.hit, seed)  # the physical side of both comparisons, once
+    comparison = compare_terms(gl, physical, gb.hit, seed, references=references)
+    for t, c in comparison.items():
+        images[f"signed.{t}"] = c.signed
+    images["flip.total"] = comparison["total"].flip
+    step("calibration")
+    calibrated = calibrate(scene, gb, meshes, physical)
+    calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False, references=references)
+    images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
+    images["phys.calibrated"] = physical["total"].mean
+    images["signed.calibrated"] = calibrated_comparison["total"].signed
+    metrics = {t: c.result for t, c in comparison.items()}
+    calibration = calibrated.result({t: c.result for t, c in calibrated_comparison.items()})
+    step("falloff")
+    falloff = falloff_analyses(scene, gb, meshes, options)
+    step("error ladder")
+    ladder = error_ladder(scene, gb, meshes, physical, options)
+    summary = what_dominates(
+        scene,
+        metrics["total"].bias_percent.value,
+        calibration.metrics["total"].bias_percent.value,
+        ladder,
+        [float(g) for g, used in zip(calibrated.scales, calibrated.used) if used],
+        calibrated.ambient_scale if max(scene.light_model.ambient[:3]) > 0 else None,
+        calibration.metrics["total"].rmse.value,
+    )
+    return metrics, calibration, falloff, ladder, summary
+
+
+def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list[FalloffAnalysis]:
     """``analyse_light`` for each positional light that lights something, with its exponent measured on renders.
 
     The exponent is fitted to the light's own diffuse images (GL's per
@@ -212,7 +228,7 @@ def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list
                 if black
                 else ("fewer lit pixels at different distances than the fit needs")
             )
-        out.append({**analysis, "measured": measured, "measured_note": note})
+        out.append(analysis.model_copy(update={"measured": measured, "measured_note": note}))
     return out
 
 

@@ -99,6 +99,14 @@ class EquivalenceResult(_Model):
     passed: bool
     checks: list[TermCheckResult]
 
+    def summary(self) -> str:
+        """The checks in one line, for the console and for why a scene's comparison is withheld."""
+        return "; ".join(
+            f"{c.term}: {'ok' if c.passed else 'FAILED'} ({c.detail or f'max rel {c.max_rel_error:.2e}'}, "
+            f"{c.compared} px, {c.excluded} excluded)"
+            for c in self.checks
+        )
+
 
 # ------------------------------------------------------------------ real OpenGL (bench.gl.opengl_check)
 

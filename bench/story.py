@@ -8,9 +8,9 @@ GL towards physical, so a cause makes GL brighter by -contribution.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
+from bench.results_model import Ladder, LadderStep
 from bench.scene import Scene
 
 CAUSES = {
@@ -65,28 +65,28 @@ def _attenuation(scene: Scene) -> str:
     )  # fmt: skip
 
 
-def _cause(step: Mapping[str, Any], scene: Scene) -> str:
-    share = step["percent_of_physical"]
-    text = CAUSES.get(step["name"], step["name"])
-    if step["name"] == "light units" and _attenuation(scene):
+def _cause(step: LadderStep, scene: Scene) -> str:
+    share = step.percent_of_physical
+    text = CAUSES.get(step.name, step.name)
+    if step.name == "light units" and _attenuation(scene):
         text += f", {_attenuation(scene)}"
     return f"{text} ({_percent(-share)} of the physical mean)" if share is not None else text
 
 
-def _largest(steps: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, Any]]:
-    ranked = sorted((s for s in steps if s["verdict"] == "significant" and s["percent_of_physical"] is not None),
-                    key=lambda s: -abs(s["contribution"]))  # fmt: skip
+def _largest(steps: Sequence[LadderStep], count: int) -> list[LadderStep]:
+    ranked = sorted((s for s in steps if s.verdict == "significant" and s.percent_of_physical is not None),
+                    key=lambda s: -abs(s.contribution))  # fmt: skip
     return ranked[:count]
 
 
 def what_dominates(
-    scene: Scene, bias_percent: float | None, calibrated_bias_percent: float | None, ladder: Mapping[str, Any],
+    scene: Scene, bias_percent: float | None, calibrated_bias_percent: float | None, ladder: Ladder,
     scales: Sequence[float] = (), ambient_scale: float | None = None, calibrated_rmse: float | None = None,
 ) -> str:  # fmt: skip
     """The paragraph for one scene (see the module docstring)."""
     if bias_percent is None:
         return "The path-traced image is black: no relative figure exists."
-    steps = ladder["steps"][1:]
+    steps = ladder.steps[1:]
     largest = _largest(steps, 2)
     text = _brightness(bias_percent)
     if largest:
@@ -102,10 +102,10 @@ def what_dominates(
             factors.append(f"its global ambient x {ambient_scale:.3g}")
         how = f" ({', '.join(factors)})" if factors else ""
         text += f" Calibrated{how}, the total bias is {_percent(calibrated_bias_percent)}"
-        physical_mean = ladder["steps"][-1].get("value")
+        physical_mean = ladder.steps[-1].value
         if calibrated_rmse is not None and physical_mean:
             # the bias can vanish by construction (a uniform ambient column is free): say how large the rest is
             text += f" and the RMS error {100 * calibrated_rmse / physical_mean:.3g} % of the physical mean"
-        rest = _largest([s for s in steps if s["name"] not in CALIBRATED_AWAY], 1)
+        rest = _largest([s for s in steps if s.name not in CALIBRATED_AWAY], 1)
         text += f"; the largest remaining cause is {_cause(rest[0], scene)}." if rest else "."
     return text

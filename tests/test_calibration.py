@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from bench.compare.calibration import light_scales
+from bench.ladder import KINDS
 from bench.physical import mapping_notes
+from bench.results_model import Ladder, LadderStep, Measured
 from bench.scene import load_scene
 from bench.story import what_dominates
 
@@ -70,12 +72,16 @@ def test_mapping_notes_name_every_convention_of_the_default_scenes():
     assert not any("one colour per light" in n for n in colours)  # Ls = 0 matters only where a material has Ks
 
 
-def _ladder(contributions: dict[str, float], physical_mean: float = 1.0) -> dict:
-    steps = [{"name": "GL as configured", "contribution": 0.0, "verdict": "within noise", "percent_of_physical": 0.0}]
-    for name, c in contributions.items():
-        steps.append({"name": name, "contribution": c, "verdict": "significant" if c else "within noise",
-                      "percent_of_physical": 100 * c / physical_mean})  # fmt: skip
-    return {"steps": steps}
+def _ladder(contributions: dict[str, float], physical_mean: float = 1.0) -> Ladder:
+    """A ladder of the given contributions (rung means 0: what_dominates' sentence leaves out the RMS error)."""
+
+    def step(name: str, c: float) -> LadderStep:
+        return LadderStep(name=name, kind=KINDS[name], value=0.0, contribution=c, stderr=0.0, z=None,
+                          verdict="significant" if c else "within noise", percent_of_physical=100 * c / physical_mean,
+                          rmse_to_physical=None)  # fmt: skip
+
+    steps = [step("GL as configured", 0.0)] + [step(name, c) for name, c in contributions.items()]
+    return Ladder(metric="", steps=steps, total_difference=Measured(value=0.0, stderr=0.0), light_units=[])
 
 
 def test_the_sentence_names_the_largest_causes_with_their_signs():

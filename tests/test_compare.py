@@ -151,8 +151,8 @@ def test_the_noise_corrected_mse_is_unbiased_and_its_error_is_right():
     t = mu + 0.05
     s = np.full_like(mu, 0.1)  # noise twice the difference: the raw MSE is 5x the true one
     draws = [noise_corrected_mse(t, mu + s * rng.standard_normal(mu.shape), s) for _ in range(300)]
-    values = np.array([d["value"] for d in draws])
-    stated = np.mean([d["stderr"] for d in draws])
+    values = np.array([d.value for d in draws])
+    stated = np.mean([d.stderr for d in draws])
     true = 0.05**2
     assert abs(values.mean() - true) <= 4 * values.std(ddof=1) / np.sqrt(len(values))
     # The stated error is an upper bound: channels are independent here but taken as fully correlated (up to

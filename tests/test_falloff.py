@@ -57,14 +57,14 @@ def test_fit_keep_constant_on_analytic_data():
     d = np.linspace(1.0, 10.0, 200)
     w = np.ones_like(d)
     exact = fit_keep_constant(d, w, 0.0)  # kc = 0 allows the exact answer (0, 0, 1)
-    assert exact["kq"] == pytest.approx(1.0, abs=1e-6) and exact["kl"] == pytest.approx(0.0, abs=1e-6)
-    assert exact["rms_rel_error"] < 1e-6
+    assert exact.kq == pytest.approx(1.0, abs=1e-6) and exact.kl == pytest.approx(0.0, abs=1e-6)
+    assert exact.rms_rel_error < 1e-6
     held = fit_keep_constant(d, w, 1.0)
-    assert held["kl"] >= 0 and held["kq"] >= 0
+    assert held.kl >= 0 and held.kq >= 0
     # It beats the naive choice (1, 0, 1) and GL's default (1, 0, 0) in weighted relative error.
     for kl, kq in [(0.0, 1.0), (0.0, 0.0), (0.1, 0.9)]:
         rel = ratio_gl_to_physical(d, 1.0, kl, kq) - 1
-        assert held["rms_rel_error"] <= math.sqrt(np.mean(rel**2)) + 1e-9
+        assert held.rms_rel_error <= math.sqrt(np.mean(rel**2)) + 1e-9
 
 
 def test_fit_intensity_on_analytic_data():
@@ -72,17 +72,17 @@ def test_fit_intensity_on_analytic_data():
     w = np.ones_like(d)
     # GL att = 1/(4 d^2): a physical light of a quarter of the intensity matches it exactly.
     out = fit_intensity(d, w, 0, 0, 4)
-    assert out["scale"] == pytest.approx(0.25) and out["rms_rel_error"] < 1e-12
+    assert out.scale == pytest.approx(0.25) and out.rms_rel_error < 1e-12
 
 
 def test_analyse_light_over_a_scene():
     scene = load_scene(ROOT / "scenes" / "falloff-plane.toml")
     gb = render_gbuffer(scene)
     a = analyse_light(scene.lights[0], 0, gb.position[gb.hit], gb.normal[gb.hit])
-    lo, hi = a["distance_range"]
+    lo, hi = a.distance_range
     assert 0.99 < lo < 1.1 and 5 < hi < 10  # light 1 above the floor, floor seen out to several units
-    assert sum(a["curve"]["weight"]) == pytest.approx(1.0)
-    assert a["crossings"] == pytest.approx(crossings(1.0, 0.05, 0.02))
+    assert sum(a.curve.weight) == pytest.approx(1.0)
+    assert a.crossings == pytest.approx(crossings(1.0, 0.05, 0.02))
     assert analyse_light(Light(position=(0, 1, 0, 0)), 0, gb.position[gb.hit], gb.normal[gb.hit]) is None
 
 
@@ -132,18 +132,18 @@ def test_every_positional_light_of_the_default_scenes_falls_off_as_1_over_d2(ste
     scene = with_overrides(load_scene(ROOT / "scenes" / f"{stem}.toml"), resolution=(64, 64))
     meshes = scene_meshes(scene)
     analyses = falloff_analyses(scene, render_gbuffer(scene, meshes), meshes, PhysicalOptions())
-    assert all(not scene.lights[a["light"]].is_directional for a in analyses)
+    assert all(not scene.lights[a.light].is_directional for a in analyses)
     for a in analyses:
-        m = a["measured"]
+        m = a.measured
         if m is None:  # excluded, with the reason written down
-            assert a["measured_note"], a
+            assert a.measured_note, a
             continue
-        assert abs(m["physical_exponent"] - 2.0) <= 3.0 * m["physical_stderr"], (stem, a["light"], m)
-        assert abs(m["gl_exponent"] - m["gl_predicted_exponent"]) <= 3.0 * m["gl_stderr"], (stem, a["light"], m)
-        lo, hi = m["gl_local_exponent"]
-        assert min(lo, hi) - 1e-9 <= m["gl_predicted_exponent"] <= max(lo, hi) + 1e-9  # a slope between its ends
+        assert abs(m.physical_exponent - 2.0) <= 3.0 * m.physical_stderr, (stem, a.light, m)
+        assert abs(m.gl_exponent - m.gl_predicted_exponent) <= 3.0 * m.gl_stderr, (stem, a.light, m)
+        lo, hi = m.gl_local_exponent
+        assert min(lo, hi) - 1e-9 <= m.gl_predicted_exponent <= max(lo, hi) + 1e-9  # a slope between its ends
     if stem in ("spot-square", "glowing-panel", "falloff-plane"):
-        assert analyses and all(a["measured"] is not None for a in analyses)
+        assert analyses and all(a.measured is not None for a in analyses)
 
 
 def test_the_spot_factor_is_divided_out():

@@ -188,8 +188,8 @@ def test_falloff_fit_with_kc_held_is_the_falloff_least_squares(falloff_plane):
     _, d = light.towards(gb.position[gb.hit])
     f = target.mean[gb.hit][:, 0]
     expected = fit_keep_constant(d, f * f / (f * f + 0.01), light.constant_attenuation)
-    assert kl == pytest.approx(expected["kl"], rel=1e-3)
-    assert kq == pytest.approx(expected["kq"], rel=1e-3)
+    assert kl == pytest.approx(expected.kl, rel=1e-3)
+    assert kq == pytest.approx(expected.kq, rel=1e-3)
 
 
 def test_defaults_say_why():

@@ -75,6 +75,7 @@ def test_the_model_names_every_metric_the_comparison_computes():
     rng = np.random.default_rng(0)
     r = rng.uniform(0.1, 1.0, (8, 8, 3))
     out = compare_term(r * 1.1, Estimate(r, np.full_like(r, 0.01)), np.ones((8, 8), bool))
+    assert isinstance(out.result, TermMetrics)  # the comparison returns the model itself
     assert set(out.metrics) | {"significance"} == set(TermMetrics.model_fields)
     assert set(PIXEL_METRICS) | {"flip_mean"} <= set(TermMetrics.model_fields)
     TermMetrics.model_validate({**out.metrics, "significance": out.significance})

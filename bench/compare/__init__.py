@@ -1,6 +1,7 @@
 """The comparison: GL's images against the physical ones, term by term, with their Monte Carlo uncertainty.
 
-``metrics`` the per-term errors and their conventions, ``stats`` the z-tests,
+``metrics`` the per-term errors and their conventions, ``uncertainty`` the
+standard errors of FLIP, CIEDE2000 and the noise-corrected MSEs, ``stats`` the z-tests,
 ``falloff`` GL's attenuation against 1/d^2, ``flip`` HDR-FLIP in Dr.Jit,
 ``ciede`` CIE Lab and CIEDE2000 in Dr.Jit.  NumPy, SciPy, colour-science and
 Dr.Jit as FLIP's and CIEDE2000's array library only: nothing here renders.

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from bench.glmath import attenuation_denominator, gl_attenuation, spot_cosine, spot_cutoff_cosine, spot_factor
+from bench.results_model import FalloffAnalysis, FalloffCurve, IntensityFit, KeepConstantFit, MeasuredExponent
 from bench.scene.model import Light
 
 TOLERANCE = 0.10  # "GL within 10 % of physical"
@@ -73,7 +74,7 @@ def within_ranges(d: np.ndarray, ratio: np.ndarray, tolerance: float = TOLERANCE
     return out
 
 
-def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> dict:
+def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> KeepConstantFit:
     """(a): kl, kq >= 0 minimising sum w (d^2 / (kc + kl d + kq d^2) - 1)^2 with kc held."""
     from scipy.optimize import least_squares
 
@@ -87,25 +88,25 @@ def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> dict:
                key=lambda r: r.cost)  # fmt: skip
     kl, kq = (float(v) for v in best.x)
     rel = ratio_gl_to_physical(d, kc, kl, kq) - 1.0
-    return {
-        "kc": kc,
-        "kl": kl,
-        "kq": kq,
-        "rms_rel_error": float(np.sqrt(np.sum(w * rel**2) / w.sum())),
-        "max_rel_error": float(np.max(np.abs(rel))),
-    }
+    return KeepConstantFit(
+        kc=kc,
+        kl=kl,
+        kq=kq,
+        rms_rel_error=float(np.sqrt(np.sum(w * rel**2) / w.sum())),
+        max_rel_error=float(np.max(np.abs(rel))),
+    )
 
 
-def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float) -> dict:
+def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float) -> IntensityFit:
     """(b): scale s of the physical intensity (s pi Ld) best matching GL: min sum w (s u - 1)^2, u = q(d) / d^2."""
     u = attenuation_denominator(d, kc, kl, kq) / (d * d)  # physical / GL for s = 1
     s = float(np.sum(w * u) / np.sum(w * u * u))
     rel = s * u - 1.0
-    return {
-        "scale": s,
-        "rms_rel_error": float(np.sqrt(np.sum(w * rel**2) / w.sum())),
-        "max_rel_error": float(np.max(np.abs(rel))),
-    }
+    return IntensityFit(
+        scale=s,
+        rms_rel_error=float(np.sqrt(np.sum(w * rel**2) / w.sum())),
+        max_rel_error=float(np.max(np.abs(rel))),
+    )
 
 
 def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -118,8 +119,14 @@ def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.
     return d[lit & (d > 0)]
 
 
-def analyse_light(light: Light, index: int, position: np.ndarray, normal: np.ndarray, bins: int = 64) -> dict | None:
-    """The falloff analysis of one positional light over the given surface points (None if it lights none)."""
+def analyse_light(
+    light: Light, index: int, position: np.ndarray, normal: np.ndarray, bins: int = 64
+) -> FalloffAnalysis | None:
+    """The falloff analysis of one positional light over the given surface points (None if it lights none).
+
+    The exponent measured on renders is not part of it (``measured`` and ``measured_note`` None): that needs the
+    light's images (``measured_falloff``).
+    """
     if light.is_directional:
         return None
     d = lit_distances(light, position, normal)
@@ -134,25 +141,27 @@ def analyse_light(light: Light, index: int, position: np.ndarray, normal: np.nda
     weight = counts / counts.sum()
     fine = np.linspace(lo, hi, 2000)
     used = weight > 0
-    return {
-        "light": index,
-        "kc": kc,
-        "kl": kl,
-        "kq": kq,
-        "distance_range": [lo, hi],
-        "pixels": int(d.size),
-        "curve": {
-            "d": centres.tolist(),
-            "gl": gl_attenuation(centres, kc, kl, kq).tolist(),
-            "physical": physical_falloff(centres).tolist(),
-            "ratio": ratio_gl_to_physical(centres, kc, kl, kq).tolist(),
-            "weight": weight.tolist(),
-        },
-        "crossings": crossings(kc, kl, kq),
-        "within_10_percent": within_ranges(fine, ratio_gl_to_physical(fine, kc, kl, kq)),
-        "fit_keep_kc": fit_keep_constant(centres[used], weight[used], kc),
-        "fit_intensity": fit_intensity(centres[used], weight[used], kc, kl, kq),
-    }
+    return FalloffAnalysis(
+        light=index,
+        kc=kc,
+        kl=kl,
+        kq=kq,
+        distance_range=(lo, hi),
+        pixels=int(d.size),
+        curve=FalloffCurve(
+            d=centres.tolist(),
+            gl=gl_attenuation(centres, kc, kl, kq).tolist(),
+            physical=physical_falloff(centres).tolist(),
+            ratio=ratio_gl_to_physical(centres, kc, kl, kq).tolist(),
+            weight=weight.tolist(),
+        ),
+        crossings=crossings(kc, kl, kq),
+        within_10_percent=within_ranges(fine, ratio_gl_to_physical(fine, kc, kl, kq)),
+        fit_keep_kc=fit_keep_constant(centres[used], weight[used], kc),
+        fit_intensity=fit_intensity(centres[used], weight[used], kc, kl, kq),
+        measured=None,
+        measured_note=None,
+    )
 
 
 def measured_exponent(
@@ -192,7 +201,7 @@ def measured_falloff(
     group: np.ndarray,
     gl_diffuse: np.ndarray,
     physical_diffuse: np.ndarray,
-) -> dict | None:
+) -> MeasuredExponent | None:
     """Falloff exponents of one light's own diffuse images, GL's and the path tracer's (None: too few pixels).
 
     ``position``, ``normal``: (N, 3) surface points (world space) that the
@@ -223,13 +232,13 @@ def measured_falloff(
     def local(x: float) -> float:
         return (kl * x + 2.0 * kq * x * x) / float(attenuation_denominator(x, kc, kl, kq))
 
-    return {
-        "physical_exponent": p_phys,
-        "physical_stderr": se_phys,
-        "gl_exponent": p_gl,
-        "gl_stderr": se_gl,
-        "gl_predicted_exponent": p_pred,
-        "gl_local_exponent": [local(near), local(far)],
-        "pixels": n_phys,
-        "materials": int(np.unique(group[lit]).size),
-    }
+    return MeasuredExponent(
+        physical_exponent=p_phys,
+        physical_stderr=se_phys,
+        gl_exponent=p_gl,
+        gl_stderr=se_gl,
+        gl_predicted_exponent=p_pred,
+        gl_local_exponent=(local(near), local(far)),
+        pixels=n_phys,
+        materials=int(np.unique(group[lit]).size),
+    )

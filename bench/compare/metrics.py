@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -63,8 +64,10 @@ from bench.compare import stats
 from bench.compare.ciede import delta_e_2000 as _delta_e_lab
 from bench.compare.ciede import lab as _lab
 from bench.compare.flip import hdr_flip_maps
+from bench.compare.uncertainty import FLIP_RADIUS, ciede_stderrs, flip_stderr, measured, noise_corrected_mse
 from bench.jsonsafe import finite
 from bench.limits import check_seed
+from bench.results_model import MeanTestResult, Measured, PerChannel, PixelTestResult, Significance, TermMetrics
 from bench.terms import Estimate
 
 REPLICAS = 16
@@ -178,9 +181,6 @@ def ciede2000_p95(t: np.ndarray, r: np.ndarray) -> float:
     return float(np.percentile(ciede2000(t, r), 95)) if len(t) else math.nan
 
 
-FLIP_RADIUS = 10  # pixels: at FLIP_PARAMETERS' 67 ppd a FLIP value depends on the inputs within 10 pixels (tested)
-
-
 def _flip_normalised(test: np.ndarray, references: list[np.ndarray], scale: float) -> list[np.ndarray]:
     """HDR-FLIP error maps (H, W) of the (H, W, 3) ``test`` against each of ``references``, all divided by
     ``scale``, in one evaluation (``bench.compare.flip``: the test's layers are computed once)."""
@@ -241,32 +241,6 @@ def flip_map(
     return flip_maps(test, [reference], mask, scale)[0]
 
 
-def flip_stderr(pairs: list[tuple[np.ndarray, np.ndarray]], mask: np.ndarray) -> float:
-    """Standard error of the mean FLIP over ``mask`` from pairs of FLIP maps of independent replicas.
-
-    A FLIP value depends on the inputs within ``FLIP_RADIUS`` = R pixels, and
-    the reference's noise is independent from pixel to pixel, so values more
-    than 2R apart (in x or y) are independent.  For two replicas' maps the
-    differences d = f1 - f2 have E d_i d_j = 2 Cov(f_i, f_j); so
-    V = sum_i d_i sum_{|j - i| <= 2R} d_j / (2 N^2), over the N pixels of the
-    mask, is an unbiased estimate of the variance of the mean, and one that
-    averages over the whole image instead of over a few replicas.  Pairs
-    are averaged; the result is sqrt(max(V, 0)).
-    """
-    n = int(mask.sum())
-    if n == 0 or not pairs:
-        return math.nan
-    w = 2 * FLIP_RADIUS
-    total = 0.0
-    for a, b in pairs:
-        d = np.where(mask, a.astype(np.float64) - b.astype(np.float64), 0.0)
-        c = np.pad(d, ((w + 1, w), (w + 1, w))).cumsum(axis=0).cumsum(axis=1)  # box sums of side 2w + 1
-        box = c[2 * w + 1:, 2 * w + 1:] - c[:-2 * w - 1, 2 * w + 1:] - c[2 * w + 1:, :-2 * w - 1] \
-            + c[:-2 * w - 1, :-2 * w - 1]  # fmt: skip
-        total += float(np.sum(d * box))
-    return math.sqrt(max(total / len(pairs) / (2.0 * n * n), 0.0))
-
-
 PIXEL_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
     "rmse": rmse,
     "relmse": relmse,
@@ -296,50 +270,23 @@ def image_error(test: np.ndarray, reference: np.ndarray, mask: np.ndarray | None
 
 @dataclass(frozen=True)
 class TermComparison:
-    metrics: dict  # name -> {"value": float, "stderr": float}, plus "per_channel" and "rmse_noise_floor"
-    significance: dict  # {"verdict": ..., "pixel_test": {...}, "mean_test": {...}}
+    result: TermMetrics  # the term's entry of results.json
     signed: np.ndarray  # (H, W, 3) GL - physical
     flip: np.ndarray  # (H, W)
 
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """``result`` but its significance, as plain data: for the tools that write their own JSON."""
+        return self.result.model_dump(exclude={"significance"})
 
-def noise_corrected_mse(t: np.ndarray, r: np.ndarray, s: np.ndarray, weight: np.ndarray | None = None) -> dict:
-    """mean w ((t - r)^2 - s^2) over (P, 3) pixels and its delta-method standard error (module docstring)."""
-    if len(t) == 0:
-        return {"value": None, "stderr": None}
-    w = np.ones_like(r) if weight is None else weight
-    e2 = (t - r) ** 2
-    value = float(np.mean(w * (e2 - s * s)))
-    # per pixel and channel; (t - mu)^2 estimated without bias by (t - r)^2 - s^2 (>= 0)
-    sd = w * np.sqrt(4.0 * np.maximum(e2 - s * s, 0.0) * s * s + 2.0 * s**4)
-    stderr = float(np.sqrt(np.sum(sd.sum(axis=-1) ** 2)) / r.size)
-    return {"value": finite(value), "stderr": finite(stderr)}
+    @property
+    def significance(self) -> dict[str, Any]:
+        """``result.significance`` as plain data."""
+        return self.result.significance.model_dump()
 
 
 CIEDE_METRICS = ("ciede2000_mean", "ciede2000_p95")
 CIEDE_REPLICAS = 2  # one pair of replicas: pixels are independent (module docstring)
-
-
-def ciede_stderrs(de: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """Standard errors of the mean and the 95th percentile of per-pixel colour differences ``de`` from two
-    independent replicas' colour differences ``a`` and ``b`` (module docstring).
-
-    Mean: sum (a - b)^2 / (2 N^2), unbiased as a pixel's difference depends
-    on its own noise only.  95th percentile q: Bahadur's delta method,
-    Var q = Var F(q) / f(q)^2, F(q) the fraction of pixels at or below q
-    (its variance from the pixels on different sides of q in a and b, the
-    same way) and f(q) the density of the replicas' differences there, from
-    their 95 -+ 1 % percentiles (at least 25 pixels each side).
-    """
-    n = len(de)
-    if n == 0:
-        return math.nan, math.nan
-    mean_se = math.sqrt(float(np.sum((a - b) ** 2)) / (2.0 * n * n))
-    pooled = np.concatenate([a, b])
-    h = min(max(0.01, 25.0 / n), 0.04)
-    lo, q, hi = np.percentile(pooled, [100 * (0.95 - h), 95.0, 100 * (0.95 + h)])
-    crossings = int(np.count_nonzero((a <= q) != (b <= q)))
-    p95_se = math.sqrt(crossings / (2.0 * n * n)) * float(hi - lo) / (2.0 * h)
-    return mean_se, p95_se
 
 
 @dataclass(frozen=True)
@@ -372,7 +319,7 @@ def reference(phys: Estimate, mask: np.ndarray, seed: int = 0) -> Reference:
     return Reference(phys, mask, r, s, replicas, scale, lab)
 
 
-def _ciede_metrics(t: np.ndarray, ref: Reference) -> dict:
+def _ciede_metrics(t: np.ndarray, ref: Reference) -> dict[str, Measured]:
     """CIEDE2000 mean and 95th percentile and their standard errors from the first ``CIEDE_REPLICAS`` replicas.
 
     Replicas are normalised with the reference's own scale (``_normalised``
@@ -380,13 +327,59 @@ def _ciede_metrics(t: np.ndarray, ref: Reference) -> dict:
     normalisation.
     """
     if len(t) == 0:
-        return {name: {"value": None, "stderr": None} for name in CIEDE_METRICS}
+        return {name: measured(math.nan, math.nan) for name in CIEDE_METRICS}
     lab_t = _lab(np.clip(t, 0, None) / ref.scale)  # once for the value and the replicas
     de, *replica_de = (_delta_e_lab(lab_t, lab) for lab in ref.lab)
     values = float(np.mean(de)), float(np.percentile(de, 95))
     spreads = ciede_stderrs(de, *replica_de) if replica_de else (0.0, 0.0)
-    return {name: {"value": finite(v), "stderr": finite(float(e))}
-            for name, v, e in zip(CIEDE_METRICS, values, spreads)}  # fmt: skip
+    return {name: measured(v, float(e)) for name, v, e in zip(CIEDE_METRICS, values, spreads)}
+
+
+def _bootstrap_metrics(t: np.ndarray, ref: Reference) -> dict[str, Measured]:
+    """The pixel metrics but CIEDE2000's, each with the spread of its values over the replicas."""
+    out = {}
+    for name, fn in PIXEL_METRICS.items():
+        if name in CIEDE_METRICS:
+            continue
+        value = fn(t, ref.r) if len(t) else math.nan
+        spread = float(np.std(fn(t, ref.replicas, mean=replica_means), ddof=1)) if len(ref.replicas) else 0.0
+        out[name] = measured(value, spread)
+    return out
+
+
+def _flip_metric(
+    gl: np.ndarray, mean: np.ndarray, mask: np.ndarray, replicas: np.ndarray, flip: bool, black: bool
+) -> tuple[Measured, np.ndarray]:
+    """The mean HDR-FLIP of ``gl`` against the reference ``mean`` over ``mask`` and its standard error from the
+    first ``FLIP_REPLICAS`` of ``replicas`` (null without ``flip``), and the map."""
+    fmap = np.zeros(mask.shape)
+    flip_spread = math.nan if not flip else 0.0
+    if flip and not black:
+        references = [np.clip(mean, 0, None).astype(np.float32)]
+        for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
+            full = mean.copy()
+            full[mask] = rr
+            references.append(np.clip(full, 0, None).astype(np.float32))
+        # the value and the replicas in one evaluation; the replicas keep the reference's scale
+        fmap, *maps = flip_maps(gl.astype(np.float32), references, mask, _reference_scale(references[0]))
+        if maps:
+            flip_spread = flip_stderr([(maps[0], maps[1])], mask)
+    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
+    return measured(flip_value, flip_spread), fmap
+
+
+def _significance(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> Significance:
+    """The per-pixel and image-mean z-tests, with the float32 rounding allowance added to ``s``."""
+    allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
+    pixel = stats.pixel_z_test(t, r, allowance)
+    mean = stats.mean_z_test(t, r, allowance)
+    return Significance(
+        verdict="within noise" if pixel.passed and mean.passed else "significant",
+        pixel_test=PixelTestResult(fraction_passed=pixel.fraction_passed, threshold=pixel.threshold,
+                                   passed=pixel.passed),
+        mean_test=MeanTestResult(z=finite(mean.z), difference=mean.difference, stderr=mean.stderr,
+                                 passed=mean.passed),
+    )  # fmt: skip
 
 
 def compare_term(
@@ -405,54 +398,28 @@ def compare_term(
     """
     gl = np.asarray(gl, dtype=np.float64)
     ref = prepared if prepared is not None else reference(phys, mask, seed)
-    t, r, s, replicas = gl[mask], ref.r, ref.s, ref.replicas
-
-    metrics = {}
-    for name, fn in PIXEL_METRICS.items():
-        if name in CIEDE_METRICS:
-            continue
-        value = fn(t, r) if len(t) else math.nan
-        spread = float(np.std(fn(t, replicas, mean=replica_means), ddof=1)) if len(replicas) else 0.0
-        metrics[name] = {"value": finite(value), "stderr": finite(spread)}
+    t, r, s = gl[mask], ref.r, ref.s
     black = not (np.any(t) or np.any(r) or np.any(s))  # zero on both sides: CIEDE2000 and FLIP are 0
     if black and len(t):
-        metrics.update({name: {"value": 0.0, "stderr": 0.0} for name in CIEDE_METRICS})
+        ciede = {name: Measured(value=0.0, stderr=0.0) for name in CIEDE_METRICS}
     else:
-        metrics.update(_ciede_metrics(t, ref))
-    metrics["mse_noise_corrected"] = noise_corrected_mse(t, r, s)
-    metrics["relmse_noise_corrected"] = noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON))
-    fmap = np.zeros(mask.shape)
-    flip_spread = math.nan if not flip else 0.0
-    if flip and not black:
-        mean = phys.mean
-        references = [np.clip(mean, 0, None).astype(np.float32)]
-        for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
-            full = mean.copy()
-            full[mask] = rr
-            references.append(np.clip(full, 0, None).astype(np.float32))
-        # the value and the replicas in one evaluation; the replicas keep the reference's scale
-        fmap, *maps = flip_maps(gl.astype(np.float32), references, mask, _reference_scale(references[0]))
-        if maps:
-            flip_spread = flip_stderr([(maps[0], maps[1])], mask)
-    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
-    metrics["flip_mean"] = {"value": finite(flip_value), "stderr": finite(flip_spread)}
-    metrics["rmse_noise_floor"] = finite(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan)
-    metrics["per_channel"] = {
-        "rmse": [finite(rmse(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
-        "bias_percent": [finite(bias_percent(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
-    }
-
-    allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
-    pixel = stats.pixel_z_test(t, r, allowance)
-    mean_test = stats.mean_z_test(t, r, allowance)
-    significance = {
-        "verdict": "within noise" if pixel.passed and mean_test.passed else "significant",
-        "pixel_test": {"fraction_passed": pixel.fraction_passed, "threshold": pixel.threshold, "passed": pixel.passed},
-        "mean_test": {"z": finite(mean_test.z), "difference": mean_test.difference, "stderr": mean_test.stderr,
-                      "passed": mean_test.passed},
-    }  # fmt: skip
+        ciede = _ciede_metrics(t, ref)
+    flip_mean, fmap = _flip_metric(gl, phys.mean, mask, ref.replicas, flip, black)
+    result = TermMetrics(
+        **_bootstrap_metrics(t, ref),
+        **ciede,
+        flip_mean=flip_mean,
+        mse_noise_corrected=noise_corrected_mse(t, r, s),
+        relmse_noise_corrected=noise_corrected_mse(t, r, s, 1.0 / (r * r + RELMSE_EPSILON)),
+        rmse_noise_floor=finite(float(np.sqrt(np.mean(s**2))) if len(s) else math.nan),
+        per_channel=PerChannel(
+            rmse=[finite(rmse(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+            bias_percent=[finite(bias_percent(t[:, c], r[:, c])) if len(t) else None for c in range(3)],
+        ),
+        significance=_significance(t, r, s),
+    )
     signed = np.where(mask[..., None], gl - phys.mean, 0.0).astype(np.float32)
-    return TermComparison(metrics, significance, signed, np.where(mask, fmap, 0.0).astype(np.float32))
+    return TermComparison(result, signed, np.where(mask, fmap, 0.0).astype(np.float32))
 
 
 def physical_counterpart(phys: dict[str, Estimate], term: str) -> Estimate:

@@ -31,7 +31,6 @@ __all__ = [
     "dumps",
     "json_schema",
     "parse_results",
-    "parse_scene_result",
     "read_json",
     "software_versions",
     "write_json",
@@ -72,14 +71,6 @@ def parse_results(data: Mapping[str, Any] | Results, what: str = "results") -> R
         return data
     try:
         return Results.model_validate(data)
-    except ValidationError as err:
-        raise _one_line(err, what) from None
-
-
-def parse_scene_result(data: Mapping[str, Any], what: str = "scene result") -> SceneResult:
-    """A ``SceneResult`` from the pipeline's plain data; raises ``ResultsError`` naming the first bad field."""
-    try:
-        return SceneResult.model_validate(data)
     except ValidationError as err:
         raise _one_line(err, what) from None
 
