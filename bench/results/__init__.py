@@ -18,8 +18,9 @@ from pydantic import ValidationError
 
 from bench.compare import CONVENTIONS
 from bench.files import write_text
+from bench.jsonsafe import jsonsafe
 from bench.messages import BadInput
-from bench.results.model import SCHEMA, Results, SceneResult, Settings
+from bench.results_model import SCHEMA, Results, SceneResult, Settings
 
 __all__ = [
     "SCHEMA",
@@ -31,7 +32,6 @@ __all__ = [
     "dumps",
     "json_schema",
     "parse_results",
-    "parse_scene_result",
     "read_json",
     "software_versions",
     "write_json",
@@ -76,14 +76,6 @@ def parse_results(data: Mapping[str, Any] | Results, what: str = "results") -> R
         raise _one_line(err, what) from None
 
 
-def parse_scene_result(data: Mapping[str, Any], what: str = "scene result") -> SceneResult:
-    """A ``SceneResult`` from the pipeline's plain data; raises ``ResultsError`` naming the first bad field."""
-    try:
-        return SceneResult.model_validate(data)
-    except ValidationError as err:
-        raise _one_line(err, what) from None
-
-
 def build_results(scene_results: list[SceneResult], settings: Mapping[str, Any]) -> Results:
     """The whole document: schema, provenance, conventions and one entry per scene."""
     return parse_results(
@@ -100,7 +92,7 @@ def build_results(scene_results: list[SceneResult], settings: Mapping[str, Any])
 
 def dumps(results: Results) -> str:
     """JSON text: NaN and infinities as null, indented, ASCII."""
-    return json.dumps(results.model_dump(mode="json", by_alias=True), indent=1, allow_nan=False)
+    return json.dumps(jsonsafe(results.model_dump(mode="json", by_alias=True)), indent=1, allow_nan=False)
 
 
 def write_json(path: str | Path, results: Results) -> Path:
