@@ -137,7 +137,7 @@ class ImageRegression:
         there are some); ``scene_hash``, when given, must be the reference's;
         ``allowance``: per deterministic layer, how far each pixel may differ
         besides float32 rounding (``rounding_allowance``; inf: not compared).
-        Raises ``ReferenceError`` when there is no such reference or it does not fit.
+        Raises ``ReferencesError`` when there is no such reference or it does not fit.
         """
         from bench.io.references import compare_with_reference
 
@@ -171,7 +171,7 @@ class ImageRegression:
         ``--image-regen`` write the reference instead (``attributes``: more EXR header and manifest fields,
         e.g. seed and variant) and fail.  Returns the ``ReferenceCheck`` when it passes."""
         __tracebackhide__ = True
-        from bench.io.references import ReferenceError
+        from bench.io.references import ReferencesError
 
         name = name or self.name
         ref_dir = Path(reference_dir) if reference_dir is not None else self.reference_dir
@@ -203,7 +203,7 @@ class ImageRegression:
                 ),
                 None,
             )
-        except ReferenceError as err:  # corrupt, or not the image's reference
+        except ReferencesError as err:  # corrupt, or not the image's reference
             check, problem = None, str(err)
         if problem is not None:
             pytest.fail(problem, pytrace=False)
@@ -226,13 +226,13 @@ class ImageRegression:
 def has_reference(ref_dir: Path, name: str) -> bool:
     """Whether ``ref_dir`` has a manifest with an entry ``name`` (a malformed manifest counts as having it: the
     comparison then says what is wrong with it)."""
-    from bench.io.references import MANIFEST, ReferenceError, read_manifest
+    from bench.io.references import MANIFEST, ReferencesError, read_manifest
 
     if not (Path(ref_dir) / MANIFEST).exists():
         return False
     try:
         return name in read_manifest(ref_dir)["references"]
-    except ReferenceError:
+    except ReferencesError:
         return True
 
 
@@ -241,7 +241,7 @@ def store_reference(
 ) -> Path:
     """Write ``<ref_dir>/<name>.exr`` and its manifest entry (``update_references``); returns the file.
 
-    A manifest that is there but does not parse raises ``ReferenceError`` rather
+    A manifest that is there but does not parse raises ``ReferencesError`` rather
     than being replaced: it may list other tests' references.
     """
     from bench.io.references import MANIFEST, read_manifest, update_references

@@ -22,8 +22,9 @@ import numpy as np
 from bench.compare_image.check import TOLERANCE, ImageCheck
 from bench.compare_image.pixels import SUBPIXEL
 from bench.files import write_bytes, write_text
+from bench.jsonsafe import jsonsafe
 from bench.report import kit
-from bench.report.format import fmt, share, fmt_pm
+from bench.report.format import fmt, fmt_pm, share
 from bench.report.images import framebuffer_bytes, png_bytes
 
 
@@ -108,19 +109,6 @@ def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
     )
 
 
-def _plain(x: Any) -> Any:
-    """JSON data with every float that is not a finite number as None (integers stay integers)."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    return x
-
-
 def write_report(folder: Path, check: ImageCheck) -> list[str]:
     """Write ``<scene>/*.png``, ``results.json`` and ``index.html`` into ``folder``; returns the names written."""
     numbers = check.numbers()
@@ -134,6 +122,6 @@ def write_report(folder: Path, check: ImageCheck) -> list[str]:
         "scene_stem": check.stem,
         **numbers,
     }
-    write_text(folder / "results.json", json.dumps(_plain(results), indent=1, allow_nan=False) + "\n")
+    write_text(folder / "results.json", json.dumps(jsonsafe(results), indent=1, allow_nan=False) + "\n")
     write_text(folder / "index.html", page_html(check, numbers))
     return [check.stem, "results.json", "index.html"]

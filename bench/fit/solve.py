@@ -124,6 +124,42 @@ def split(parameters: Sequence[Parameter], x: np.ndarray) -> list[np.ndarray]:
     return [x[a:b] for a, b in zip([0, *ends[:-1]], ends)]
 
 
+def _damped_step(
+    j: np.ndarray, r: np.ndarray, x: np.ndarray, cost: float, lam: float, fun: Callable[[np.ndarray], np.ndarray]
+) -> tuple[np.ndarray, float, float, int]:
+    """Levenberg-Marquardt's step from ``x`` (Marquardt's scaling by diag(J^T J)), its damping ``lam`` raised
+    x4 until the loss falls below ``cost`` or past 1e10: (step, the loss there, lam, evaluations of ``fun``)."""
+    a, g = j.T @ j, j.T @ r
+    scale = np.maximum(np.diag(a), 1e-6 * max(float(np.max(np.diag(a))), 1e-300))
+    evaluations = 0
+    while True:
+        try:
+            step = np.linalg.solve(a + lam * np.diag(scale), -g)
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(a + lam * np.diag(scale), -g, rcond=None)[0]
+        step = np.clip(x + np.clip(step, -MAX_STEP, MAX_STEP), -U_LIMIT, U_LIMIT) - x
+        r_new = fun(x + step)
+        evaluations += 1
+        cost_new = float(r_new @ r_new)
+        if cost_new < cost:
+            break
+        lam *= 4.0
+        if lam > 1e10:
+            break
+    return step, cost_new, lam, evaluations
+
+
+def _stop_message(exact: bool, orthogonal: bool, small_change: bool) -> str:
+    """Why a converged fit stopped, the first reason that holds."""
+    if exact:
+        return "GL matches to float32 rounding (loss below 1e-12)"
+    if orthogonal:
+        return "the residuals are orthogonal to the Jacobian"
+    if small_change:
+        return "the loss changes by less than 1e-10 of itself"
+    return "u moves by less than 1e-10"
+
+
 def fit_parameters(
     objective: Objective,
     start: Sequence[np.ndarray] | None = None,
@@ -162,22 +198,8 @@ def fit_parameters(
     evaluations, iterations, lam = 1, 0, 1e-3
     converged, message = False, f"stopped after {max_iterations} iterations"
     while iterations < max_iterations:
-        a, g = j.T @ j, j.T @ r
-        scale = np.maximum(np.diag(a), 1e-6 * max(float(np.max(np.diag(a))), 1e-300))
-        while True:
-            try:
-                step = np.linalg.solve(a + lam * np.diag(scale), -g)
-            except np.linalg.LinAlgError:
-                step = np.linalg.lstsq(a + lam * np.diag(scale), -g, rcond=None)[0]
-            step = np.clip(x + np.clip(step, -MAX_STEP, MAX_STEP), -U_LIMIT, U_LIMIT) - x
-            r_new = fun(x + step)
-            evaluations += 1
-            cost_new = float(r_new @ r_new)
-            if cost_new < cost:
-                break
-            lam *= 4.0
-            if lam > 1e10:
-                break
+        step, cost_new, lam, tried = _damped_step(j, r, x, cost, lam, fun)
+        evaluations += tried
         if lam > 1e10:
             stalled = 0.0 if cost <= EXACT * r.size else _cosine(r, j, x)
             converged = stalled <= STALLED_TOLERANCE
@@ -197,15 +219,7 @@ def fit_parameters(
         orthogonal = cosine <= GRADIENT_TOLERANCE
         if small_change or small_step or orthogonal or exact:
             converged = True
-            message = (
-                "GL matches to float32 rounding (loss below 1e-12)"
-                if exact
-                else "the residuals are orthogonal to the Jacobian"
-                if orthogonal
-                else "the loss changes by less than 1e-10 of itself"
-                if small_change
-                else "u moves by less than 1e-10"
-            )
+            message = _stop_message(exact, orthogonal, small_change)
             break
     result_x = x
     cosine = _cosine(r, j, x)

@@ -62,8 +62,8 @@ class ReferencesError(ExrError):
 
 
 def __getattr__(name: str) -> type[ReferencesError]:
-    # ``ReferenceError`` is the name bench.pytest_plugin imports: resolved on access rather than bound as a module
-    # attribute, which would shadow Python's builtin ReferenceError in this module.
+    # ``ReferenceError``, the error's name in the public interface, stays importable; resolved on access rather
+    # than bound as a module attribute, which would shadow Python's builtin ReferenceError in this module.
     if name == "ReferenceError":
         return ReferencesError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from bench import command
 from bench.perf.analysis import analyse, targets
 from bench.perf.baseline import CHECK_TOL, compare, numpy_light_vertices, unambiguous
 from bench.perf.bound import measure_bound
@@ -52,6 +53,9 @@ from bench.perf.output import report_json, write_outputs
 from bench.perf.renders import measure_end_to_end, measure_terms
 from bench.perf.timing import ir_flops
 from bench.perf.workloads import workload
+
+PROG = "run-bench perf"
+positive = command.bounded(1)  # counts of samples, pairs and the like
 
 __all__ = [
     "CHECK_TOL",
@@ -116,27 +120,10 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     return report
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    parts = text.lower().split("x")
-    if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT, got {text!r}")
-    return _positive(parts[0]), _positive(parts[1])
-
-
 def _names(text: str) -> tuple[str, ...]:
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     if not names:
-        raise argparse.ArgumentTypeError("no scene names")
+        raise argparse.ArgumentTypeError(f"expected comma-separated scene names, got {command.quoted(text)}")
     return names
 
 
@@ -157,27 +144,28 @@ def missing_scenes(cfg: Config) -> list[Path]:
 def build_parser() -> argparse.ArgumentParser:
     """The options of ``run-bench perf`` (``--cold-start-child`` is the hidden entry of the start-up measurement)."""
     d = Config()
-    p = argparse.ArgumentParser(
-        prog="run-bench perf",
+    p = command.OneLineParser(
+        prog=PROG,
         description="Benchmark the GL kernel against NumPy and Mesa, and the Mitsuba renders; "
         "write perf.json and perf.svg.",
     )
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats (a smoke test, a few seconds)")
-    p.add_argument("--out", type=Path, default=Path("reports"), help="output folder (default: reports)")
+    command.add_output(p, Path("reports"), "output folder (default: reports)", quiet=False)
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout (tables go to stderr)")
-    p.add_argument("--wait", action="store_true", help="if another run-bench is writing to --out, wait for it")
     p.add_argument("--terms-scenes", type=_names, metavar="A,B", help="scenes whose render_terms is timed against "
                    f"a plain mi.render (default: {','.join(d.terms_scenes)})")  # fmt: skip
-    p.add_argument("--terms-spp", type=_positive, metavar="N", help=f"their samples per pixel (default: {d.terms_spp})")
+    p.add_argument(
+        "--terms-spp", type=command.spp, metavar="N", help=f"their samples per pixel (default: {d.terms_spp})"
+    )
     p.add_argument("--e2e-scene", metavar="NAME", help=f"the scene run end to end (default: {d.e2e_scene})")
     p.add_argument(
         "--e2e-resolution",
-        type=_resolution,
+        type=command.resolution,
         metavar="WxH",
         help="its resolution (default: {}x{})".format(*d.e2e_resolution),
     )
-    p.add_argument("--e2e-spp", type=_positive, metavar="N", help=f"its samples per pixel (default: {d.e2e_spp})")
-    p.add_argument("--e2e-pairs", type=_positive, metavar="N",
+    p.add_argument("--e2e-spp", type=command.spp, metavar="N", help=f"its samples per pixel (default: {d.e2e_spp})")
+    p.add_argument("--e2e-pairs", type=positive, metavar="N",
                    help=f"interleaved pairs of it and the plain render (default: {d.e2e_runs})")  # fmt: skip
     p.add_argument("--cold-start-child", nargs=2, type=int, metavar=("N", "LIGHTS"), help=argparse.SUPPRESS)
     return p
@@ -190,40 +178,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.cold_start_child:
         print(json.dumps(cold_start_child(*args.cold_start_child)))  # one line: the parent reads the last
         return 0
+    return command.run(PROG, lambda: _measured(args))
+
+
+def _measured(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from bench.perf.tables import print_report
 
-    try:
-        import bench  # noqa: F401  (selects the Dr.Jit variant)
-    except ImportError as err:
-        print(f"run-bench perf: {err}", file=sys.stderr)
-        return 2
     err_console = Console(stderr=True)
     console = err_console if args.json else Console(width=None if sys.stdout.isatty() else 150)
     cfg = config_from(args)
     if missing := missing_scenes(cfg):
-        print(f"run-bench perf: no such scene file: {', '.join(map(str, missing))}", file=sys.stderr)
-        return 2
-    from bench.files import Interrupted, interrupts_raise
-    from bench.io.outdir import check_replaceable, lock_outputs
-
-    def waiting(pid: int | None) -> None:
-        err_console.print(f"Waiting for the run-bench{f' (pid {pid})' if pid else ''} writing to {args.out} to finish")
-
-    try:
-        # As run-bench: the folder is held from before measuring to the last rename, and checked first.
-        with interrupts_raise(), lock_outputs(args.out, wait=args.wait, on_wait=waiting):
-            check_replaceable(args.out, OUTPUT_FILES)
-            with err_console.status("benchmarking") as status:
-                report = run(cfg, lambda msg: status.update(msg))
-            write_outputs(args.out, report)
-    except OSError as err:  # FileNotFoundError, bench.io.outdir.OutputError
-        print(f"run-bench perf: {err}", file=sys.stderr)
-        return 2
-    except Interrupted as err:
-        print(f"run-bench perf: {err}; temporary files removed", file=sys.stderr)
-        return err.exit_code
+        raise FileNotFoundError(f"no such scene file: {', '.join(map(str, missing))}")
+    # As run-bench: the folder is held from before measuring to the last rename, and checked first.
+    with command.locked(args.out, args.wait, err_console.print, OUTPUT_FILES):
+        with err_console.status("benchmarking") as status:
+            report = run(cfg, lambda msg: status.update(msg))
+        write_outputs(args.out, report)
     print_report(report, console)
     if args.json:
         print(report_json(report))

@@ -13,10 +13,10 @@ model for physically based rendering"):
 
 L is the paper's clamped cos^s alpha, zero where r . wo <= 0 also at s = 0
 (the limit s -> 0+), not GL's 0^0 = 1: L must vanish where the sampler about r
-cannot reach.  With 0^0 = 1 the s = 0 lobe was ks / pi on the whole
-hemisphere, which no sampler about r produces, and the mean sample weight fell
-short of the albedo (0.81 instead of 0.90 at 45 degrees for kd 0.3, ks 0.6).
-The limit also keeps the BRDF continuous in s.  At s = 0 the lobe is ks / pi on
+cannot reach.  With 0^0 = 1 the s = 0 lobe would be ks / pi on the whole
+hemisphere, which no sampler about r produces, and the mean sample weight would
+fall short of the albedo (tested at s = 0 in ``tests/test_bsdfs.py``).  The
+limit also keeps the BRDF continuous in s.  At s = 0 the lobe is ks / pi on
 the half-sphere around r, of albedo ks (1 + cos theta_i) / 2.  The
 (s + 2) / (2 pi) factor makes the lobe's albedo at normal incidence exactly ks
 for every s (r = n: the integral of cos^s cos over the hemisphere is
@@ -89,6 +89,12 @@ def _set_flags(bsdf: mi.BSDF) -> None:
 
 def bsdf_classes() -> tuple[type, type]:
     """(ModifiedPhong, GLExact) for the active variant (a Mitsuba class derives from one variant's base)."""
+    two_lobes = _two_lobes_class()
+    return _modified_phong_class(two_lobes), _gl_exact_class(two_lobes)
+
+
+def _two_lobes_class() -> type:
+    """What both BSDFs share, on the active variant's ``mi.BSDF``."""
 
     class _TwoLobes(mi.BSDF):
         """What both BSDFs share: a diffuse and a specular albedo, exposed to ``mi.traverse``."""
@@ -103,7 +109,13 @@ def bsdf_classes() -> tuple[type, type]:
         def parameters_changed(self, keys: list[str]) -> None:
             pass
 
-    class ModifiedPhong(_TwoLobes):
+    return _TwoLobes
+
+
+def _modified_phong_class(two_lobes: type) -> type:
+    """``ModifiedPhong`` on ``two_lobes`` (module docstring)."""
+
+    class ModifiedPhong(two_lobes):
         """Energy-normalised modified Phong: ``diffuse`` kd, ``specular`` ks, ``shininess`` s (>= 0)."""
 
         def __init__(self, props: mi.Properties) -> None:
@@ -192,7 +204,13 @@ def bsdf_classes() -> tuple[type, type]:
         def to_string(self) -> str:
             return f"ModifiedPhong[shininess={self.shininess}]"
 
-    class GLExact(_TwoLobes):
+    return ModifiedPhong
+
+
+def _gl_exact_class(two_lobes: type) -> type:
+    """``GLExact`` on ``two_lobes`` (module docstring)."""
+
+    class GLExact(two_lobes):
         """GL's lighting equation as a BRDF (see the module docstring); proof of equivalence only."""
 
         def __init__(self, props: mi.Properties) -> None:
@@ -263,7 +281,7 @@ def bsdf_classes() -> tuple[type, type]:
         def to_string(self) -> str:
             return f"GLExact[{self.model}, shininess={self.shininess}]"
 
-    return ModifiedPhong, GLExact
+    return GLExact
 
 
 def blinn_to_phong_exponent(shininess: float) -> float:

@@ -94,9 +94,9 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
     import time
 
     from bench.io import outdir
+    from bench.report.format import sci, share
     from bench.shader.check import check_scene
     from bench.shader.page import write_report
-    from bench.report.format import sci, share
 
     say = command.sayer(args.quiet)
     stems = [p.stem for p in paths]
