@@ -63,16 +63,23 @@ def cluster(tmp_path_factory):
         subprocess.run([str(RAY), "stop", "--force"], env=env, capture_output=True, timeout=120)
 
 
-def test_a_token_authenticated_two_node_cluster_runs_the_grid_as_the_pool(cluster, tmp_path, monkeypatch):
+def run_bench(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
+    """run-bench in a process of its own, as a user runs it: Ray's token settings are read once per process, so a
+    driver in the test's own process would carry them into the local Ray instances of later tests."""
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], env=env, capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+
+
+def test_a_token_authenticated_two_node_cluster_runs_the_grid_as_the_pool(cluster, tmp_path):
     address, env = cluster
     (tmp_path / "base.toml").write_text(BASE)
     (tmp_path / "grid.toml").write_text(GRID)
     assert main(["sweep", str(tmp_path / "grid.toml"), "--workers", "2", "--out", str(tmp_path / "pool"),
                  "--quiet"]) == 0  # fmt: skip
-    for name in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH"):
-        monkeypatch.setenv(name, env[name])  # the driver needs the cluster's token too
-    assert main(["sweep", str(tmp_path / "grid.toml"), "--ray", address, "--out", str(tmp_path / "ray"),
-                 "--quiet"]) == 0  # fmt: skip
+    # the driver needs the cluster's token too (env holds RAY_AUTH_MODE and RAY_AUTH_TOKEN_PATH)
+    proc = run_bench("sweep", str(tmp_path / "grid.toml"), "--ray", address, "--out", str(tmp_path / "ray"),
+                     "--quiet", env=env)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
     pool = json.loads((tmp_path / "pool" / "sweep.json").read_text())
     doc = json.loads((tmp_path / "ray" / "sweep.json").read_text())
     assert doc["execution"]["mode"] == "ray" and doc["execution"]["ray_address"] == address
@@ -84,11 +91,10 @@ def test_a_driver_without_the_token_is_refused_in_one_line(cluster, tmp_path):
     address, env = cluster
     (tmp_path / "base.toml").write_text(BASE)
     (tmp_path / "grid.toml").write_text(GRID)
-    env = {k: v for k, v in env.items() if k != "RAY_AUTH_TOKEN_PATH"}  # a process of its own: Ray keeps its token
+    env = {k: v for k, v in env.items() if k != "RAY_AUTH_TOKEN_PATH"}
     env["HOME"] = str(tmp_path)  # and no ~/.ray/auth_token to fall back on
-    proc = subprocess.run([sys.executable, "-m", "bench.cli", "sweep", str(tmp_path / "grid.toml"), "--ray", address,
-                           "--out", str(tmp_path / "ray"), "--quiet"], env=env, capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+    proc = run_bench("sweep", str(tmp_path / "grid.toml"), "--ray", address, "--out", str(tmp_path / "ray"),
+                     "--quiet", env=env)  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert proc.stderr.strip().splitlines()[-1].startswith(f"run-bench sweep: --ray: {address}: cannot start or reach")
     assert not (tmp_path / "ray").exists()

@@ -34,10 +34,13 @@ def fmt(x: Any, digits: int = 4) -> str:
 
 
 def share(x: Any, width: int = 0) -> str:
-    """A fraction as a percentage with two decimals, right-aligned in ``width``; "n/a" for None (nothing
-    compared)."""
+    """A fraction as a percentage with two decimals, the number right-aligned so that the whole takes ``width``;
+    "n/a" for None (nothing compared), in the number's place."""
     v = number(x)
-    return f"{NA:>{width}}" if v is None or math.isnan(v) else f"{100.0 * v:{max(width - 2, 0)}.2f} %"
+    digits = max(width - 2, 0)
+    if v is None or math.isnan(v):
+        return f"{NA:>{digits}}  " if width else NA
+    return f"{100.0 * v:{digits}.2f} %"
 
 
 def sci(x: Any) -> str:
