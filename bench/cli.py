@@ -230,6 +230,17 @@ def _warn_no_surface(out, path: Path) -> None:
 
 
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
+    """The run; with ``--update-references`` under the lock on ``reference/`` as well, from before rendering to the
+    last reference written, so that two updates never run at once (another exits 2 naming it, or waits)."""
+    if not args.update_references:
+        return _run_scenes(args, paths, scenes)
+    from bench import console
+
+    with command.locked(REFERENCE_DIR, args.wait, console.console(args.quiet).print):
+        return _run_scenes(args, paths, scenes)
+
+
+def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     import bench
     from bench import console, pipeline
     from bench.physical import PhysicalOptions

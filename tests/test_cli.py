@@ -150,3 +150,28 @@ def test_unavailable_variant_is_bad_input(in_root, capsys):
         return  # a GPU machine: cuda_ad_rgb is available, nothing to refuse
     assert main(["point-sphere", "--variant", "cuda_ad_rgb", "--quiet"]) == 2
     assert "cuda_ad_rgb" in capsys.readouterr().err
+
+
+def test_two_reference_updates_never_run_at_once(tmp_path):
+    """--update-references holds reference/ as a run holds --out: a second update exits 2 naming the holder, and
+    with --wait it waits and then writes.  (Run in a copy of the project's layout: the real references stay.)"""
+    import os
+    import shutil
+
+    from bench.io.outdir import lock_outputs
+
+    (tmp_path / "scenes").mkdir()
+    shutil.copy(ROOT / "scenes" / "point-sphere.toml", tmp_path / "scenes")
+    argv = [sys.executable, "-m", "bench.cli", "point-sphere", "--update-references", "--spp", "2", "--out", "out"]
+    with lock_outputs(tmp_path / "reference"):  # this process is the other update
+        refused = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        waiting = subprocess.Popen([*argv, "--wait"], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+        assert "Waiting for the run-bench" in waiting.stderr.readline()  # the console's lines are on stderr
+        assert not (tmp_path / "reference" / "point-sphere.exr").exists()
+    assert refused.returncode == 2
+    assert refused.stderr.strip() == (f"run-bench: reference: in use by another run-bench (pid {os.getpid()}); "
+                                      "wait for it to finish, or use --wait")  # fmt: skip
+    waiting.stderr.read()
+    assert waiting.wait(timeout=300) == 0
+    assert (tmp_path / "reference" / "point-sphere.exr").is_file() and (tmp_path / "out" / "index.html").is_file()
+    assert sorted(p.name for p in (tmp_path / "reference").iterdir()) == ["manifest.json", "point-sphere.exr"]
