@@ -10,7 +10,8 @@ Running: ``run(PROG, work)`` selects the Dr.Jit variant, lets SIGINT and
 SIGTERM raise ``bench.files.Interrupted`` inside ``work`` (so every clean-up
 runs; exit 128 + the signal) and turns bad input, a ``BadInput`` or an
 ``OSError`` (a file the user named is missing or unreadable), into one line on
-standard error and exit status 2.  Within ``work``, ``locked`` holds ``--out``
+standard error and exit status 2.  A closed standard output (``| head``) ends
+the command quietly (``reader_gone``).  Within ``work``, ``locked`` holds ``--out``
 (``bench.io.outdir.lock_outputs``; with ``--wait`` it says whose run it waits
 for) and ``sayer`` prints progress unless ``--quiet``.
 """
@@ -19,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
+import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -32,7 +35,7 @@ from bench.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, SEED_BOUN
 from bench.messages import BadInput, one_line, truncate
 from bench.scene.loader import resolve_scenes
 
-__all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "resolve_scenes", "run", "sayer"]
+__all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "sayer"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 INTERRUPTED = "temporary files removed"  # what an interrupted command has left as it was
@@ -181,12 +184,26 @@ def run(
         return bad_input(prog, err)
     try:
         with interrupts_raise():  # SIGINT and SIGTERM unwind through every clean-up
-            return work()
+            status = work()
+            sys.stdout.flush()  # a reader gone shows here rather than in the interpreter's flush at exit
+            return status
+    except BrokenPipeError:
+        return reader_gone()
     except Interrupted as err:
         print(f"{prog}: {err}; {interrupted}", file=sys.stderr)
         return err.exit_code
     except (BadInput, OSError, *bad) as err:
         return bad_input(prog, err)
+
+
+def reader_gone() -> int:
+    """The exit status when standard output's reader stopped reading (``run-bench ... | head -1``): not an error,
+    so nothing is printed; 128 + SIGPIPE, as a command-line tool that SIGPIPE ends.  Standard output is pointed at
+    /dev/null first, so that the interpreter's last flush has nowhere to fail."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 128 + signal.SIGPIPE
 
 
 def sayer(quiet: bool) -> Callable[[str], None]:

@@ -175,3 +175,18 @@ def test_two_reference_updates_never_run_at_once(tmp_path):
     assert waiting.wait(timeout=300) == 0
     assert (tmp_path / "reference" / "point-sphere.exr").is_file() and (tmp_path / "out" / "index.html").is_file()
     assert sorted(p.name for p in (tmp_path / "reference").iterdir()) == ["manifest.json", "point-sphere.exr"]
+
+
+@pytest.mark.parametrize("argv", [["point-sphere", "--resolution", "16x12", "--spp", "2", "--json"],
+                                  ["compare-image", "reference/point-sphere.exr", "--layer", "gl.total",
+                                   "--scene", "point-sphere", "--spp", "0"]])  # fmt: skip
+def test_a_reader_that_stops_reading_is_not_an_error(tmp_path, argv):
+    """``run-bench ... | head -1`` with the reader gone before the first line: no message, 128 + SIGPIPE."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", *argv, "--out", str(tmp_path / "out")], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc.stdout.close()  # every write to standard output now fails with EPIPE
+    err = proc.stderr.read()
+    assert proc.wait(timeout=300) == 128 + signal.SIGPIPE, err
+    assert "Broken pipe" not in err and "Traceback" not in err and "Exception ignored" not in err, err
