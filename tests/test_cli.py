@@ -190,3 +190,45 @@ def test_a_reader_that_stops_reading_is_not_an_error(tmp_path, argv):
     err = proc.stderr.read()
     assert proc.wait(timeout=300) == 128 + signal.SIGPIPE, err
     assert "Broken pipe" not in err and "Traceback" not in err and "Exception ignored" not in err, err
+
+
+def many_lights(count: int) -> str:
+    """A sphere lit by ``count`` positional lights on a ring in front of it, dim enough to sum to about one."""
+    import math
+
+    lights = "".join(
+        f"[[lights]]\nposition = [{2.5 * math.cos(2 * math.pi * i / count):.4f}, "
+        f"{2.5 * math.sin(2 * math.pi * i / count):.4f}, 3.0, 1.0]\n"
+        f"diffuse = [{1.5 / count:.5f}, {1.5 / count:.5f}, {1.5 / count:.5f}]\n"
+        for i in range(count)
+    )
+    return f"""name = "{count} lights"
+[camera]
+eye = [0.0, 0.0, 5.0]
+target = [0.0, 0.0, 0.0]
+fov = 40.0
+resolution = [24, 24]
+[light_model]
+max_lights = {count}
+{lights}
+[[shapes]]
+type = "sphere"
+radius = 1.0
+material = {{ diffuse = [0.8, 0.2, 0.2], specular = [0.5, 0.5, 0.5], shininess = 16.0 }}
+"""
+
+
+@pytest.mark.parametrize("count", [9, 64])
+def test_more_lights_than_mesa_has_run_with_the_mesa_check_not_compared(tmp_path, capsys, count):
+    """The kernel and the path tracer take up to 64 lights; Mesa's GL has 8, so its image check is skipped, with
+    the reason in results.json and the report, and the run completes."""
+    scene = tmp_path / f"lights-{count}.toml"
+    scene.write_text(many_lights(count))
+    out = tmp_path / "out"
+    assert main([str(scene), "--spp", "4", "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    (result,) = json.loads((out / "results.json").read_text())["scenes"]
+    assert result["opengl"]["compared"] is False
+    assert result["opengl"]["reason"] == f"{count} lights, Mesa's GL has 8"
+    assert result["equivalence"]["passed"] and result["metrics"]["total"]["bias_percent"]["value"] is not None
+    page = (out / f"lights-{count}" / "index.html").read_text()
+    assert f"{count} lights, Mesa&#39;s GL has 8" in page or f"{count} lights, Mesa's GL has 8" in page

@@ -96,5 +96,9 @@ def test_a_driver_without_the_token_is_refused_in_one_line(cluster, tmp_path):
     proc = run_bench("sweep", str(tmp_path / "grid.toml"), "--ray", address, "--out", str(tmp_path / "ray"),
                      "--quiet", env=env)  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert proc.stderr.strip().splitlines()[-1].startswith(f"run-bench sweep: --ray: {address}: cannot start or reach")
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"run-bench sweep: --ray: {address}: cannot start or reach"), line
+    assert ("cannot start or reach Ray (the cluster authenticates with a token, Ray's default: run run-bench with "
+            "RAY_AUTH_MODE=token and the head's token in RAY_AUTH_TOKEN_PATH or RAY_AUTH_TOKEN; docs/sweep.md): "
+            "AuthenticationError: ") in line, line  # fmt: skip
     assert not (tmp_path / "ray").exists()

@@ -124,6 +124,18 @@ def test_a_contract_uniform_of_another_type_exits_2_with_one_line(tmp_path, caps
     assert err == f"run-bench shader: {bad}: uniforms: two_side must be declared 'uniform bool two_side;'\n"
 
 
+def test_a_scene_with_more_lights_than_mesa_has_exits_2_naming_it(tmp_path, capsys):
+    from test_cli import many_lights
+
+    scene = tmp_path / "nine.toml"
+    scene.write_text(many_lights(9))
+    status, _ = run(tmp_path, EXAMPLES / "gl21-blinn.frag", "point-sphere", str(scene))
+    err = capsys.readouterr().err
+    assert status == 2 and not (tmp_path / "out").exists()  # refused before anything renders
+    assert err == (f"run-bench shader: {scene}: lights: 9 lights, but Mesa's GL has 8 (GL_MAX_LIGHTS), and the "
+                   "shader runs under Mesa: check it on scenes of at most 8 lights\n")  # fmt: skip
+
+
 def test_missing_files_exit_2_naming_them(tmp_path, capsys):
     assert run(tmp_path, tmp_path / "nowhere.frag")[0] == 2
     assert capsys.readouterr().err == f"run-bench shader: {tmp_path / 'nowhere.frag'}: no such fragment shader file\n"

@@ -9,7 +9,9 @@ pixels (``bench.gl.mesa_render.interior_pixels``) with the tolerance of
 the pixel check of ``bench.gl.pixel_check``; with no interior pixel its
 figures are None (nothing compared), and so is ``passed``.  Per-vertex
 reflect-Phong has no OpenGL counterpart (fixed function knows only the half
-vector) and is reported as not compared, as is a machine without OSMesa.
+vector) and is reported as not compared, as is a machine without OSMesa and a
+scene with more lights than Mesa's GL_MAX_LIGHTS (8; the kernel takes up to
+64).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 
 from bench.gl.gbuffer import GBuffer
 from bench.gl.glsl import FRAGMENT_SHADER
-from bench.gl.mesa import mesa_available
+from bench.gl.mesa import mesa_available, mesa_info
 from bench.gl.mesa_render import image_tolerance, interior_pixels, render_scene
 from bench.gl.pixel_check import PixelCheck
 from bench.scene.geometry import TriangleMesh
@@ -40,6 +42,9 @@ def check_against_mesa(
         return summary, None
     if not mesa_available():
         summary["reason"] = "Mesa (OSMesa) is not available on this machine"
+        return summary, None
+    if len(scene.lights) > (most := mesa_info()["GL_MAX_LIGHTS"]):  # the kernel has up to MAX_LIGHTS_LIMIT
+        summary["reason"] = f"{len(scene.lights)} lights, Mesa's GL has {most}"
         return summary, None
     image = render_scene(scene, FRAGMENT_SHADER if model.shading == "fragment" else None, meshes=meshes)
     interior = interior_pixels(image, gbuffer)

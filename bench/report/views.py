@@ -210,7 +210,7 @@ def opengl_view(scene: SceneResult, imgs: Mapping[str, Any]) -> dict[str, Any]:
     check = scene.opengl
     rows = [("renderer", check.renderer)]
     if not check.compared:
-        rows.append(("compared", f"no: {check.reason}"))
+        rows.append(("not compared", check.reason))
         return {"rows": rows, "figures": [], "badge": _badge(None)}
     rows += [
         ("interior pixels compared", compact(check.interior_pixels)),

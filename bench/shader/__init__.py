@@ -84,10 +84,25 @@ def _checked(args: argparse.Namespace) -> int:
         source = read_source(args.fragment)
         paths = command.resolve_scenes(args.scenes)
         scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
+        _check_light_counts(paths, scenes)
         check_program(source)  # before anything renders: a shader that does not compile is one line, at once
         return _run(args, paths, scenes, source)
     except ShaderError as err:  # the compiler's message, with the file it is about
         raise command.BadInput(f"{args.fragment}: {err}") from None
+
+
+def _check_light_counts(paths: list[Path], scenes: list) -> None:
+    """BadInput naming the first scene with more lights than Mesa's GL_MAX_LIGHTS: the shader runs under Mesa."""
+    from bench.gl.mesa import mesa_info
+    from bench.messages import shown_path
+
+    most = mesa_info()["GL_MAX_LIGHTS"]
+    for path, scene in zip(paths, scenes):
+        if len(scene.lights) > most:
+            raise command.BadInput(
+                f"{shown_path(path)}: lights: {len(scene.lights)} lights, but Mesa's GL has {most} (GL_MAX_LIGHTS), "
+                f"and the shader runs under Mesa: check it on scenes of at most {most} lights"
+            )
 
 
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str) -> int:

@@ -182,11 +182,21 @@ def ray_session(address: str, workers: int) -> Iterator[Any]:
         else:
             ray.init(address=address, **quiet)
     except Exception as err:  # ConnectionError, a bad address, a cluster that will not start
-        raise SweepError(f"--ray: {address}: cannot start or reach Ray: {type(err).__name__}: {err}") from None
+        raise SweepError(f"--ray: {address}: cannot start or reach Ray{_token_hint(err)}: {type(err).__name__}: "
+                         f"{err}") from None  # fmt: skip
     try:
         yield ray
     finally:
         ray.shutdown()
+
+
+def _token_hint(err: Exception) -> str:
+    """How to connect to a cluster that refused this driver's (missing or other) token, if that is what ``err`` says."""
+    text = f"{type(err).__name__} {err}".lower()
+    if "token" not in text and "authenticat" not in text:
+        return ""
+    return (" (the cluster authenticates with a token, Ray's default: run run-bench with RAY_AUTH_MODE=token and "
+            "the head's token in RAY_AUTH_TOKEN_PATH or RAY_AUTH_TOKEN; docs/sweep.md)")  # fmt: skip
 
 
 def _execute_ray(tasks: list[Task], on_done: Callable[[dict[str, Any]], None], workers: int, address: str) -> None:
