@@ -51,11 +51,16 @@ from bench.scene.model import Camera, Scene
 __all__ = [
     "MesaImage",
     "ShaderError",
+    "active_uniforms",
     "check_program",
+    "compile_shader",
+    "contract_types",
+    "contract_values",
     "depth_range",
     "gradient_bound",
     "image_tolerance",
     "interior_pixels",
+    "link_program",
     "perspective_matrix",
     "pixel_centre_directions",
     "render_scene",
@@ -150,7 +155,8 @@ def depth_range(scene: Scene, meshes: list[TriangleMesh]) -> tuple[float, float]
     return near, far
 
 
-def _compile(g: SimpleNamespace, kind: int, source: str, stage: str) -> int:
+def compile_shader(g: SimpleNamespace, kind: int, source: str, stage: str) -> int:
+    """A compiled shader of ``kind`` (GL_VERTEX_SHADER, GL_FRAGMENT_SHADER); ShaderError naming ``stage``."""
     GL = g.GL
     shader = GL.glCreateShader(kind)
     GL.glShaderSource(shader, [source])
@@ -162,12 +168,13 @@ def _compile(g: SimpleNamespace, kind: int, source: str, stage: str) -> int:
     return shader
 
 
-def _program(g: SimpleNamespace, fragment_source: str) -> int:
-    """Compile and link the testbench's vertex shader with ``fragment_source``; ShaderError if either fails."""
+def link_program(g: SimpleNamespace, vertex_source: str, fragment_source: str, output: str | None = None) -> int:
+    """The two sources compiled and linked (``output``, when given, is the fragment output at location 0);
+    ShaderError if either does not compile or the program does not link."""
     GL = g.GL
-    vertex = _compile(g, GL.GL_VERTEX_SHADER, VERTEX_SHADER, "vertex shader")
+    vertex = compile_shader(g, GL.GL_VERTEX_SHADER, vertex_source, "vertex shader")
     try:
-        fragment = _compile(g, GL.GL_FRAGMENT_SHADER, fragment_source, "fragment shader")
+        fragment = compile_shader(g, GL.GL_FRAGMENT_SHADER, fragment_source, "fragment shader")
     except ShaderError:
         GL.glDeleteShader(vertex)
         raise
@@ -175,15 +182,36 @@ def _program(g: SimpleNamespace, fragment_source: str) -> int:
     for shader in (vertex, fragment):
         GL.glAttachShader(program, shader)
         GL.glDeleteShader(shader)  # freed with the program
+    if output is not None:
+        GL.glBindFragDataLocation(program, 0, output)
     GL.glLinkProgram(program)
     if not GL.glGetProgramiv(program, GL.GL_LINK_STATUS):
         log = GL.glGetProgramInfoLog(program)
         GL.glDeleteProgram(program)
         raise ShaderError("link", log.decode(errors="replace") if isinstance(log, bytes) else str(log))
+    return program
+
+
+def active_uniforms(g: SimpleNamespace, program: int) -> list[tuple[str, int]]:
+    """(GL name, GL type) of every active uniform of ``program``, an array's elements one by one (``w[0]``, ...)."""
+    GL, out = g.GL, []
+    for index in range(GL.glGetProgramiv(program, GL.GL_ACTIVE_UNIFORMS)):
+        name, size, kind = GL.glGetActiveUniform(program, index)
+        name = name.decode() if isinstance(name, bytes) else str(name)
+        if int(size) > 1 and name.endswith("[0]"):
+            out += [(f"{name[:-3]}[{k}]", int(kind)) for k in range(int(size))]
+        else:
+            out.append((name, int(kind)))
+    return out
+
+
+def _program(g: SimpleNamespace, fragment_source: str) -> int:
+    """The testbench's vertex shader linked with ``fragment_source``, its uniforms checked against the contract."""
+    program = link_program(g, VERTEX_SHADER, fragment_source)
     try:
         _check_uniforms(g, program)
     except ShaderError:
-        GL.glDeleteProgram(program)
+        g.GL.glDeleteProgram(program)
         raise
     return program
 
@@ -194,32 +222,53 @@ def check_program(fragment_source: str) -> None:
     g.GL.glDeleteProgram(_program(g, fragment_source))
 
 
-def _set_uniforms(g: SimpleNamespace, program: int, scene: Scene) -> None:
-    """``light_count`` and each switch of ``bench.gl.glsl.SWITCHES`` the program declares (location -1: not used)."""
-    GL, model = g.GL, scene.light_model
-    values = {
+def contract_values(scene: Scene) -> dict[str, int]:
+    """The contract's uniforms for ``scene``: ``light_count`` and each switch of ``bench.gl.glsl.SWITCHES``."""
+    model = scene.light_model
+    switches = {
         "local_viewer": model.local_viewer,
         "two_side": model.two_side,
         "separate_specular": model.separate_specular,
         "clamp_color": model.clamp,
         "phong_specular": model.specular == "phong",
     }
-    assert set(values) == set(SWITCHES)
-    for name, value in {"light_count": len(scene.lights), **values}.items():
-        location = GL.glGetUniformLocation(program, name)
-        if location >= 0:  # -1: not declared, or not used; the shader does without it
-            GL.glUniform1i(location, int(value))
+    assert set(switches) == set(SWITCHES)
+    return {"light_count": len(scene.lights), **{k: int(v) for k, v in switches.items()}}
+
+
+def contract_types(g: SimpleNamespace) -> dict[str, tuple[int, str]]:
+    """The contract's uniforms: name -> (GL type, its GLSL name)."""
+    GL = g.GL
+    return {"light_count": (GL.GL_INT, "int"), **{name: (GL.GL_BOOL, "bool") for name in SWITCHES}}
+
+
+def _set_uniforms(g: SimpleNamespace, program: int, scene: Scene) -> None:
+    """The contract's uniforms the program uses (location -1: not declared, or not used)."""
+    for name, value in contract_values(scene).items():
+        location = g.GL.glGetUniformLocation(program, name)
+        if location >= 0:
+            g.GL.glUniform1i(location, value)
 
 
 def _check_uniforms(g: SimpleNamespace, program: int) -> None:
-    """ShaderError unless the contract's uniforms the program uses have the contract's types (glUniform1i sets them)."""
-    GL = g.GL
-    kinds = {"light_count": (GL.GL_INT, "int"), **{name: (GL.GL_BOOL, "bool") for name in SWITCHES}}
-    for index in range(GL.glGetProgramiv(program, GL.GL_ACTIVE_UNIFORMS)):
-        name, _size, kind = GL.glGetActiveUniform(program, index)
-        name = name.decode() if isinstance(name, bytes) else str(name)
-        if name in kinds and kind != kinds[name][0]:
+    """ShaderError unless every active uniform is GL's built-in state or one of the contract's, of its type."""
+    kinds = contract_types(g)
+    outside = []
+    for name, kind in active_uniforms(g, program):
+        if name.startswith("gl_"):
+            continue
+        if name not in kinds:
+            outside.append(name)
+        elif kind != kinds[name][0]:
             raise ShaderError("uniforms", f"{name} must be declared 'uniform {kinds[name][1]} {name};'")
+    if outside:
+        raise ShaderError(
+            "uniforms",
+            f"{', '.join(outside)} {'is' if len(outside) == 1 else 'are'} not the contract's (light_count, "
+            f"{', '.join(SWITCHES)} and GL's built-in state), so nothing would set "
+            f"{'it' if len(outside) == 1 else 'them'}: bind the program's own uniforms with run-bench shader "
+            "--program PROGRAM.toml",
+        )
 
 
 def _load_camera(g: SimpleNamespace, scene: Scene, meshes: list[TriangleMesh]) -> None:
