@@ -130,8 +130,9 @@ def _plan(g: SimpleNamespace, handle: int, program: Program) -> Plan:
             continue
         if name in program.textures:
             if kind != bindings.SAMPLER_2D:
+                what = bindings.TYPES.get(kind, "uniform of another type")
                 raise ProgramError(f"{program.where(f'textures.{name}')}: a texture binds a sampler2D uniform, "
-                                   f"and {name} is a {bindings.TYPES.get(kind, 'uniform of another type')}")  # fmt: skip
+                                   f"and {name} is a {what}")  # fmt: skip
             plan.textures[name] = len(plan.textures)
         elif name in program.uniforms:
             plan.uniforms[name] = kind
@@ -139,13 +140,13 @@ def _plan(g: SimpleNamespace, handle: int, program: Program) -> Plan:
             plan.contract.append(name)
         else:
             what = bindings.TYPES.get(kind, "uniform")
+            texture = " (or in [textures] to a scene colour)" if kind == bindings.SAMPLER_2D else ""
             raise ProgramError(f"{program.where('uniforms')}: {name} ({what}) is used by the program but not bound: "
-                               f"bind it in [uniforms] to a matrix, a scene key or a number"
-                               + (" (or in [textures] to a scene colour)" if kind == bindings.SAMPLER_2D else ""))  # fmt: skip
+                               f"bind it in [uniforms] to a matrix, a scene key or a number{texture}")  # fmt: skip
     names = {n for n, _ in active}
     for table, bound in (("uniforms", program.uniforms), ("textures", program.textures)):
-        plan.warnings += [f"{program.where(f'{table}.{n}')}: the program has no active uniform {n} (unused "
-                          "uniforms are removed by the compiler): not set" for n in bound if n not in names]  # fmt: skip
+        plan.warnings += [f"{program.where(f'{table}.{n}')}: the program has no active uniform {n} (compilers "
+                          "remove unused uniforms): not set" for n in bound if n not in names]  # fmt: skip
     return plan
 
 

@@ -37,8 +37,12 @@ def build_parser() -> argparse.ArgumentParser:
             "gives the contract."
         ),
     )
-    p.add_argument("fragment", type=Path, metavar="FRAG", help="the fragment shader (GLSL 1.20 source)")
+    p.add_argument("fragment", type=Path, metavar="FRAG", nargs="?",
+                   help="the fragment shader (GLSL 1.20 source), to the contract; not with --program")  # fmt: skip
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
+    p.add_argument("--program", type=Path, metavar="PROGRAM.toml",
+                   help="your own vertex and fragment shader and their bindings file (the README's 'Your own "
+                   "program'); FRAG is then not given")  # fmt: skip
     command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
     p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scenes' specular choice")
@@ -80,15 +84,36 @@ def _checked(args: argparse.Namespace) -> int:
     from bench.gl.mesa_render import ShaderError, check_program
     from bench.scene import load_scene, with_overrides
 
+    if args.program is not None:
+        return _checked_program(args)
+    if args.fragment is None:
+        raise command.BadInput("FRAG: give a fragment shader, or your own program with --program PROGRAM.toml")
     try:
         source = read_source(args.fragment)
         paths = command.resolve_scenes(args.scenes)
         scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
         _check_light_counts(paths, scenes)
         check_program(source)  # before anything renders: a shader that does not compile is one line, at once
-        return _run(args, paths, scenes, source)
+        return _run(args, paths, scenes, source, str(args.fragment), source)
     except ShaderError as err:  # the compiler's message, with the file it is about
         raise command.BadInput(f"{args.fragment}: {err}") from None
+
+
+def _checked_program(args: argparse.Namespace) -> int:
+    """``--program``: every positional argument names a scene; the bindings resolved on each before rendering."""
+    from bench.gl.program import load_program
+    from bench.gl.program_render import check_program
+    from bench.scene import load_scene, with_overrides
+
+    program = load_program(args.program)
+    names = [str(args.fragment), *args.scenes] if args.fragment is not None else args.scenes
+    paths = command.resolve_scenes(names)
+    scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
+    _check_light_counts(paths, scenes)
+    for warning in check_program(program, scenes):  # bindings the program does not use: compilers remove them
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
+    listing = f"// {program.vertex_path}\n{program.vertex}\n// {program.fragment_path}\n{program.fragment}"
+    return _run(args, paths, scenes, program, str(args.program), listing)
 
 
 def _check_light_counts(paths: list[Path], scenes: list) -> None:
@@ -105,7 +130,8 @@ def _check_light_counts(paths: list[Path], scenes: list) -> None:
             )
 
 
-def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str) -> int:
+def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shader_path: str, listing: str) -> int:
+    """Check each scene through ``shader`` (a fragment shader's source or a ``Program``) and write the report."""
     import time
 
     from bench.io import outdir
@@ -126,7 +152,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
         checks = []
         for path, scene in zip(paths, scenes):
             start = time.perf_counter()
-            check = check_scene(scene, path.stem, source, physical_spp=args.spp)
+            check = check_scene(scene, path.stem, shader, physical_spp=args.spp)
             checks.append(check)
             n = check.numbers()
             say(
@@ -136,10 +162,10 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, source: str)
                 + ("  (nothing compared: the camera sees no interior pixel)" if not n["interior_pixels"] else "")
             )
         with outdir.staging(args.out) as stage:
-            written = write_report(stage.path, checks, str(args.fragment), source)
+            written = write_report(stage.path, checks, shader_path, listing)
             stage.commit(written)
     passed = all(c.passed for c in checks)
-    say(f"{args.fragment}: {'matches GL on every scene' if passed else 'differs from GL'}; "
+    say(f"{shader_path}: {'matches GL on every scene' if passed else 'differs from GL'}; "
         f"report: {(args.out / 'index.html').resolve()}")  # fmt: skip
     return EXIT_OK if passed else EXIT_DIFFERS
 

@@ -23,6 +23,8 @@ from bench.compare.stats import image_mean_stderr
 from bench.gl import render_gbuffer, shade_image
 from bench.gl.mesa_render import INTERPOLATION_SHIFT, image_tolerance, interior_pixels, render_scene
 from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite
+from bench.gl.program import Program
+from bench.gl.program_render import render_program
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
 from bench.terms import Estimate
@@ -48,6 +50,7 @@ class ShaderCheck:
     visible: int  # pixels whose ray hits a surface
     physical: Estimate | None = None  # the path-traced total, when asked for
     physical_spp: int = 0
+    bindings: dict[str, Any] | None = None  # a program's uniforms as set (uniform -> value), or None
 
     @cached_property
     def pixels(self) -> PixelCheck:
@@ -75,6 +78,8 @@ class ShaderCheck:
             **{k: f[k] for k in ("max_abs_difference", "rmse", "within_tolerance", "pixels_outside")},
             **{k: f[k] for k in ("non_finite_pixels", "mean_signed_difference", "worst_pixels", "passed")},
         }
+        if self.bindings is not None:
+            result["bindings"] = self.bindings
         if self.physical is not None:
             result["physical"] = physical_numbers(self)
         return result
@@ -99,13 +104,19 @@ def physical_numbers(check: ShaderCheck) -> dict[str, Any]:
     return out
 
 
-def check_scene(scene: Scene, stem: str, fragment_source: str, *, physical_spp: int = 0, seed: int = 0) -> ShaderCheck:
-    """Render ``scene`` through ``fragment_source`` (Mesa) and the kernel, and compare; ShaderError if it fails to
-    compile or link.  ``physical_spp`` > 0 also path-traces the scene's total at that many samples per pixel."""
+def check_scene(scene: Scene, stem: str, shader: str | Program, *, physical_spp: int = 0, seed: int = 0) -> ShaderCheck:
+    """Render ``scene`` through ``shader`` under Mesa, a fragment shader's source (with the testbench's vertex
+    shader) or a program with its bindings (``bench.gl.program``), and the kernel, and compare; ShaderError or
+    ProgramError if it fails to compile or link.  ``physical_spp`` > 0 also path-traces the scene's total at
+    that many samples per pixel."""
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
     kernel = shade_image(scene, gb, meshes=meshes, shading="fragment")["total"]
-    image = render_scene(scene, fragment_source, meshes=meshes)
+    resolved = None
+    if isinstance(shader, Program):
+        image, resolved = render_program(scene, shader, meshes=meshes)
+    else:
+        image = render_scene(scene, shader, meshes=meshes)
     interior = interior_pixels(image, gb)
     physical = None
     if physical_spp:
@@ -122,4 +133,5 @@ def check_scene(scene: Scene, stem: str, fragment_source: str, *, physical_spp: 
         visible=int(gb.hit.sum()),
         physical=physical,
         physical_spp=physical_spp,
+        bindings=resolved,
     )
