@@ -153,7 +153,7 @@ def _attributes(value: Any, where: str) -> dict[str, str]:
 def _uniforms(value: Any, where: str) -> dict[str, Source]:
     out: dict[str, Source] = {}
     for name, source in _table(value, "uniforms", where).items():
-        at = f"{where}: uniforms.{shown(name)}"
+        at = f"{where}: uniforms.{name}"
         if isinstance(source, str) and source:
             out[name] = source
         elif _finite_number(source):
@@ -174,6 +174,6 @@ def _textures(value: Any, where: str) -> dict[str, str]:
     table = _table(value, "textures", where)
     for name, source in table.items():
         if not isinstance(source, str) or not source:
-            raise ProgramError(f"{where}: textures.{shown(name)}: expected a scene colour key such as "
+            raise ProgramError(f"{where}: textures.{name}: expected a scene colour key such as "
                                f"material.diffuse, got {shown(source)}")  # fmt: skip
     return dict(table)
