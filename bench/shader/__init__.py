@@ -83,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
 def _checked(args: argparse.Namespace) -> int:
     from bench.gl.mesa_render import ShaderError, check_program
     from bench.scene import load_scene, with_overrides
+    from bench.shader.check import check_light_counts
 
     if args.program is not None:
         return _checked_program(args)
@@ -92,7 +93,7 @@ def _checked(args: argparse.Namespace) -> int:
         source = read_source(args.fragment)
         paths = command.resolve_scenes(args.scenes)
         scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
-        _check_light_counts(paths, scenes)
+        check_light_counts(paths, scenes)
         check_program(source)  # before anything renders: a shader that does not compile is one line, at once
         return _run(args, paths, scenes, source, str(args.fragment), source)
     except ShaderError as err:  # the compiler's message, with the file it is about
@@ -104,30 +105,16 @@ def _checked_program(args: argparse.Namespace) -> int:
     from bench.gl.program import load_program
     from bench.gl.program_render import check_program
     from bench.scene import load_scene, with_overrides
+    from bench.shader.check import check_light_counts, program_listing
 
     program = load_program(args.program)
     names = [str(args.fragment), *args.scenes] if args.fragment is not None else args.scenes
     paths = command.resolve_scenes(names)
     scenes = [with_overrides(load_scene(p), resolution=args.resolution, specular=args.specular) for p in paths]
-    _check_light_counts(paths, scenes)
+    check_light_counts(paths, scenes)
     for warning in check_program(program, scenes):  # bindings the program does not use: compilers remove them
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    listing = f"// {program.vertex_path}\n{program.vertex}\n// {program.fragment_path}\n{program.fragment}"
-    return _run(args, paths, scenes, program, str(args.program), listing)
-
-
-def _check_light_counts(paths: list[Path], scenes: list) -> None:
-    """BadInput naming the first scene with more lights than Mesa's GL_MAX_LIGHTS: the shader runs under Mesa."""
-    from bench.gl.mesa import mesa_info
-    from bench.messages import shown_path
-
-    most = mesa_info()["GL_MAX_LIGHTS"]
-    for path, scene in zip(paths, scenes):
-        if len(scene.lights) > most:
-            raise command.BadInput(
-                f"{shown_path(path)}: lights: {len(scene.lights)} lights, but Mesa's GL has {most} (GL_MAX_LIGHTS), "
-                f"and the shader runs under Mesa: check it on scenes of at most {most} lights"
-            )
+    return _run(args, paths, scenes, program, str(args.program), program_listing(program))
 
 
 def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shader_path: str, listing: str) -> int:

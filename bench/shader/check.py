@@ -15,16 +15,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bench.compare.stats import image_mean_stderr
 from bench.gl import render_gbuffer, shade_image
+from bench.gl.mesa import mesa_info
 from bench.gl.mesa_render import INTERPOLATION_SHIFT, image_tolerance, interior_pixels, render_scene
 from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite
 from bench.gl.program import Program
 from bench.gl.program_render import render_program
+from bench.messages import BadInput, shown_path
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
 from bench.terms import Estimate
@@ -135,3 +138,19 @@ def check_scene(scene: Scene, stem: str, shader: str | Program, *, physical_spp:
         physical_spp=physical_spp,
         bindings=resolved,
     )
+
+
+def check_light_counts(paths: list[Path], scenes: list[Scene]) -> None:
+    """BadInput naming the first scene with more lights than Mesa's GL_MAX_LIGHTS: the shader runs under Mesa."""
+    most = mesa_info()["GL_MAX_LIGHTS"]
+    for path, scene in zip(paths, scenes):
+        if len(scene.lights) > most:
+            raise BadInput(
+                f"{shown_path(path)}: lights: {len(scene.lights)} lights, but Mesa's GL has {most} (GL_MAX_LIGHTS), "
+                f"and the shader runs under Mesa: check it on scenes of at most {most} lights"
+            )
+
+
+def program_listing(program: Program) -> str:
+    """A program's two sources, each under its file name, for the report."""
+    return f"// {program.vertex_path}\n{program.vertex}\n// {program.fragment_path}\n{program.fragment}"
