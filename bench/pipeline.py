@@ -34,7 +34,7 @@ from bench.physical import PhysicalOptions, mapping_notes, render_light_images
 from bench.physical.adaptive import median_relative_stderr, render_terms_to_target
 from bench.report import write_report
 from bench.report.format import slug
-from bench.results import Results, write_json
+from bench.results import Results, version_attributes, write_json
 from bench.results_model import Calibration as CalibrationResult
 from bench.results_model import (
     FalloffAnalysis,
@@ -239,7 +239,7 @@ def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list
 def exr_attributes(run: SceneRun, results: Results) -> dict[str, str | int]:
     """The provenance in a scene's EXR header: scene hash, spp, seed, variant and software versions."""
     s = results.settings
-    versions = {f"version_{k}": v for k, v in results.software.items() if k != "variant"}
+    versions = version_attributes(results.software)
     return {"scene_hash": run.result.scene_hash, "spp": run.result.spp, "seed": s.seed, "variant": s.variant,
             **versions}  # fmt: skip
 

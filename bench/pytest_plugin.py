@@ -62,6 +62,18 @@ def image_regression(request: pytest.FixtureRequest) -> ImageRegression:
     return ImageRegression(request)
 
 
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item) -> Any:
+    """After the test body: write what ``--image-regen`` gathered and fail with every check that failed, so that
+    all of a test's checks run (and regenerate) before it fails."""
+    try:
+        return (yield)
+    finally:
+        regression = getattr(item, "funcargs", {}).get("image_regression")
+        if isinstance(regression, ImageRegression):
+            regression.finish()
+
+
 def file_name(text: str) -> str:
     """``text`` as a plain file name: brackets of a parametrised test become '-', anything unusual '_'."""
     text = text.replace("[", "-").replace("]", "")
@@ -119,6 +131,21 @@ class ImageRegression:
         path = Path(request.path)
         self.reference_dir = path.parent / path.stem
         self.name = file_name(request.node.name)
+        self.failures: list[str] = []  # of the checks so far; the test fails with all of them after its body
+        self.gathered: dict[tuple[Path, str], tuple[dict[str, np.ndarray], dict[str, Any]]] = {}  # --image-regen
+
+    def finish(self) -> None:
+        """Write the references gathered under ``--image-regen`` (every check of one name in one file), then fail
+        the test with every failure (``pytest_runtest_call``)."""
+        __tracebackhide__ = True
+        for (ref_dir, name), (layers, attributes) in self.gathered.items():
+            path = store_reference(ref_dir, name, layers, attributes)
+            self.failures.append(f"{path}: reference regenerated (--image-regen); look at it, commit it, and run "
+                                 "again without --image-regen to compare")  # fmt: skip
+        self.gathered.clear()
+        failures, self.failures = self.failures, []
+        if failures:
+            pytest.fail("\n".join(failures), pytrace=False)
 
     def compare(
         self,
@@ -167,29 +194,22 @@ class ImageRegression:
         alpha: float = 1e-3,
         attributes: Mapping[str, str | int | float] | None = None,
     ) -> Any:
-        """``compare``, failing the test (with a difference EXR and page) when ``image`` differs; with
-        ``--image-regen`` write the reference instead (``attributes``: more EXR header and manifest fields,
-        e.g. seed and variant) and fail.  Returns the ``ReferenceCheck`` when it passes."""
+        """``compare``, and the test fails after its body (with a difference EXR and page) when ``image`` differs,
+        so that every check of the test runs first; with ``--image-regen`` the reference is written instead
+        after the test body, every check of one name into one file (``attributes``: more EXR header and
+        manifest fields, e.g. seed and variant), and the test fails.  Returns the ``ReferenceCheck`` (None when
+        there is nothing to compare with)."""
         __tracebackhide__ = True
         from bench.io.references import ReferencesError
 
         name = name or self.name
         ref_dir = Path(reference_dir) if reference_dir is not None else self.reference_dir
         if self.regenerating:
-            layers = as_layers(image)
-            if _monte_carlo(layers) and spp is None:
-                raise ValueError(f"image_regression: Monte Carlo layer(s) {', '.join(_monte_carlo(layers))}: give spp")
-            extra = {"scene_hash": scene_hash} if scene_hash is not None else {}
-            path = store_reference(ref_dir, name, layers, {**dict(attributes or {}), **extra, "spp": spp or 2})
-            pytest.fail(
-                f"{path}: reference regenerated (--image-regen); look at it, commit it, and run again "
-                "without --image-regen to compare",
-                pytrace=False,
-            )
+            self._gather(ref_dir, name, as_layers(image), spp, scene_hash, attributes)
+            return None
         if not has_reference(ref_dir, name):
-            pytest.fail(
-                f"{ref_dir}: no reference {name!r}; pytest --image-regen writes it from this test", pytrace=False
-            )
+            self.failures.append(f"{ref_dir}: no reference {name!r}; pytest --image-regen writes it from this test")
+            return None
         try:
             check, problem = (
                 self.compare(
@@ -206,15 +226,30 @@ class ImageRegression:
         except ReferencesError as err:  # corrupt, or not the image's reference
             check, problem = None, str(err)
         if problem is not None:
-            pytest.fail(problem, pytrace=False)
+            self.failures.append(problem)
+            return None
         if not check.passed:
             folder = self._diff_dir()
             exr, page = write_failure(
                 folder, name, as_layers(image), ref_dir, check, spp or 1, allowance, alpha, self.request.node.nodeid
             )
             lines = "\n".join(check.failures())
-            pytest.fail(f"{lines}\ndifference: {exr}\npage: {page}", pytrace=False)
+            self.failures.append(f"{lines}\ndifference: {exr}\npage: {page}")
         return check
+
+    def _gather(self, ref_dir: Path, name: str, layers: dict[str, np.ndarray], spp: int | None,
+                scene_hash: str | None, attributes: Mapping[str, str | int | float] | None) -> None:  # fmt: skip
+        """Keep ``layers`` for the reference ``name``: checks of one name (the test's, by default) share a file."""
+        from bench.results import version_attributes
+
+        if _monte_carlo(layers) and spp is None:
+            raise ValueError(f"image_regression: Monte Carlo layer(s) {', '.join(_monte_carlo(layers))}: give spp")
+        versions = version_attributes()  # as run-bench --update-references writes them
+        extra = {"scene_hash": scene_hash} if scene_hash is not None else {}
+        held, held_attributes = self.gathered.setdefault((ref_dir, name), ({}, {}))
+        held.update(layers)
+        held_attributes.update({**dict(attributes or {}), **extra, "spp": spp or held_attributes.get("spp", 2),
+                                **versions})  # fmt: skip
 
     def _diff_dir(self) -> Path:
         given = self.request.config.getoption("image_diff_dir")

@@ -69,7 +69,8 @@ def test_render_matches_reference(path, image_regression):
     check = image_regression.check(layers, name=path.stem, reference_dir=REFERENCE, spp=spp,
                                    scene_hash=scene_hash(scene), allowance=allowance,
                                    attributes={"seed": seed, "variant": bench.variant()})  # fmt: skip
-    assert check.passed and {c.layer for c in check.checks} == {n for n in layers if not n.endswith(".stderr")}
+    if not image_regression.regenerating:  # with --image-regen the reference is written after the test body
+        assert check.passed and {c.layer for c in check.checks} == {n for n in layers if not n.endswith(".stderr")}
     assert GL_RTOL <= 1e-5 and GL_ATOL <= 1e-6
 
 

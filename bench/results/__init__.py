@@ -34,12 +34,20 @@ __all__ = [
     "parse_results",
     "read_json",
     "software_versions",
+    "version_attributes",
     "write_json",
 ]
 
 
 class ResultsError(BadInput, ValueError):
     """A results document (or a part of one) does not match the model; the message names the field."""
+
+
+def version_attributes(software: dict[str, str] | None = None) -> dict[str, str]:
+    """``software`` (default ``software_versions()``) as EXR header fields, ``version_<name>``; the variant has
+    a field of its own."""
+    software = software_versions() if software is None else software
+    return {f"version_{k}": v for k, v in software.items() if k != "variant"}
 
 
 def software_versions() -> dict[str, str]:
