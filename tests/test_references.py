@@ -38,6 +38,7 @@ from bench.scene.mitsuba import scene_meshes
 
 ROOT = Path(__file__).parent.parent
 REFERENCE = ROOT / "reference"
+pytest_plugins = ["pytester"]
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 TEST_SPP = 32
 
@@ -156,3 +157,42 @@ def test_update_references_round_trip(tmp_path):
     np.testing.assert_array_equal(back["gl.total"], layers["gl.total"])  # deterministic layers: float32
     np.testing.assert_allclose(back["phys.total"], layers["phys.total"], rtol=2**-11)  # Monte Carlo: half floats
     assert entry["resolution"] == [5, 6] and entry["spp"] == 4
+
+
+REGEN = """
+import bench
+from pathlib import Path
+from bench.scene import load_scene, scene_hash
+from test_references import render_layers
+
+SCENE_FILE = Path(SCENE_PATH)
+
+
+def test_render_matches_reference(image_regression):
+    scene = load_scene(SCENE_FILE)
+    layers, allowance = render_layers(scene, with_allowance=True, spp=8, seed=0)  # as --update-references --spp 8
+    image_regression.check(layers, name=SCENE_FILE.stem, reference_dir=Path(REF_DIR), spp=8,
+                           scene_hash=scene_hash(scene), allowance=allowance,
+                           attributes={"seed": 0, "variant": bench.variant()})
+"""
+
+
+def test_image_regen_writes_what_update_references_writes(tmp_path, pytester):
+    """The same scene, spp and seed through ``run-bench --update-references`` and through this module's test with
+    ``--image-regen``: the same EXR, byte for byte (so the same checksum), and the same manifest entry."""
+    import subprocess
+    import sys
+
+    (tmp_path / "scenes").mkdir()
+    shutil.copy(ROOT / "scenes" / "point-sphere.toml", tmp_path / "scenes")
+    argv = [sys.executable, "-m", "bench.cli", "point-sphere", "--update-references", "--spp", "8", "--out", "out"]
+    proc = subprocess.run([*argv, "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    regen = tmp_path / "regen"
+    pytester.syspathinsert(Path(__file__).parent)
+    pytester.makepyfile(test_regen=REGEN.replace("SCENE_PATH", repr(str(tmp_path / "scenes" / "point-sphere.toml")))
+                        .replace("REF_DIR", repr(str(regen))))  # fmt: skip
+    pytester.runpytest("-q", "--image-regen").assert_outcomes(failed=1)
+    ours, theirs = (read_manifest(d)["references"]["point-sphere"] for d in (regen, tmp_path / "reference"))
+    assert ours == theirs  # file, sha256, layers, resolution, scene hash, spp, seed, variant
+    assert (regen / "point-sphere.exr").read_bytes() == (tmp_path / "reference" / "point-sphere.exr").read_bytes()
