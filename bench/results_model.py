@@ -1,4 +1,4 @@
-"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/2``).
+"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/3``).
 
 The stages that compute the numbers return it (``bench.compare`` the per-term
 metrics and the falloff, ``bench.equivalence`` the self-check, ``bench.ladder``
@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from bench.scene.model import Camera, Light, LightModel, Shape
 
-SCHEMA = "bench-results/2"
+SCHEMA = "bench-results/3"
 
 
 class _Model(BaseModel):
@@ -60,7 +60,8 @@ class MeanTestResult(_Model):
 
 
 class Significance(_Model):
-    verdict: Literal["significant", "within noise"]
+    verdict: Literal["significant", "within noise", "equal"]
+    decided_by: str = Field(description="which test decided the verdict")
     pixel_test: PixelTestResult
     mean_test: MeanTestResult
 
@@ -300,7 +301,7 @@ class Results(_Model):
 
     model_config = ConfigDict(title="bench-results", populate_by_name=True)
 
-    schema_: Literal["bench-results/2"] = Field(alias="schema")
+    schema_: Literal["bench-results/3"] = Field(alias="schema")
     created: str = Field(description="ISO 8601 UTC time of the run")
     software: dict[str, str] = Field(description="versions of everything that shapes the numbers, and the variant")
     settings: Settings

@@ -321,3 +321,18 @@ def test_one_prepared_physical_side_serves_every_comparison_with_it():
                 assert shared[term].metrics == own[term].metrics, term
                 assert np.array_equal(shared[term].flip, own[term].flip)
     assert own["total"].metrics["ciede2000_mean"]["stderr"] > 0 and own["diffuse"].metrics["rmse"]["stderr"] == 0
+
+
+def test_a_difference_at_float32_rounding_of_an_exact_reference_is_equal():
+    from bench.compare.metrics import compare_term
+
+    rng = np.random.default_rng(5)
+    mask = np.ones((16, 16), dtype=bool)
+    r = rng.uniform(0.1, 1.0, (16, 16, 3))
+    exact = Estimate(r, np.zeros_like(r))
+    for scale, verdict in ((1 + 5e-6, "equal"), (1 + 5e-5, "significant")):  # the bound: 1e-5 |r| + 1e-6
+        significance = compare_term(r * scale, exact, mask, flip=False).result.significance
+        assert significance.verdict == verdict, (scale, significance)
+    noisy = Estimate(r, np.full_like(r, 1e-3))  # not exact: the z-tests decide, and pass
+    significance = compare_term(r * (1 + 5e-6), noisy, mask, flip=False).result.significance
+    assert (significance.verdict, significance.decided_by) == ("within noise", "both z-tests pass")

@@ -273,3 +273,17 @@ def test_configured_loss_is_the_closed_form_on_falloff_plane(falloff_plane):
     f = target.mean[gb.hit]  # (P, 3): the path tracer's exact direct light
     expected = float(np.mean(f**2 * (ratio[:, None] - 1.0) ** 2 / (f**2 + 0.01)))
     assert loss == pytest.approx(expected, rel=1e-5)  # float32 images against float64 distances
+
+
+def test_the_fitted_falloff_plane_is_equal_not_significant(tmp_path):
+    """The fit makes GL's falloff-plane the physical one (kq = 1, kc = kl = 0); the path tracer is exact there
+    (standard error 0), so a difference at float32 rounding is equality, not a significant bias."""
+    from bench.pipeline import run_scene
+
+    out = tmp_path / "fit"
+    assert fit_main(["falloff-plane", "--resolution", "32x32", "--spp", "4", "--out", str(out), "--quiet"]) == 0
+    fitted = scene_from_dict(tomllib.loads((out / "fitted.toml").read_text()), out / "fitted.toml")
+    total = run_scene(fitted, "fitted", spp=4).result.metrics["total"]
+    assert total.significance.verdict == "equal", total.significance
+    assert total.significance.decided_by == "every pixel within float32 rounding of an exact reference"
+    assert abs(total.bias_percent.value) < 1e-3 and total.bias_percent.stderr == 0.0

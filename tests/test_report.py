@@ -258,7 +258,7 @@ def synthetic_results() -> dict:
         },
     }
     return {
-        "schema": "bench-results/2",
+        "schema": "bench-results/3",
         "created": "2026-01-01T00:00:00+00:00",
         "software": {"bench": "0.1.0", "mitsuba": "3.9.1", "drjit": "1.5.0", "variant": "llvm_ad_rgb"},
         "settings": {

@@ -369,12 +369,22 @@ def _flip_metric(
 
 
 def _significance(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> Significance:
-    """The per-pixel and image-mean z-tests, with the float32 rounding allowance added to ``s``."""
+    """The per-pixel and image-mean z-tests, with the float32 rounding allowance added to ``s``; against an
+    exact reference (every standard error 0) a difference within float32 rounding of it at every pixel is
+    "equal" (the z-tests would call a 1e-8 difference significant there: there is no noise to hide it)."""
     allowance = np.sqrt(s**2 + (1e-5 * np.abs(r)) ** 2 + 1e-7**2)
     pixel = stats.pixel_z_test(t, r, allowance)
     mean = stats.mean_z_test(t, r, allowance)
+    if len(t) and not np.any(s) and stats.within_rounding(t, r):
+        verdict, decided_by = "equal", "every pixel within float32 rounding of an exact reference"
+    elif pixel.passed and mean.passed:
+        verdict, decided_by = "within noise", "both z-tests pass"
+    else:
+        failed = [name for name, test in (("per-pixel", pixel), ("image-mean", mean)) if not test.passed]
+        verdict, decided_by = "significant", f"the {' and the '.join(failed)} z-test"
     return Significance(
-        verdict="within noise" if pixel.passed and mean.passed else "significant",
+        verdict=verdict,
+        decided_by=decided_by,
         pixel_test=PixelTestResult(fraction_passed=pixel.fraction_passed, threshold=pixel.threshold,
                                    passed=pixel.passed),
         mean_test=MeanTestResult(z=finite(mean.z), difference=mean.difference, stderr=mean.stderr,

@@ -16,6 +16,17 @@ from dataclasses import dataclass
 import numpy as np
 
 
+# Two float32 evaluations of the same equation (the kernel's GL and an exact physical side, or two renders of one
+# deterministic layer) agree within ROUNDING_RTOL |r| + ROUNDING_ATOL per pixel and channel: the conformance bound.
+ROUNDING_RTOL, ROUNDING_ATOL = 1e-5, 1e-6
+
+
+def within_rounding(x: np.ndarray, r: np.ndarray) -> bool:
+    """True when every value of ``x`` is within float32 rounding of ``r``: |x - r| <= 1e-5 |r| + 1e-6."""
+    x, r = np.asarray(x, dtype=np.float64), np.asarray(r, dtype=np.float64)
+    return bool(np.all(np.abs(x - r) <= ROUNDING_RTOL * np.abs(r) + ROUNDING_ATOL))
+
+
 def _norm_isf(p: float) -> float:
     """Upper-tail quantile of the standard normal (inverse survival function)."""
     from statistics import NormalDist

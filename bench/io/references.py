@@ -50,7 +50,7 @@ from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 MANIFEST = "manifest.json"
 MONTE_CARLO = ("ambient", "indirect", "total")
-GL_RTOL, GL_ATOL = 1e-5, 1e-6
+GL_RTOL, GL_ATOL = stats.ROUNDING_RTOL, stats.ROUNDING_ATOL  # float32 rounding (bench.compare.stats)
 HALF_REL = 2.0**-11
 HALF_SUBNORMAL = 6e-8
 VARIANCE_FLOOR = 1e-4  # per-sample variance floor of Mitsuba's render tests

@@ -62,8 +62,8 @@ def _badge(passed: bool | None, yes: str = "pass", no: str = "fail") -> dict[str
 def _verdict(term: TermMetrics | None) -> dict[str, str]:
     if term is None:
         return {"text": NA, "cls": "na"}
-    if term.significance.verdict == "within noise":
-        return {"text": "within noise", "cls": "ok"}
+    if term.significance.verdict in ("within noise", "equal"):
+        return {"text": term.significance.verdict, "cls": "ok"}
     return {"text": "significant", "cls": "warn"}
 
 
