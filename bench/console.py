@@ -16,6 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from bench.equivalence import EquivalenceResult
+from bench.report.format import fmt_pm
 from bench.results import SceneResult
 from bench.results_model import Measured
 
@@ -52,26 +53,32 @@ def equivalence_table(checked: list[tuple[str, EquivalenceResult]]) -> Table:
     return table
 
 
-def _pm(m: Measured, digits: int) -> str:
-    return "n/a" if m.value is None else f"{m.value:.{digits}f}±{(m.stderr or 0.0):.{digits}f}"
+def _pm(m: Measured) -> str:
+    """value ± error, the error to one or two significant digits and the value to its place (``fmt_pm``)."""
+    return fmt_pm(m.value, m.stderr)
 
 
 def summary_table(results: list[SceneResult], seconds: float) -> Table:
-    """The total term per scene: calibrated and as-configured bias, RMSE, CIEDE2000, FLIP (± errors), verdict, time."""
+    """The total term per scene: calibrated and as-configured bias, RMSE, CIEDE2000, FLIP (± errors), verdict, the
+    spp reached and the physical total's median relative standard error, time."""
     table = Table(title=f"GL vs path traced, total term ({seconds:.1f} s)")
-    for col in ("scene", "equiv.", "bias % calibrated", "as configured", "RMSE", "ΔE00", "FLIP", "verdict", "s"):
+    columns = ("scene", "equiv.", "bias % calibrated", "as configured", "RMSE", "ΔE00", "FLIP", "verdict", "spp",
+               "rel. err", "s")  # fmt: skip
+    for col in columns:
         table.add_column(col, no_wrap=col in ("scene", "verdict"))
     for res in results:
         m = (res.metrics or {}).get("total")
         c = res.calibration.metrics.get("total") if res.calibration else None
-        cells = [_pm(c.bias_percent, 1) if c else "n/a"]
-        cells += [_pm(m.bias_percent, 1), _pm(m.rmse, 3), _pm(m.ciede2000_mean, 2), _pm(m.flip_mean, 3)] if m else \
-            ["n/a"] * 4  # fmt: skip
+        cells = [_pm(c.bias_percent) if c else "n/a"]
+        cells += [_pm(m.bias_percent), _pm(m.rmse), _pm(m.ciede2000_mean), _pm(m.flip_mean)] if m else ["n/a"] * 4
+        error = res.physical_total_relative_stderr
         table.add_row(
             res.stem,
             "ok" if res.equivalence.passed else "FAILED",
             *cells,
             m.significance.verdict if m else "withheld",
+            str(res.spp),
+            "n/a" if error is None else f"{100 * error:.2g} %",
             f"{res.seconds:.1f}",
         )
     return table

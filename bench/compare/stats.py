@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 # Two float32 evaluations of the same equation (the kernel's GL and an exact physical side, or two renders of one
 # deterministic layer) agree within ROUNDING_RTOL |r| + ROUNDING_ATOL per pixel and channel: the conformance bound.
 ROUNDING_RTOL, ROUNDING_ATOL = 1e-5, 1e-6

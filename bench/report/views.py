@@ -363,9 +363,14 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
 
 
 def software_view(results: Results) -> dict[str, Any]:
+    settings = _kv_rows(results.settings.model_dump())
+    reached = {scene.spp for scene in results.scenes}
+    if reached != {results.settings.spp}:  # samples to a target: say what each scene reached, not the start alone
+        each = ", ".join(f"{scene.stem} {scene.spp}" for scene in results.scenes)
+        settings = [(k, f"{v} to start; reached: {each}" if k == "spp" else v) for k, v in settings]
     return {
         "software": _kv_rows(results.software),
-        "settings": _kv_rows(results.settings.model_dump()),
+        "settings": settings,
         "conventions": _kv_rows(results.conventions),
         "created": results.created,
         "schema": results.schema_,
