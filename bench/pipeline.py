@@ -313,10 +313,26 @@ def write_outputs(runs: list[SceneRun], results: Results, out: Path) -> Path:
             perf = json.loads(perf_path.read_text(encoding="utf-8")) if perf_path.is_file() else None
             if perf is not None and (out / "perf.svg").is_file():
                 shutil.copy(out / "perf.svg", tmp / "perf.svg")  # the report inlines it; the file stays perf's
-            index = write_report(results, {r.stem: r.images for r in runs}, tmp, perf=perf)
+            index = write_report(results, {r.stem: r.images for r in runs}, tmp, perf=perf,
+                                 earlier=earlier_scenes(out, stems))  # fmt: skip
             folders = sorted(p.name for p in tmp.iterdir() if p.is_dir())
             stage.commit([*folders, *REPORT_FILES])
     return out / index.name
+
+
+def earlier_scenes(out: Path, stems: Sequence[str]) -> list[tuple[str, str]]:
+    """(folder, date) of each scene folder in ``out`` that an earlier run-bench wrote and this run does not
+    rewrite: the index lists them as from an earlier run, so that it covers what its folder holds."""
+    import datetime
+
+    taken = set(output_names(stems))
+    earlier = []
+    for folder in outdir.own_folders(out):
+        page, exr = folder / "index.html", folder / "render.exr"
+        if folder.name not in taken and page.is_file() and exr.is_file():
+            when = datetime.datetime.fromtimestamp(exr.stat().st_mtime, datetime.UTC)
+            earlier.append((folder.name, when.strftime("%Y-%m-%d %H:%M UTC")))
+    return earlier
 
 
 def update_references(runs: list[SceneRun], results: Results, ref_dir: Path) -> Path:

@@ -409,3 +409,32 @@ def test_sigterm_at_once_after_the_lock_is_taken(tmp_path):
     proc.communicate(timeout=60)
     assert proc.returncode == 143
     assert not out.exists() or (leftovers(out) == [] and (out / "ball" / MARKER).is_file())  # nothing or all
+
+
+def test_an_index_covers_the_scene_folders_of_earlier_runs(tmp_path):
+    """A two-scene run into a folder that holds an earlier run's scenes: the index links its own two and lists the
+    others as from an earlier run, with their date; nothing is removed."""
+    from bench.cli import main
+
+    out = tmp_path / "reports"
+    common = ["--resolution", "16x16", "--spp", "2", "--out", str(out), "--quiet"]
+    assert main(["point-sphere", "falloff-plane", "spot-square", *common]) == 0
+    assert main(["point-sphere", "falloff-plane", *common]) == 0
+    page = (out / "index.html").read_text()
+    assert 'href="point-sphere/index.html"' in page and 'href="falloff-plane/index.html"' in page
+    earlier = page.split('id="earlier"')[1]
+    assert '<a href="spot-square/index.html">spot-square</a> (20' in earlier and "point-sphere" not in earlier
+    assert (out / "spot-square" / "render.exr").is_file()
+
+
+def test_every_output_folder_the_docs_suggest_is_git_ignored():
+    import re
+
+    root = Path(__file__).parent.parent
+    texts = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    suggested = {m for t in texts for m in re.findall(r"--out ([A-Za-z0-9_][A-Za-z0-9_./-]*)", t.read_text())}
+    suggested -= {"DIR", "here"}  # placeholders
+    assert suggested >= {"results/today", "reports/mine"}
+    files = [f"{folder}/index.html" for folder in sorted(suggested)] + ["ray-token"]
+    proc = subprocess.run(["git", "check-ignore", "--no-index", *files], cwd=root, capture_output=True, text=True)
+    assert sorted(proc.stdout.split()) == sorted(files), proc.stdout

@@ -165,6 +165,21 @@ def _check_folder(folder: Path) -> None:
         raise OutputError(f"{path}: was not written by run-bench (it would be replaced with {folder}); {_REMOVE_HINT}")
 
 
+def own_folders(out: Path) -> list[Path]:
+    """The folders directly in ``out`` that run-bench wrote and that hold only what their marker lists."""
+    found = []
+    if not out.is_dir():
+        return found
+    for path in sorted(out.iterdir()):
+        if path.is_dir() and not path.is_symlink() and not path.name.startswith(STAGING_PREFIX):
+            try:
+                _check_folder(path)
+            except OutputError:
+                continue
+            found.append(path)
+    return found
+
+
 def check_replaceable(out: Path, names: Iterable[str]) -> None:
     """Raise ``OutputError`` naming the first thing in the way of outputs ``out/<name>`` that run-bench did not write.
 

@@ -21,9 +21,10 @@ naming the field) before anything is written. Numbers that do not exist (null, N
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 
@@ -39,12 +40,14 @@ def write_report(
     images: Mapping[str, Mapping[str, np.ndarray]],
     out_dir: Path,
     perf: dict[str, Any] | None = None,
+    earlier: Sequence[tuple[str, str]] = (),
 ) -> Path:
     """Write ``out_dir/index.html`` and ``out_dir/<stem>/index.html`` per scene; return the index path.
 
     ``results`` is a ``Results`` or its plain form (a parsed results.json), ``images[stem]`` maps names
     such as "gl.total", "phys.total", "phys.total.stderr", "signed.total" and "flip.total" to
-    float arrays, and ``perf`` is the optional parsed perf.json. Scene pages are written first and
+    float arrays, ``perf`` is the optional parsed perf.json and ``earlier`` the (folder, date) of scene
+    folders of earlier runs in ``out_dir`` that the index lists apart. Scene pages are written first and
     the index last, each through a temporary file, so no page is ever half-written.
     """
     results = parse_results(results)
@@ -61,6 +64,7 @@ def write_report(
     index = {
         "cards": cards,
         "perf": perf_view(perf, out_dir) if perf is not None else None,
+        "earlier": [{"href": f"{quote(name)}/index.html", "name": name, "date": date} for name, date in earlier],
         **software_view(results),
     }
     path = out_dir / "index.html"
