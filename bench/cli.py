@@ -185,11 +185,19 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                         f"{option}: the references in {REFERENCE_DIR}/ are rendered with each scene's own resolution "
                         f"and light model and GL's spot profile; drop {option} to compare with them"
                     )
-            references.check_reference(REFERENCE_DIR, path.stem, scene_hash(scene), scene.camera.resolution)
+            if path.stem in referenced_stems():  # the others are run and named as not referenced
+                references.check_reference(REFERENCE_DIR, path.stem, scene_hash(scene), scene.camera.resolution)
     spp, _, _ = sampling(args)
     for path, scene in zip(paths, scenes):
         triangles = sum(len(mesh.faces) for mesh in scene_meshes(scene))
         resources.check_memory(shown_path(path), scene.camera.resolution, spp, triangles)
+
+
+def referenced_stems() -> set[str]:
+    """The scenes ``reference/manifest.json`` has references for (ReferencesError when the manifest is unusable)."""
+    from bench.io import references
+
+    return set(references.read_manifest(REFERENCE_DIR)["references"])
 
 
 def sampling(args: argparse.Namespace) -> tuple[int, float | None, int]:
@@ -272,13 +280,17 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
         manifest = pipeline.update_references(runs, results, REFERENCE_DIR)
         out.print(f"Updated {len(runs)} reference(s): {manifest}")
     if args.compare_references:
-        failures = pipeline.compare_references(runs, spp, REFERENCE_DIR)
+        referenced = [r for r in runs if r.stem in referenced_stems()]
+        if unreferenced := [r.stem for r in runs if r.stem not in referenced_stems()]:
+            out.print(f"Not referenced (no entry in {REFERENCE_DIR}/manifest.json), so not compared: "
+                      f"{', '.join(unreferenced)}", markup=False)  # fmt: skip
+        failures = pipeline.compare_references(referenced, spp, REFERENCE_DIR)
         for line in failures:
             out.print(f"[red]differs from reference[/red] {line}")
         if failures:
             status = EXIT_FAILED
         else:
-            out.print(f"All {len(runs)} scene(s) match their references.")
+            out.print(f"All {len(referenced)} referenced scene(s) match their references.")
     if not all(r.result.equivalence.passed for r in runs):
         status = EXIT_FAILED
     for path, r in zip(paths, runs):

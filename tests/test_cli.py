@@ -232,3 +232,23 @@ def test_more_lights_than_mesa_has_run_with_the_mesa_check_not_compared(tmp_path
     assert result["equivalence"]["passed"] and result["metrics"]["total"]["bias_percent"]["value"] is not None
     page = (out / f"lights-{count}" / "index.html").read_text()
     assert f"{count} lights, Mesa&#39;s GL has 8" in page or f"{count} lights, Mesa's GL has 8" in page
+
+
+def test_compare_references_names_a_users_scene_without_a_reference(tmp_path):
+    import shutil
+
+    from bench.io.references import read_manifest
+
+    (tmp_path / "scenes").mkdir()
+    shutil.copy(ROOT / "scenes" / "point-sphere.toml", tmp_path / "scenes")
+    shutil.copy(ROOT / "scenes" / "point-sphere.toml", tmp_path / "scenes" / "my-own.toml")
+    (tmp_path / "reference").mkdir()
+    shutil.copy(ROOT / "reference" / "point-sphere.exr", tmp_path / "reference")
+    entry = read_manifest(ROOT / "reference")["references"]["point-sphere"]
+    manifest = {"schema": "bench-references/1", "references": {"point-sphere": entry}}
+    (tmp_path / "reference" / "manifest.json").write_text(json.dumps(manifest))
+    proc = subprocess.run([sys.executable, "-m", "bench.cli", "--compare-references", "--spp", "4", "--out", "out"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Not referenced (no entry in reference/manifest.json), so not compared: my-own" in proc.stderr
+    assert "All 1 referenced scene(s) match their references." in proc.stderr

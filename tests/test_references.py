@@ -39,7 +39,8 @@ from bench.scene.mitsuba import scene_meshes
 ROOT = Path(__file__).parent.parent
 REFERENCE = ROOT / "reference"
 pytest_plugins = ["pytester"]
-SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+# The scenes with references: a user's own scene in scenes/ has none, and is not one of these tests' cases.
+SCENES = sorted(ROOT / "scenes" / f"{stem}.toml" for stem in read_manifest(REFERENCE)["references"])
 TEST_SPP = 32
 
 
@@ -53,8 +54,12 @@ def render_layers(scene, with_allowance=False, spp=TEST_SPP, seed=12345):
 
 
 def test_every_default_scene_has_a_reference():
+    import subprocess
+
     manifest = read_manifest(REFERENCE)
-    assert sorted(manifest["references"]) == sorted(p.stem for p in SCENES)
+    shipped = subprocess.run(["git", "ls-files", "scenes/*.toml"], cwd=ROOT, capture_output=True, text=True).stdout
+    assert sorted(manifest["references"]) == sorted(Path(p).stem for p in shipped.split())  # the project's scenes
+    assert all(p.is_file() for p in SCENES)
     for stem, entry in manifest["references"].items():
         assert entry["resolution"] == list(load_scene(ROOT / "scenes" / f"{stem}.toml").camera.resolution)
         assert entry["spp"] >= 256
