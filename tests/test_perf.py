@@ -176,6 +176,8 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     names = {t["target"].split(",")[0] for t in report["targets"]}
     assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render"} <= names
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
+    # at smoke-test sizes no goal is judged, either way
+    assert all(t["met"] is None and t["goal"].endswith("(not judged at smoke-test sizes)") for t in report["targets"])
     svg = (tmp_path / "perf.svg").read_text()
     assert svg.startswith("<svg") and "<polyline" in svg
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary leftovers

@@ -102,6 +102,8 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
     out = []
 
     def add(name: str, value: float | None, goal: str, met: bool | None) -> None:
+        if cfg.smoke_test:  # a goal is about the full sizes: at --quick's it says nothing either way
+            goal, met = f"{goal} (not judged at smoke-test sizes)", None
         out.append({"target": name, "value": value, "goal": goal, "met": met})
 
     ratio = next((r for r in ana["ratios"] if (r["n"], r["lights"]) == (n, lights)), {})

@@ -38,11 +38,13 @@ class Config:
     e2e_spp: int = 256
     e2e_runs: int = 3  # interleaved pairs; each costs about a minute at 512x512 and 256 spp on 2 cores
     e2e_warmup_resolution: tuple[int, int] | None = (64, 64)  # compiles the kernels cheaply; None: no warm-up
+    smoke_test: bool = False  # --quick: the sizes are too small for the goals to mean anything
 
     @classmethod
     def quick(cls) -> Config:
         """Small sizes and few repeats: a smoke test of every measurement in seconds."""
         return cls(
+            smoke_test=True,
             sizes=(1_000, 10_000),
             light_counts=(1, 8, 32),
             numpy_sizes=(1_000, 10_000),

@@ -268,7 +268,10 @@ def targets_table(report: dict[str, Any]) -> Table:
         t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
     e2e_s = report.get("end_to_end", {}).get("elapsed_s", 0.0)
     rest = report["elapsed_s"] - e2e_s  # the end-to-end run renders at full size: it has no share in this budget
-    t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s", "yes" if rest < 180 else "NO")
+    if report.get("settings", {}).get("smoke_test"):
+        t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s (not judged at smoke-test sizes)", "-")
+    else:
+        t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s", "yes" if rest < 180 else "NO")
     t.add_row("end to end measurement", f"{e2e_s:.0f} s", "", "-")
     cpu = report["cpu_contention"]
     t.add_row("CPU time used by other processes during the run", f"{100 * cpu['other_share']:.0f} %", "~0 %", "-")
