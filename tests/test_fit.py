@@ -287,3 +287,25 @@ def test_the_fitted_falloff_plane_is_equal_not_significant(tmp_path):
     assert total.significance.verdict == "equal", total.significance
     assert total.significance.decided_by == "every pixel within float32 rounding of an exact reference"
     assert abs(total.bias_percent.value) < 1e-3 and total.bias_percent.stderr == 0.0
+
+
+def test_a_pattern_says_which_keys_it_skipped_and_why(tmp_path, capsys):
+    out = tmp_path / "fit"
+    assert fit_main(["eight-lights", "--params", "lights[*].quadratic_attenuation", "--resolution", "16x16",
+                     "--spp", "2", "--out", str(out)]) == 0  # fmt: skip
+    lines = capsys.readouterr().out.splitlines()
+    directional = [i for i, light in enumerate(load_scene("scenes/eight-lights.toml").lights) if light.is_directional]
+    assert directional  # eight-lights has directional lights, which have no attenuation
+    for i in directional:
+        assert (f"eight-lights: lights[{i}].quadratic_attenuation: skipped (lights[*].quadratic_attenuation): GL "
+                "ignores the attenuation of a directional light (w = 0)") in lines  # fmt: skip
+
+
+def test_the_page_says_why_a_partial_fit_ends_above_the_calibration(tmp_path):
+    out = tmp_path / "fit"
+    assert fit_main(["point-sphere", "--params", "lights[0].quadratic_attenuation", "--resolution", "48x48",
+                     "--spp", "8", "--out", str(out), "--quiet"]) == 0  # fmt: skip
+    loss = json.loads((out / "fit.json").read_text())["loss"]
+    assert loss["final"] > loss["calibrated"]  # the calibration also scales the light's colour and the ambient
+    page = (out / "index.html").read_text()
+    assert 'id="above-calibrated"' in page and "the calibration scales every light&#39;s colour" in page

@@ -65,22 +65,27 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _loaded(args: argparse.Namespace) -> int:
-    from bench.fit.parameters import parse_parameters
+    from bench.fit.parameters import parse_parameters_and_skips
     from bench.scene import SceneError, load_scene, with_overrides
 
     (path,) = command.resolve_scenes([args.scene])
     scene = with_overrides(load_scene(path), resolution=args.resolution)
+    parameters, skipped = None, []
     try:
-        parameters = parse_parameters(scene, args.params) if args.params is not None else None
+        if args.params is not None:
+            parameters, skipped = parse_parameters_and_skips(scene, args.params)
     except SceneError as err:  # --params names keys of this scene: say which scene
         raise SceneError(f"{path}: {err}") from None
+    say = command.sayer(args.quiet)
+    for line in skipped:
+        say(f"{path.stem}: {line}")
     return _run(args, path, scene, parameters, args.out or Path("reports") / "fit" / path.stem)
 
 
 def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> int:
     from bench.files import write_text
     from bench.fit.outputs import gl_calls, scene_toml
-    from bench.fit.page import page_html
+    from bench.fit.page import above_calibrated, page_html
     from bench.fit.parameters import default_parameters
     from bench.fit.run import fit_scene
     from bench.io import outdir
@@ -107,6 +112,8 @@ def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> 
             write_text(stage.path / "index.html", page_html(result, calls))
             stage.commit(list(OUTPUTS))
     doc = result.document()
+    if why := above_calibrated(doc):
+        say(f"{path.stem}: {why}")
     for name, entry in doc["parameters"].items():
         if not entry["moves_image"]:
             say(f"{path.stem}: {name}: GL's image does not depend on it here; it was left as it was")

@@ -90,6 +90,17 @@ def _losses(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     ]
 
 
+def above_calibrated(doc: dict[str, Any]) -> str | None:
+    """Why the fitted loss is above the calibrated one, when it is: the calibration moves what the fit held."""
+    loss = doc["loss"]
+    if loss["final"] is None or loss["calibrated"] is None or loss["final"] <= loss["calibrated"]:
+        return None
+    return (f"The fitted loss ({fmt(loss['final'], 4)}) is above the calibrated one ({fmt(loss['calibrated'], 4)}): "
+            "the calibration scales every light's colour and the global ambient, and the fit moved only its "
+            f"{len(doc['parameters'])} parameter(s); fit the colours and light_model.ambient too "
+            "(--params) to reach it.")  # fmt: skip
+
+
 def _parameters(doc: dict[str, Any]) -> list[tuple[str, str, str, str, str]]:
     """Per fitted key: how it was fitted, its value before and after, and why."""
     still = " (GL's image does not depend on it here: left as it was)"
@@ -113,6 +124,7 @@ def page_html(result: SceneFit, gl_calls: str) -> str:
         seconds=(fmt(doc["seconds"], 3), fmt(doc["seconds_per_iteration"], 3)),
         noise_floor=fmt(doc["loss"]["noise_floor"], 3),
         losses=_losses(doc),
+        above_calibrated=above_calibrated(doc),
         curve=loss_curve(doc["loss"]["history"], doc["loss"]["noise_floor"]),
         renders=renders,
         errors=errors,

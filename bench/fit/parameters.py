@@ -190,10 +190,17 @@ def make_parameter(scene: Scene, name: str, reason: str = "given with --params")
 
 def parse_parameters(scene: Scene, text: str) -> list[Parameter]:
     """``--params`` as parameters: comma-separated keys, ``lights[*]`` / ``shapes[*]`` for every light or shape."""
+    return parse_parameters_and_skips(scene, text)[0]
+
+
+def parse_parameters_and_skips(scene: Scene, text: str) -> tuple[list[Parameter], list[str]]:
+    """``parse_parameters``, and a line per key a ``[*]`` pattern skipped, saying why (a directional light's
+    attenuation, a light that is not a spot, a black colour's scale)."""
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise SceneError("--params: expected one or more comma-separated keys, e.g. lights[0].quadratic_attenuation")
     out: list[Parameter] = []
+    skipped: list[str] = []
     for name in names:
         if "[*]" in name:
             count = len(scene.lights) if name.startswith("lights") else len(scene.shapes)
@@ -201,8 +208,9 @@ def parse_parameters(scene: Scene, text: str) -> list[Parameter]:
             for each in expanded:  # [*] takes the lights or shapes it applies to
                 try:
                     out.append(make_parameter(scene, each))
-                except SceneError:
-                    continue
+                except SceneError as err:
+                    why = str(err).removeprefix("--params: ").removeprefix(f"{each!r}: ")
+                    skipped.append(f"{each}: skipped ({name}): {why}")
             if not expanded or not any(p.name in expanded for p in out):
                 raise SceneError(f"--params: {name!r} applies to no light or shape of the scene")
         else:
@@ -211,7 +219,7 @@ def parse_parameters(scene: Scene, text: str) -> list[Parameter]:
     for key in keys:
         if keys.count(key) > 1:
             raise SceneError(f"--params: {key} is given twice")
-    return out
+    return out, skipped
 
 
 def default_parameters(scene: Scene, physical_spot: str = "gl") -> list[Parameter]:
