@@ -175,7 +175,7 @@ def compare_scene(
     images["flip.total"] = comparison["total"].flip
     step("calibration")
     calibrated = calibrate(scene, gb, meshes, physical)
-    calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False, references=references)
+    calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, references=references)
     images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
     images["phys.calibrated"] = physical["total"].mean
     images["signed.calibrated"] = calibrated_comparison["total"].signed

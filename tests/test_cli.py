@@ -43,7 +43,7 @@ def test_run_writes_exr_layers_results_and_report(in_root, tmp_path):
     assert results["schema"] == "bench-results/3"
     entry = results["scenes"][0]
     assert entry["stem"] == "point-sphere" and entry["equivalence"]["passed"]
-    assert entry["metrics"]["total"]["significance"]["verdict"] in ("significant", "within noise")
+    assert entry["metrics"]["total"]["significance"]["verdict"] in ("significant", "within noise", "equal")
     assert (out / "index.html").is_file() and (folder / "index.html").is_file()
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary leftovers
 

@@ -143,7 +143,7 @@ def test_the_image_mean_stderr_takes_a_pixels_channels_as_fully_correlated():
 
 def test_deterministic_terms_are_judged_at_float_precision():
     exact = Estimate(const(0.3), const(0.0))
-    assert compare_term(const(0.3) * (1 + 2e-7), exact, MASK).significance["verdict"] == "within noise"
+    assert compare_term(const(0.3) * (1 + 2e-7), exact, MASK).significance["verdict"] == "equal"
     assert compare_term(const(0.3) * 1.001, exact, MASK).significance["verdict"] == "significant"
 
 

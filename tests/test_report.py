@@ -85,6 +85,7 @@ def synthetic_term_metrics(k: int) -> dict:
         "rmse_noise_floor": 0.004,
         "significance": {
             "verdict": "significant" if k % 2 == 0 else "within noise",
+            "decided_by": "the per-pixel and the image-mean z-test" if k % 2 == 0 else "both z-tests pass",
             "pixel_test": {"fraction_passed": 0.93, "threshold": 4.9, "passed": False},
             "mean_test": {"z": 12.3, "difference": 0.01, "stderr": 0.001, "passed": k % 2 == 1},
         },

@@ -456,10 +456,14 @@ def compare_terms(
 ) -> dict:
     """``compare_term`` for every GL term and its physical counterpart.
 
+    HDR-FLIP, a perceptual metric of a displayed image, is computed for the
+    total alone (with ``flip``): a term on its own (the ambient light alone,
+    the specular alone) is not an image anyone sees, so its FLIP is null.
     ``references``: ``reference_terms(phys, mask, seed)``, to share between
     several GL images compared with the same physical terms (the calibrated
     comparison); the results are the same.
     """
     references = references if references is not None else reference_terms(phys, mask, seed)
-    return {term: compare_term(gl[term], references[term].estimate, mask, seed, flip, references[term])
+    return {term: compare_term(gl[term], references[term].estimate, mask, seed, flip and term == "total",
+                               references[term])
             for term in TERM_PAIRS}  # fmt: skip
