@@ -33,6 +33,7 @@ from bench.backend import VARIANTS
 from bench.files import Interrupted, interrupts_raise
 from bench.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, SEED_BOUND
 from bench.messages import BadInput, one_line, truncate
+from bench.options import PRECISIONS
 from bench.scene.loader import resolve_scenes
 
 __all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "sayer"]
@@ -133,6 +134,20 @@ def out(text: str) -> Path:
     if not text:
         raise _refused("a folder name", text)
     return Path(text)
+
+
+def add_precision(p: argparse.ArgumentParser) -> None:
+    """``--precision float32|highp|mediump``: the arithmetic the image is held to (``bench.gl.pixel_check``)."""
+    p.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default="float32",
+        help="the arithmetic the renderer is held to: float32 (default: the same equation in float32, the "
+        "tolerance above); highp (32-bit floats with fast pow, exp2, log2 and inversesqrt and a rasteriser with 4 "
+        "sub-pixel bits, as GPUs and WebGL: 1/32 pixel of the kernel's gradient, (29.5 e + 3) 2^-23 relative for "
+        "the scene's largest exponent e, and no bias in the mean signed difference); mediump (the same in units "
+        "of 2^-10)",
+    )
 
 
 def add_output(p: argparse.ArgumentParser, default: Path | None, what: str, *, quiet: bool = True) -> None:

@@ -14,6 +14,8 @@ from typing import NoReturn
 from bench.messages import one_line, truncate
 
 EXIT_BAD_INPUT = 2
+# --precision: the arithmetic an image is held to (bench.gl.pixel_check.tolerance gives each its bound)
+PRECISIONS = ("float32", "highp", "mediump")
 
 
 class OneLineParser(argparse.ArgumentParser):

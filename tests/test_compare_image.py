@@ -269,3 +269,53 @@ def test_other_bad_input_exits_2_with_one_line_naming_the_file_or_option(tmp_pat
         assert not out.exists()
     # the layer chosen, a run-bench render.exr compares its GL total
     assert run(layered, "--scene", "point-sphere", "--layer", "gl.total", "--spp", "0", "--out", out) == 0
+
+
+# --------------------------------------------------------------------------------------------
+# --precision: wider bounds for another implementation's arithmetic, never for a wrong equation
+# --------------------------------------------------------------------------------------------
+
+
+def _variant(stem: str, **changes) -> np.ndarray:
+    """The kernel's total of a default scene with its light model or every light changed."""
+    import dataclasses
+
+    scene = load_scene(ROOT / "scenes" / f"{stem}.toml")
+    if "light_model" in changes:
+        scene = dataclasses.replace(scene, light_model=dataclasses.replace(scene.light_model, **changes["light_model"]))
+    if "lights" in changes:
+        scene = dataclasses.replace(scene, lights=[dataclasses.replace(x, **changes["lights"]) for x in scene.lights])
+    return shade_image(scene)["total"]
+
+
+def test_at_highp_a_left_out_term_or_a_wrong_sign_still_differs(tmp_path):
+    out = tmp_path / "out"
+    for precision in ("highp", "mediump"):  # the kernel's own image matches at every precision
+        assert run(write_rgb(tmp_path / "k.exr", kernel("spot-square")), "--scene", "spot-square", "--spp", "0",
+                   "--precision", precision, "--out", out) == 0  # fmt: skip
+        assert results(out)["precision"] == precision and results(out)["bias"]["passed"]
+    terms = shade_image(load_scene(ROOT / "scenes" / "point-sphere.toml"))
+    broken = {
+        "no-global-ambient": ("point-sphere", _variant("point-sphere", light_model={"ambient": (0, 0, 0, 1)})),
+        "no-attenuation": ("spot-square", _variant("spot-square", lights={
+            "constant_attenuation": 1.0, "linear_attenuation": 0.0, "quadratic_attenuation": 0.0})),
+        "specular-subtracted": ("point-sphere", terms["total"] - 2.0 * terms["specular"]),
+    }  # fmt: skip
+    for name, (stem, image) in broken.items():
+        for precision in ("highp", "mediump"):
+            assert run(write_rgb(tmp_path / f"{name}.exr", image), "--scene", stem, "--spp", "0",
+                       "--precision", precision, "--out", out) == 1, (name, precision)  # fmt: skip
+            r = results(out)
+            assert r["suggested_precision"] is None, name
+            if name != "specular-subtracted":  # a term left out everywhere: biased (the highlight alone: by its size)
+                assert not r["bias"]["passed"] and abs(r["bias"]["z"]) > 10, (name, precision)
+        if name == "no-global-ambient":
+            assert r["pixels_outside"] == 0  # at mediump every pixel lies within; the bias test alone catches it
+
+
+def test_the_precision_option_is_checked(tmp_path, capsys):
+    image = write_rgb(tmp_path / "k.exr", kernel("point-sphere"))
+    assert run(image, "--scene", "point-sphere", "--precision", "lowp", "--out", tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert "--precision: invalid choice: 'lowp'" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()

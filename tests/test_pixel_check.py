@@ -120,3 +120,130 @@ def test_the_opengl_section_with_nothing_compared_says_so():
     assert summary["compared"] and image is not None
     assert summary["interior_pixels"] == 0
     assert summary["within_tolerance"] is None and summary["max_abs_difference"] is None and summary["passed"] is None
+
+
+# --------------------------------------------------------------------------------------------
+# --precision highp | mediump: the bound, its derivation, the bias test and the verdict
+# --------------------------------------------------------------------------------------------
+
+
+def test_the_highp_and_mediump_bounds_are_the_docstrings_formula():
+    from bench.gl.pixel_check import SNAP_SHIFT, ULP
+
+    assert SNAP_SHIFT == 1 / 32 and ULP == {"highp": 2.0**-23, "mediump": 2.0**-10}
+    k = np.zeros((3, 4, 3))
+    k[:, :, 0] = np.arange(4.0)[None, :]  # |dk/dx| + |dk/dy| = 1 inside
+    compared = np.ones((3, 4), dtype=bool)
+    for precision, u in (("highp", 2.0**-23), ("mediump", 2.0**-10)):
+        for e in (0.0, 32.0, 136.0):
+            tol = tolerance(k, compared, 1e-4, precision, e)  # a renderer's own shift below 1/32: 1/32
+            rtol = max(2e-5, 21 * u) + ((24 + 5 * np.log(2) + 2) * e + 3) * u
+            assert tol[1, 1, 0] == pytest.approx(max(1e-5, 12 * u) + rtol * 1.0 + 1 / 32)
+            assert tol[1, 1, 1] == pytest.approx(max(1e-5, 12 * u))
+    assert tolerance(k, compared, 0.25, "highp")[1, 1, 1] == pytest.approx(ATOL)  # a wider own shift is kept
+    assert tolerance(k, compared, 0.25, "highp")[1, 1, 0] > ATOL + 0.25
+    # float32 is today's bound: the exponent does not enter
+    assert (tolerance(k, compared, 0.25, "float32", 128.0) == tolerance(k, compared, 0.25)).all()
+
+
+def test_each_precision_bounds_at_least_what_the_narrower_one_does():
+    rng = np.random.default_rng(1)
+    k = rng.uniform(0.0, 2.0, (16, 16, 3))
+    compared = np.ones((16, 16), dtype=bool)
+    t32, th, tm = (tolerance(k, compared, 1 / 128, p, 32.0) for p in ("float32", "highp", "mediump"))
+    assert (th >= t32).all() and (tm >= th).all() and (tm > th).any()
+
+
+def test_an_unknown_precision_is_refused():
+    with pytest.raises(ValueError, match="precision: expected one of float32, highp, mediump"):
+        tolerance(np.zeros((2, 2, 3)), np.ones((2, 2), bool), 0.0, "lowp")
+
+
+def test_the_cosine_budget_holds_for_normalize_and_dot_at_the_rules_worst():
+    """n . VP and n . h with each inversesqrt 2 ULP off (either way) and float32 rounding: within 12 ULP."""
+    from bench.gl.pixel_check import COSINE_ULPS
+
+    u = 2.0**-23
+    rng = np.random.default_rng(7)
+    n_raw = rng.normal(size=(20000, 3)).astype(np.float32) * np.float32(0.9)  # an interpolated, unnormalised normal
+    to_light = rng.normal(size=(20000, 3)).astype(np.float32) * np.float32(3.0)
+    exact_n = n_raw / np.linalg.norm(n_raw.astype(np.float64), axis=1, keepdims=True)
+    exact_l = to_light / np.linalg.norm(to_light.astype(np.float64), axis=1, keepdims=True)
+    exact_h = exact_l + [0.0, 0.0, 1.0]
+    exact_h /= np.linalg.norm(exact_h, axis=1, keepdims=True)
+    for sign in (-1.0, 1.0):
+
+        def normalize(v, sign=sign):
+            inv = (1.0 / np.sqrt(np.sum(v.astype(np.float64) ** 2, axis=1, keepdims=True))) * (1 + sign * 2 * u)
+            return (v * inv.astype(np.float32)).astype(np.float32)
+
+        n, light = normalize(n_raw), normalize(to_light)
+        h = normalize((light + np.float32([0, 0, 1])).astype(np.float32))
+        for got, want in ((np.sum(n * light, axis=1), np.sum(exact_n * exact_l, axis=1)),
+                          (np.sum(n * h, axis=1), np.sum(exact_n * exact_h, axis=1))):  # fmt: skip
+            keep = np.abs(np.sum(exact_l * [0, 0, 1], axis=1)) < 0.9  # h well defined: VP not opposite the eye
+            assert np.abs(got.astype(np.float64) - want)[keep].max() <= COSINE_ULPS * u
+
+
+def test_the_power_bound_holds_at_the_rules_worst():
+    """pow(x, e) = exp2(e log2 x), x within 12 ULP, log2 within 2^-21, the product rounded, exp2 within
+    (3 + 2 |y|) ULP, every error at its extreme either way: within (29.5 e + 3) ULP of x^e on [0.5, 1]."""
+    from bench.gl.pixel_check import POWER_ULPS, POWER_ULPS_PER_EXPONENT
+
+    u = 2.0**-23
+    x = np.linspace(0.5, 1.0, 2001)
+    for e in (1.0, 8.0, 32.0, 128.0):
+        worst = 0.0
+        for sx in (-1, 1):
+            for sl in (-1, 1):
+                for sp in (-1, 1):
+                    for se in (-1, 1):
+                        xs = np.minimum(x + sx * 12 * u, 1.0)  # a cosine is at most 1
+                        y = e * (np.log2(xs) + sl * 2.0**-21)
+                        y = y * (1 + sp * u / 2)
+                        got = np.exp2(y) * (1 + se * (3 + 2 * np.abs(y)) * u)
+                        worst = max(worst, float(np.max(np.abs(got / x**e - 1))))
+        bound = (POWER_ULPS_PER_EXPONENT * e + POWER_ULPS) * u
+        assert worst <= bound and worst > 0.5 * bound, (e, worst, bound)  # holds, and is not loose by much
+
+
+def test_the_bias_test_by_hand_and_on_correlated_noise():
+    from bench.compare.stats import BIAS_TILE, mean_bias_test
+
+    # two tiles: pixel means 1 and 3 (one pixel each), overall mean 2: se^2 = 2/1 (1 + 1) / 4 = 1
+    d = np.zeros((1, 2 * BIAS_TILE, 3))
+    d[0, 0], d[0, BIAS_TILE] = 1.0, 3.0
+    m = np.zeros((1, 2 * BIAS_TILE), bool)
+    m[0, 0] = m[0, BIAS_TILE] = True
+    b = mean_bias_test(d, m, floor=0.0)
+    assert (b.mean, b.stderr, b.z) == pytest.approx((2.0, 1.0, 2.0)) and b.passed  # z = 2 < 2.576
+    rng = np.random.default_rng(3)
+    blocks = rng.normal(0.0, 1e-3, (8, 8, 1))  # errors shared by 8 x 8 pixel blocks (a snapped vertex's triangles)
+    noise = np.kron(blocks, np.ones((8, 8, 3))) + rng.normal(0.0, 1e-4, (64, 64, 3))
+    everywhere = np.ones((64, 64), bool)
+    assert mean_bias_test(noise, everywhere, floor=0.0).passed
+    shifted = mean_bias_test(noise + 1e-3, everywhere, floor=1e-4)
+    assert not shifted.passed and shifted.z > 3
+    assert mean_bias_test(noise + 1e-3, everywhere, floor=2e-3).passed  # within what exact arithmetic may leave
+    assert not mean_bias_test(np.full((4, 4, 3), np.nan), np.ones((4, 4), bool), floor=1.0).passed
+
+
+def test_the_verdict_suggests_highp_only_for_an_unbiased_difference():
+    from bench.compare.precision import judge
+
+    rng = np.random.default_rng(5)
+    ref = np.full((64, 64, 3), 0.5)
+    compared = np.ones((64, 64), bool)
+    noisy = ref + rng.normal(0.0, 2e-5, ref.shape)  # beyond float32's 2e-5 at places, unbiased, within highp's
+
+    def check_at(image):
+        return lambda p: PixelCheck.against_tolerance(image, ref, compared, tolerance(ref, compared, 0.0, p, 32.0))
+
+    floor = float(tolerance(ref, compared, 0.0).mean())
+    v = judge(check_at(noisy), "float32", noisy - ref, compared, floor)
+    assert not v.passed and v.suggestion == "highp" and "--precision highp" in v.hint()
+    assert judge(check_at(noisy), "highp", noisy - ref, compared, floor).passed
+    biased = ref + 4e-5 + rng.normal(0.0, 5e-6, ref.shape)  # within the highp bound per pixel, one way everywhere
+    v = judge(check_at(biased), "highp", biased - ref, compared, floor)
+    assert v.pixels_passed and not v.passed and v.suggestion is None and "a term left out" in v.hint()
+    assert not judge(check_at(biased), "float32", biased - ref, compared, floor).suggestion

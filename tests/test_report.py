@@ -20,6 +20,7 @@ import zlib
 from pathlib import Path
 from xml.etree import ElementTree
 
+import browser as browser_start
 import numpy as np
 import pytest
 
@@ -29,8 +30,6 @@ from bench.report.format import fmt_pm, script_json, slug
 from bench.report.images import apply_lut, png_bytes
 from bench.results import ResultsError
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
 W, H = 64, 48  # non-square, so a swapped x and y shows
 XSS_NAME = "<script>alert(1)</script>"
 XSS_DESCRIPTION = "</script><script>alert(2)</script> & <img src=x onerror=alert(3)>"
@@ -461,34 +460,19 @@ def test_colour_maps_cover_the_range():
 @pytest.fixture(scope="module")
 def browser():
     """Headless Chromium driven by Selenium, with a fresh profile and no network features."""
-    missing = [str(p) for p in (CHROMIUM, CHROMEDRIVER) if not p.exists()]
+    missing = browser_start.missing()
     if missing:
         pytest.fail(f"{', '.join(missing)} not found: run `make setup` (it installs chromium and chromium-driver)")
     try:
-        from selenium import webdriver
-        from selenium.webdriver.chrome.service import Service
+        import selenium  # noqa: F401
     except ImportError:
         pytest.fail("selenium is not installed: run `make setup`")
     profile = tempfile.mkdtemp(prefix="report-test-chromium-")
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for flag in (
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-dev-shm-usage",
-        "--window-size=1400,1000",
-        "--force-device-scale-factor=1",
-        f"--user-data-dir={profile}",
-    ):
-        options.add_argument(flag)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    driver = browser_start.start(
+        profile,
+        ("--disable-gpu", "--window-size=1400,1000", "--force-device-scale-factor=1"),
+        {"goog:loggingPrefs": {"browser": "ALL"}},
+    )
     # Record any alert, confirm or prompt instead of letting it block the page.
     driver.execute_cdp_cmd(
         "Page.addScriptToEvaluateOnNewDocument",

@@ -6,6 +6,10 @@ image passes when at least ``min_fraction`` of the pixels pass.  Because the
 per-pixel test cannot see a small global bias, the image mean is tested too:
 z = (mean x - mean r) / (sqrt(sum stderr^2) / N) over the N pixels, the
 channels of each pixel averaged first (``image_mean_stderr``).
+
+For deterministic images that differ by arithmetic, ``mean_bias_test`` asks
+whether the mean signed difference is more than rounding and interpolation
+that go either way would leave: a left-out term or a wrong sign shifts it.
 """
 
 from __future__ import annotations
@@ -84,3 +88,55 @@ def mean_z_test(x: np.ndarray, r: np.ndarray, stderr: np.ndarray, alpha: float =
     se = image_mean_stderr(stderr)
     z = diff / se if se > 0 else (0.0 if diff == 0 else math.copysign(math.inf, diff))
     return MeanTest(passed=abs(z) <= _norm_isf(alpha / 2.0), z=z, difference=diff, stderr=se)
+
+
+BIAS_TILE = 16  # pixels: the side of the tiles whose means the bias test takes as independent
+
+
+@dataclass(frozen=True)
+class BiasTest:
+    passed: bool  # no bias: not significant, or within ``floor``
+    mean: float  # the mean signed difference over the compared pixels and channels
+    stderr: float  # its standard error, tiles as clusters
+    z: float
+    floor: float  # the smallest |mean| called a bias
+
+
+def mean_bias_test(
+    difference: np.ndarray, compared: np.ndarray, floor: float, alpha: float = 0.01, tile: int = BIAS_TILE
+) -> BiasTest:
+    """Whether the mean of an (H, W, C) ``difference`` over the (H, W) ``compared`` pixels is biased.
+
+    Biased: significant at level ``alpha`` (two-sided z-test) and larger in
+    magnitude than ``floor`` (the caller's bound on a bias its exact
+    arithmetic may have).  A renderer's errors are correlated across
+    neighbouring pixels (a snapped vertex moves every pixel of its
+    triangles), so the standard error is the cluster-robust one with
+    ``tile`` x ``tile`` pixel tiles as clusters: with n_t compared pixels and
+    mean m_t in tile t, T tiles, N pixels and mean m (channels averaged per
+    pixel first), se^2 = T / (T - 1) sum_t (n_t (m_t - m))^2 / N^2.  With
+    fewer than two tiles there is no such estimate and only the floor
+    decides.  A non-finite difference is biased (mean NaN).
+    """
+    d = np.asarray(difference, dtype=np.float64)
+    d = d.mean(axis=-1) if d.ndim == 3 else d
+    m = np.asarray(compared, dtype=bool)
+    n = int(m.sum())
+    if n == 0:
+        return BiasTest(True, 0.0, 0.0, 0.0, floor)
+    values = d[m]
+    mean = float(values.mean())
+    if not math.isfinite(mean):
+        return BiasTest(False, math.nan, math.nan, math.nan, floor)
+    ys, xs = np.nonzero(m)
+    labels = (ys // tile) * (m.shape[1] // tile + 1) + xs // tile
+    _, cluster = np.unique(labels, return_inverse=True)
+    sums = np.bincount(cluster, weights=values - mean)  # n_t (m_t - m)
+    count = len(sums)
+    se = float(math.sqrt(count / (count - 1) * np.sum(sums**2)) / n) if count > 1 else 0.0
+    if se > 0:
+        z = mean / se
+    else:
+        z = 0.0 if mean == 0 else math.copysign(math.inf, mean)
+    significant = abs(z) > _norm_isf(alpha / 2.0) if count > 1 else True
+    return BiasTest(not (significant and abs(mean) > floor), mean, se, z, floor)

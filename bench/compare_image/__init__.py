@@ -7,6 +7,10 @@ model, ``--shading`` / ``--specular`` override it) on the pixels every
 rasteriser draws alike (``bench.compare_image.pixels``) within the tolerance
 of ``bench.compare_image.check``, and set beside the path-traced total at
 ``--spp`` samples per pixel (``compare_term``'s metrics, for information).
+``--precision highp|mediump`` holds the image to another implementation's
+arithmetic instead of float32's (``bench.gl.pixel_check.tolerance``) and adds
+a bias test (``bench.compare.precision``); a failing image whose difference
+looks like arithmetic gets the hint to use the wider precision.
 The report goes under ``--out`` (default ``reports/compare-image``;
 ``bench.compare_image.page``).
 
@@ -42,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
             "[0, 1] within the linear values that round to the stored code (half a code, 0.5/255 for 8 bits, "
             "carried through the transfer function), widened by the same float tolerance. Compared are the pixels "
             "whose eight neighbours see the same shape and no silhouette, crease or mesh boundary within 1/128 pixel. "
+            "--precision highp or mediump holds a GPU's arithmetic to its own bound. "
             "Exit 0: it matches; 1: it differs (see the report); 2: bad input."
         ),
     )
@@ -63,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
     )
     p.add_argument("--seed", type=command.seed, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    command.add_precision(p)
     command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
     return p
 
@@ -103,7 +109,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
 
     with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
         start = time.perf_counter()
-        check = check_image(scene, stem, image, spp=args.spp, seed=args.seed)
+        check = check_image(scene, stem, image, spp=args.spp, seed=args.seed, precision=args.precision)
         with outdir.staging(args.out) as stage:
             written = write_report(stage.path, check)
             stage.commit(written)
@@ -114,8 +120,12 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
         f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
         + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
     )
+    hint = check.verdict.hint() if check.verdict is not None else None
+    if hint:
+        say(f"{stem:20s} {hint}")
     say(
-        f"{args.image}: {'matches' if n['passed'] else 'differs from'} the kernel on scene {stem}; "
+        f"{args.image}: {'matches' if n['passed'] else 'differs from'} the kernel on scene {stem}"
+        f"{'' if args.precision == 'float32' else f' at {args.precision}'}; "
         f"report: {(args.out / 'index.html').resolve()}"
     )
     return EXIT_OK if n["passed"] else EXIT_DIFFERS

@@ -20,6 +20,15 @@ channel, with k the kernel's value:
   as a framebuffer holds it, must lie in that interval widened on both sides
   by the float tolerance above (of the clamped k).
 
+With ``precision`` "highp" or "mediump" (``--precision``) the float
+tolerance is ``tolerance``'s bound for that precision (another
+implementation's fast arithmetic and 1/32-pixel vertex snapping, derived and
+measured there), the compared pixels keep ``SNAPPED_EDGE`` clear of
+discontinuities, and the image must also pass the bias test of
+``bench.compare.precision`` (a term left out or a wrong sign).  At any
+precision, a failing image whose difference is unbiased and within a wider
+precision's bound carries that precision as a suggestion.
+
 A value that is not a finite number is outside any tolerance.  The figures
 are those of ``bench.gl.pixel_check`` (None where nothing is compared).  The
 path tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
@@ -39,11 +48,12 @@ from typing import Any
 import numpy as np
 
 from bench.compare.metrics import compare_term
+from bench.compare.precision import Verdict, judge
 from bench.compare.stats import image_mean_stderr
 from bench.compare_image.load import InputImage
-from bench.compare_image.pixels import SUBPIXEL, compared_pixels
+from bench.compare_image.pixels import SNAPPED_EDGE, SUBPIXEL, compared_pixels
 from bench.gl import render_gbuffer, shade_image
-from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, tolerance
+from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, coefficients, power_exponent, tolerance
 from bench.messages import shown_path
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
@@ -55,6 +65,12 @@ TOLERANCE = (
     "by 1/128 pixel, a rasteriser's 1/256-pixel vertex snapping with a margin), half floats widened by their rounding "
     "2^-11 |value| + 2^-25; PNG (N bits): k clamped to [0, 1] within the linear values that round to the stored "
     "code, f(e ± 0.5 / (2^N − 1)) through the transfer function f, widened by that float tolerance"
+)
+PRECISION_TOLERANCE = (
+    "{precision}: the float tolerance is {atol:.3g} + {rtol:.3g} |k| + 1/32 (|dk/dx| + |dk/dy|) (GLSL ES 3.00's "
+    "operation precisions through GL's equation with the scene's largest power exponent {exponent:g}, and vertices "
+    "snapped to a 1/16-pixel grid), pixels kept 0.044 pixel clear of discontinuities, and the mean signed "
+    "difference must show no bias"
 )
 
 
@@ -74,6 +90,7 @@ class ImageCheck:
     physical_spp: int = 0
     seed: int = 0
     physical_numbers: dict[str, Any] = field(default_factory=dict)
+    verdict: Verdict | None = None  # None: float32 without the bias test (a check built by hand)
 
     @cached_property
     def pixels(self) -> PixelCheck:
@@ -87,7 +104,7 @@ class ImageCheck:
 
     @property
     def passed(self) -> bool:
-        return self.pixels.passed
+        return self.pixels.passed if self.verdict is None else self.verdict.passed
 
     @property
     def difference(self) -> np.ndarray:
@@ -112,15 +129,19 @@ class ImageCheck:
             },
             "visible_pixels": self.visible,
             **f,
+            "passed": self.passed,
+            **(self.verdict.as_dict() if self.verdict is not None else {}),
         }
         if self.physical is not None:
             result["physical"] = {"spp": self.physical_spp, "seed": self.seed, **self.physical_numbers}
         return result
 
 
-def bounds(image: InputImage, kernel: np.ndarray, compared: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bounds(
+    image: InputImage, kernel: np.ndarray, compared: np.ndarray, precision: str = "float32", exponent: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """(low, high): the interval the kernel's value must lie in per pixel and channel (module docstring)."""
-    tol = tolerance(kernel, compared, SUBPIXEL)
+    tol = tolerance(kernel, compared, SUBPIXEL, precision, exponent)
     with np.errstate(invalid="ignore"):
         return image.low - tol, image.high + tol
 
@@ -154,21 +175,46 @@ def check_size(image: InputImage, scene: Scene, stem: str) -> None:
         )
 
 
-def check_image(scene: Scene, stem: str, image: InputImage, *, spp: int = 0, seed: int = 0) -> ImageCheck:
+def check_image(
+    scene: Scene, stem: str, image: InputImage, *, spp: int = 0, seed: int = 0, precision: str = "float32"
+) -> ImageCheck:
     """Compare ``image`` (rendered with ``scene``'s camera: ``image.size`` must be its resolution, ValueError
-    otherwise) with the kernel's image and, with ``spp`` > 0, the path tracer's total."""
+    otherwise) with the kernel's image at ``precision`` (module docstring) and, with ``spp`` > 0, the path
+    tracer's total."""
     check_size(image, scene, stem)
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
     kernel = shade_image(scene, gb, meshes=meshes)["total"].astype(np.float64)
     if image.format == "png":
         kernel = np.clip(kernel, 0.0, 1.0)
-    compared = compared_pixels(scene, meshes, gb)
-    low, high = bounds(image, kernel, compared)
+    exponent = power_exponent(scene)
+    margins = {"float32": SUBPIXEL, "highp": SNAPPED_EDGE, "mediump": SNAPPED_EDGE}
+    compared_at = {m: compared_pixels(scene, meshes, gb, m) for m in set(margins.values())}
+
+    def check_at(p: str) -> PixelCheck:
+        compared = compared_at[margins[p]]
+        return PixelCheck.within_interval(image.rgb, kernel, compared, *bounds(image, kernel, compared, p, exponent))
+
+    compared = compared_at[margins[precision]]
+    low, high = bounds(image, kernel, compared, precision, exponent)
+    f32_low, f32_high = bounds(image, kernel, compared)
+    floor = float(np.mean(((f32_high - f32_low) / 2.0)[compared])) if compared.any() else 0.0
+    verdict = judge(check_at, precision, image.rgb - kernel, compared, floor)
     physical, numbers = None, {}
     if spp:
         from bench.physical import render_terms
 
         physical = render_terms(scene, spp, seed, meshes=meshes)["total"]
         numbers = physical_comparison(image.rgb, kernel, physical, compared, seed)
-    return ImageCheck(stem, scene, image, kernel, compared, low, high, int(gb.hit.sum()), physical, spp, seed, numbers)
+    return ImageCheck(
+        stem, scene, image, kernel, compared, low, high, int(gb.hit.sum()), physical, spp, seed, numbers, verdict
+    )
+
+
+def tolerance_text(check: ImageCheck) -> str:
+    """The tolerance as the report states it, for the check's precision."""
+    if check.verdict is None or check.verdict.precision == "float32":
+        return TOLERANCE
+    exponent = power_exponent(check.scene)
+    atol, rtol, _ = coefficients(SUBPIXEL, check.verdict.precision, exponent)
+    return PRECISION_TOLERANCE.format(precision=check.verdict.precision, atol=atol, rtol=rtol, exponent=exponent)

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.compare_image.check import TOLERANCE, ImageCheck
+from bench.compare_image.check import ImageCheck, tolerance_text
 from bench.compare_image.pixels import SUBPIXEL
 from bench.files import write_bytes, write_text
 from bench.jsonsafe import jsonsafe
@@ -79,7 +79,24 @@ def _rows(check: ImageCheck, numbers: dict[str, Any]) -> list[tuple[str, str]]:
         ("mean signed difference", fmt(numbers["mean_signed_difference"], 3)),
         ("within tolerance", f"{share(numbers['within_tolerance'])} ({numbers['pixels_outside']} outside)"),
         ("not a finite number", str(numbers["non_finite_pixels"])),
+        *_verdict_rows(check),
     ]
+
+
+def _verdict_rows(check: ImageCheck) -> list[tuple[str, str]]:
+    """The precision, the bias test (it decides at highp and mediump) and the precision to try, if any."""
+    v = check.verdict
+    if v is None:
+        return []
+    b = v.bias
+    rows = [
+        ("precision", v.precision),
+        ("bias test", f"mean signed difference {fmt(b.mean, 3)} ± {fmt(b.stderr, 2)} (z = {fmt(b.z, 3)}), floor "
+         f"{fmt(b.floor, 2)}: {'no bias' if b.passed else 'biased'}"
+         + (" (information at float32)" if v.precision == "float32" else "")),
+    ]  # fmt: skip
+    hint = v.hint()
+    return rows + ([("note", hint)] if hint else [])
 
 
 def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
@@ -101,7 +118,7 @@ def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
         file_name=check.image.path.name,
         passed=numbers["passed"],
         subpixel=f"{SUBPIXEL:g}",
-        tolerance=TOLERANCE,
+        tolerance=tolerance_text(check),
         rows=_rows(check, numbers),
         figures=figures,
         worst=kit.worst_table(numbers["worst_pixels"], "image", interval=True),
@@ -117,7 +134,7 @@ def write_report(folder: Path, check: ImageCheck) -> list[str]:
         write_bytes(folder / check.stem / name, png_bytes(rgb))
     results = {
         "format": "run-bench-compare-image/1",
-        "tolerance": TOLERANCE,
+        "tolerance": tolerance_text(check),
         "passed": numbers["passed"],
         "scene_stem": check.stem,
         **numbers,

@@ -19,6 +19,10 @@ A pixel is compared (``compared_pixels``) when
   (a silhouette in front of the same shape).  Across any other edge the two
   triangles interpolate the same vertex attributes, so the image is continuous
   there and the tolerance's gradient term covers a moved sample point.
+
+With ``--precision highp`` or ``mediump`` the rasteriser may have as few
+sub-pixel bits as GL ES 3.0 allows (4: a vertex moves by up to 1/32 pixel
+per axis, sqrt(2)/32 = 0.044 pixel), and the margin is ``SNAPPED_EDGE``.
 """
 
 from __future__ import annotations
@@ -28,14 +32,22 @@ import math
 import numpy as np
 
 from bench.gl import GBuffer
-from bench.gl.pixel_check import same_shape_neighbourhood
+from bench.gl.pixel_check import SNAP_SHIFT, same_shape_neighbourhood
 from bench.scene import Scene
 from bench.scene.camera import eye_from_world, transform_points
 from bench.scene.geometry import TriangleMesh
 
 SUBPIXEL = 1.0 / 128.0  # pixels: a rasteriser's vertex snapping (at most 0.0028 pixel) with a margin
+SNAPPED_EDGE = math.sqrt(2.0) * SNAP_SHIFT  # pixels: how far an edge moves on a 1/16-pixel grid (highp, mediump)
 
-__all__ = ["SUBPIXEL", "compared_pixels", "discontinuity_edges", "near_discontinuity", "same_shape_neighbourhood"]
+__all__ = [
+    "SNAPPED_EDGE",
+    "SUBPIXEL",
+    "compared_pixels",
+    "discontinuity_edges",
+    "near_discontinuity",
+    "same_shape_neighbourhood",
+]
 
 
 def discontinuity_edges(mesh: TriangleMesh, eye: np.ndarray) -> np.ndarray:
@@ -121,8 +133,8 @@ def _screen_lines(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer) -> np.n
     return lines
 
 
-def near_discontinuity(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer) -> np.ndarray:
-    """(H, W) bool: a discontinuity edge of the pixel's triangle or a neighbour's passes within ``SUBPIXEL``."""
+def near_discontinuity(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, margin: float = SUBPIXEL) -> np.ndarray:
+    """(H, W) bool: a discontinuity edge of the pixel's triangle or a neighbour's passes within ``margin`` pixel."""
     lines = _screen_lines(scene, meshes, gb)
     height, width = gb.hit.shape
     padded = np.pad(lines, ((1, 1), (1, 1), (0, 0), (0, 0)))
@@ -133,10 +145,10 @@ def near_discontinuity(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer) ->
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             ln = padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
-            near |= (np.abs(ln[..., 0] * x + ln[..., 1] * y + ln[..., 2]) < SUBPIXEL).any(axis=-1)
+            near |= (np.abs(ln[..., 0] * x + ln[..., 1] * y + ln[..., 2]) < margin).any(axis=-1)
     return near
 
 
-def compared_pixels(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer) -> np.ndarray:
-    """(H, W) bool: the pixels compared (module docstring)."""
-    return same_shape_neighbourhood(gb.shape_index) & ~near_discontinuity(scene, meshes, gb)
+def compared_pixels(scene: Scene, meshes: list[TriangleMesh], gb: GBuffer, margin: float = SUBPIXEL) -> np.ndarray:
+    """(H, W) bool: the pixels compared (module docstring), clear of discontinuities by ``margin`` pixel."""
+    return same_shape_neighbourhood(gb.shape_index) & ~near_discontinuity(scene, meshes, gb, margin)

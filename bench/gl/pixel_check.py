@@ -11,6 +11,8 @@ channel may lie from the kernel's value; this module holds what they share:
   kernel's value: two float32 evaluations of the same equation (the
   vertex-by-vertex bound of ``tests/test_mesa_conformance.py``) and the sample
   point moved by ``shift`` pixel, which each user derives for its renderer;
+  with a ``precision`` of ``highp`` or ``mediump``, the bound of an
+  implementation with its own fast arithmetic and rasteriser (below);
 * ``PixelCheck``: per compared pixel and channel whether it lies within and how
   many tolerances away, the pixels outside, the worst ones, and the typed
   figures (``PixelFigures``, with their JSON form ``as_dict``).
@@ -30,8 +32,19 @@ from typing import Any
 
 import numpy as np
 
+from bench.options import PRECISIONS
+from bench.scene.model import Scene
+
 RTOL, ATOL = 2e-5, 1e-5  # the float32 equation, two implementations (tests/test_mesa_conformance.py)
 WORST = 5  # pixels listed in a report
+
+# --precision highp | mediump: another implementation's arithmetic and rasteriser (``tolerance``).
+ULP = {"highp": 2.0**-23, "mediump": 2.0**-10}  # the spacing of floats at 1: float32's; mediump's 2^-10
+COSINE_ULPS = 12.0  # absolute error of a cosine of unit vectors (n . VP, n . h, the spot's), in ULP
+LINEAR_ULPS = 21.0  # relative error of the terms besides their powers (attenuation 15, products and sums 6)
+POWER_ULPS_PER_EXPONENT = 2.0 * COSINE_ULPS + 5.0 * math.log(2.0) + 2.0  # pow(x, e), x in [0.5, 1]: per unit e
+POWER_ULPS = 3.0  # ... and exp2's own 3 ULP
+SNAP_SHIFT = 1.0 / 32.0  # pixels: vertices snapped to a 1/16-pixel grid (GL ES 3.0's least SUBPIXEL_BITS, 4)
 
 
 def finite(x: float) -> float | None:
@@ -62,12 +75,103 @@ def gradient_bound(image: np.ndarray) -> np.ndarray:
     return gx + gy
 
 
-def tolerance(reference: np.ndarray, compared: np.ndarray, shift: float) -> np.ndarray:
-    """(H, W, 3): ATOL + RTOL |k| + ``shift`` x (|dk/dx| + |dk/dy|) of the kernel's ``reference`` k on the
-    ``compared`` pixels, 0 elsewhere (module docstring)."""
+def tolerance(
+    reference: np.ndarray, compared: np.ndarray, shift: float, precision: str = "float32", exponent: float = 0.0
+) -> np.ndarray:
+    """(H, W, 3): how far an image may lie from the kernel's ``reference`` k on the ``compared`` pixels, 0 elsewhere.
+
+    ``precision`` "float32" (the default): ATOL + RTOL |k| + ``shift`` x
+    (|dk/dx| + |dk/dy|), the same equation evaluated in float32 by two
+    implementations and the sample point moved by ``shift`` pixel (module
+    docstring).  ``exponent`` is then unused.
+
+    "highp" and "mediump": an implementation evaluating in 32-bit or 16-bit
+    floats with its own fast transcendental functions, interpolation and
+    rasteriser (a GPU, WebGL).  With u = ``ULP[precision]`` (2^-23, the spacing of
+    float32 at 1; 2^-10, the relative precision GLSL ES 3.00 requires of
+    mediump, section 4.5.2) and e = ``exponent`` (the scene's largest
+    shininess plus its largest spot exponent, ``power_exponent``):
+
+        max(ATOL, 12 u) + (max(RTOL, 21 u) + (29.5 e + 3) u) |k| + max(shift, 1/32) (|dk/dx| + |dk/dy|)
+
+    Derived from GLSL ES 3.00's operation precisions (section 4.5.1: +, -, *
+    correctly rounded; a / b 2.5 ULP; inversesqrt 2 ULP; sqrt from
+    1 / inversesqrt; exp2(x) (3 + 2 |x|) ULP; log2 absolute 2^-21 on [0.5, 2];
+    pow(x, e) = exp2(e log2 x)) through GL's equation (``bench.gl.kernel``);
+    mediump has no operation table, so highp's is applied in units of its
+    precision:
+
+    * a cosine of unit vectors (n . VP, n . h, reflect(-VP, n) . VP_e, the
+      spot's -VP . s): normalize(v) = v inversesqrt(v . v) is within 4 ULP a
+      component, the dot product of two such within 1.5 ULP more, the vectors'
+      sum or reflection 2.5: ``COSINE_ULPS`` = 12 ULP absolute (cosines lie in
+      [-1, 1]), at most 12 u per unit colour product, within ATOL for highp;
+    * attenuation 1 / (k0 + k1 d + k2 d^2), d = length: 15 ULP relative, the
+      colour products and the sums over lights 6 more: ``LINEAR_ULPS`` = 21
+      ULP, within RTOL for highp;
+    * pow(x, e) = exp2(e log2 x) for x = x0 + dx in [0.5, 1] (|dx| <= 12 u,
+      |e log2 x| <= e): relative e |dx| / x + ln 2 e 2^-21 + ln 2 e u / 2 (the
+      product's rounding) + (3 + 2 e) u <= ((2 x 12 + 5 ln 2 + 2) e + 3) u =
+      (29.5 e + 3) u (``POWER_ULPS_PER_EXPONENT``, ``POWER_ULPS``).  Below
+      x = 1/2, x^e <= 2^-e and its error (e >= 1) is at most 12 u, within the
+      first term.  Applied to all of |k|, an upper bound as the specular and
+      spot factors scale parts of k (the terms are non-negative).  Shininess
+      or a spot exponent in (0, 1) is not covered where its cosine nears 0
+      (the power's slope is unbounded there).
+    * the rasteriser: GL ES 3.0 requires at least 4 sub-pixel bits
+      (SUBPIXEL_BITS), so a vertex may snap by up to 1/32 pixel per axis;
+      screen-affine attributes then take at a pixel the value of a point moved
+      by the same blend of the vertices' moves, at most 1/32 per axis:
+      ``SNAP_SHIFT`` x (|dk/dx| + |dk/dy|), to first order.
+
+    The evidence (``tests/test_webgl_precision.py`` measures it anew):
+    headless Chromium's WebGL 2 (SwiftShader: fast exp2, log2 and
+    inversesqrt, its own interpolation), a GLSL ES 3.00 highp per-fragment
+    shader of GL 2.1's equation into an RGBA32F framebuffer, on point-sphere
+    (shininess 32) at 256 x 256.  On the 15516 compared pixels the relative
+    difference per channel has median 1.5e-4, 99th percentile 2.3e-3 and
+    maximum 1.3e-2, the mean signed difference is -1.5e-6 (RMSE 1.1e-4);
+    |difference| correlates with the gradient (0.71); as a sample
+    displacement, |difference| / (|dk/dx| + |dk/dy|) where the gradient
+    exceeds 1e-3 a pixel, the median is 1/198 pixel, the 99th percentile
+    1/49 and the largest 1/34, inside the 1/32 of snapping: the rasteriser,
+    not the arithmetic, dominates (the float32 bound's 1/128 pixel holds 78 %
+    of the pixels).  On diffuse-only pixels the median is 1.4e-4, far beyond
+    the rules' arithmetic there (21 ULP, 2.5e-6): interpolation, not
+    inversesqrt.  Within this bound lie all of them, at 0.84 of it at most.
+    """
     k = np.asarray(reference, dtype=np.float64)
-    tol = ATOL + RTOL * np.abs(k) + shift * gradient_bound(k)
+    atol, rtol, moved = coefficients(shift, precision, exponent)
+    tol = atol + rtol * np.abs(k) + moved * gradient_bound(k)
     return np.where(compared[..., None], tol, 0.0)
+
+
+def coefficients(shift: float, precision: str = "float32", exponent: float = 0.0) -> tuple[float, float, float]:
+    """(absolute, relative, shift in pixels): ``tolerance``'s bound is absolute + relative |k| + shift x
+    (|dk/dx| + |dk/dy|)."""
+    moved = sample_shift(shift, precision)
+    if precision == "float32":
+        return ATOL, RTOL, moved
+    u = ULP[precision]
+    rtol = max(RTOL, LINEAR_ULPS * u) + (POWER_ULPS_PER_EXPONENT * exponent + POWER_ULPS) * u
+    return max(ATOL, COSINE_ULPS * u), rtol, moved
+
+
+def power_exponent(scene: Scene) -> float:
+    """The scene's largest shininess (front or back) plus its largest spot exponent (0 without spots): the
+    ``exponent`` of ``tolerance``."""
+    materials = [m for shape in scene.shapes for m in (shape.material, shape.back_material) if m is not None]
+    shininess = max((m.shininess for m in materials), default=0.0)
+    spot = max((light.spot_exponent for light in scene.lights if light.is_spot), default=0.0)
+    return float(shininess + spot)
+
+
+def sample_shift(shift: float, precision: str = "float32") -> float:
+    """Pixels: how far a sample point (and an edge) may move under ``precision``, for a renderer whose own bound
+    is ``shift``: that, or the 1/32 pixel of vertex snapping for highp and mediump (``tolerance``)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
+    return shift if precision == "float32" else max(shift, SNAP_SHIFT)
 
 
 @dataclass(frozen=True)
