@@ -204,3 +204,17 @@ def test_every_subcommand_reports_a_bad_option_in_one_line(command, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and ("--physical" in err[0] or "--seed" in err[0]), err
+
+
+def test_at_highp_and_mediump_gl21_still_matches_and_the_mistake_still_differs(tmp_path):
+    """--precision, for symmetry with compare-image: wider bounds for another arithmetic, never for a wrong term."""
+    for precision in ("highp", "mediump"):
+        status, results = run(tmp_path, EXAMPLES / "gl21-blinn.frag", "point-sphere", "falloff-plane",
+                              "--precision", precision)  # fmt: skip
+        assert status == 0 and results["passed"], precision
+        assert all(n["precision"] == precision and n["bias"]["passed"] for n in results["scenes"].values())
+        assert precision in results["tolerance"]
+        status, results = run(tmp_path, EXAMPLES / "mistake-no-attenuation.frag", "falloff-plane",
+                              "--precision", precision)  # fmt: skip
+        falloff = results["scenes"]["falloff-plane"]
+        assert status == 1 and not falloff["bias"]["passed"] and falloff["suggested_precision"] is None, precision

@@ -417,7 +417,9 @@ def interior_pixels(image: MesaImage, gbuffer: GBuffer) -> np.ndarray:
 INTERPOLATION_SHIFT = 1e-4  # pixels: llvmpipe's interpolation against the rays' barycentrics, as a displacement
 
 
-def image_tolerance(reference: np.ndarray, interior: np.ndarray) -> np.ndarray:
+def image_tolerance(
+    reference: np.ndarray, interior: np.ndarray, precision: str = "float32", exponent: float = 0.0
+) -> np.ndarray:
     """(H, W, 3) per-pixel tolerance of a Mesa image against the kernel's ``reference`` on ``interior`` pixels.
 
     ``bench.gl.pixel_check.tolerance`` with this shift.  ATOL + RTOL |c| is the
@@ -433,5 +435,9 @@ def image_tolerance(reference: np.ndarray, interior: np.ndarray) -> np.ndarray:
     |dc/dx| + |dc/dy| (central differences; an interior pixel's neighbours lie
     on the same shape) which bounds the change along any displacement of
     that length.  Outside ``interior`` the tolerance is 0.
+
+    ``precision`` "highp" or "mediump" (``run-bench shader --precision``):
+    ``tolerance``'s bound for that arithmetic, ``exponent`` the scene's
+    largest power (``bench.gl.pixel_check.power_exponent``).
     """
-    return tolerance(reference, interior, INTERPOLATION_SHIFT)
+    return tolerance(reference, interior, INTERPOLATION_SHIFT, precision, exponent)

@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="your own vertex and fragment shader and their bindings file (the README's 'Your own "
                    "program'); FRAG is then not given")  # fmt: skip
     command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
+    command.add_precision(p)
     p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument("--specular", choices=("blinn", "phong"), help="override the scenes' specular choice")
     p.add_argument(
@@ -152,7 +153,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shad
         checks = []
         for path, scene in zip(paths, scenes):
             start = time.perf_counter()
-            check = check_scene(scene, path.stem, shader, physical_spp=args.spp)
+            check = check_scene(scene, path.stem, shader, physical_spp=args.spp, precision=args.precision)
             checks.append(check)
             n = check.numbers()
             say(
@@ -161,6 +162,8 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shad
                 f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
                 + ("  (nothing compared: the camera sees no interior pixel)" if not n["interior_pixels"] else "")
             )
+            if (hint := check.verdict.hint() if check.verdict is not None else None) is not None:
+                say(f"{path.stem:20s} {hint}")
         with outdir.staging(args.out) as stage:
             written = write_report(stage.path, checks, shader_path, listing)
             stage.commit(written)

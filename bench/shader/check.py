@@ -9,20 +9,24 @@ on every default scene (``tests/test_mesa_images.py``), by the pixel check of
 ``bench.gl.pixel_check``.  Optionally the path-traced total
 (``bench.physical.render_terms``) is set beside them, its mean over the
 interior with the standard error of ``bench.compare.stats.image_mean_stderr``.
+With ``precision`` "highp" or "mediump" the tolerance is that precision's and
+the verdict adds the bias test (``bench.compare.precision``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from bench.compare.precision import Verdict, judge
 from bench.compare.stats import image_mean_stderr
 from bench.gl import render_gbuffer, shade_image
 from bench.gl.mesa_render import INTERPOLATION_SHIFT, image_tolerance, interior_pixels, render_scene
-from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite
+from bench.gl.pixel_check import ATOL, RTOL, PixelCheck, finite, power_exponent
 from bench.gl.program import Program
 from bench.gl.program_render import render_program
 from bench.scene import Scene
@@ -34,6 +38,19 @@ TOLERANCE = (
     "kernel's image (float32 evaluation of the same equation, and GL's interpolation against the rays' "
     "barycentrics as a shift of the sample point), on interior pixels"
 )
+
+
+def tolerance_text(checks: Sequence[ShaderCheck]) -> str:
+    """The tolerance as the report states it: ``TOLERANCE``, or at highp / mediump that precision's bound."""
+    precision = next((c.verdict.precision for c in checks if c.verdict is not None), "float32")
+    if precision == "float32":
+        return TOLERANCE
+    return (
+        f"{precision}: per pixel and channel, bench.gl.pixel_check.tolerance's bound for that arithmetic (GLSL ES "
+        "3.00's operation precisions through GL's equation with the scene's largest power exponent, and vertices "
+        "snapped to a 1/16-pixel grid: 1/32 x (|d/dx| + |d/dy|)), on interior pixels, and no bias in the mean "
+        "signed difference"
+    )
 
 
 @dataclass(frozen=True)
@@ -51,6 +68,7 @@ class ShaderCheck:
     physical: Estimate | None = None  # the path-traced total, when asked for
     physical_spp: int = 0
     bindings: dict[str, Any] | None = None  # a program's uniforms as set (uniform -> value), or None
+    verdict: Verdict | None = None  # at the check's precision; None: float32 without the bias test
 
     @cached_property
     def pixels(self) -> PixelCheck:
@@ -64,7 +82,7 @@ class ShaderCheck:
 
     @property
     def passed(self) -> bool:
-        return self.pixels.passed
+        return self.pixels.passed if self.verdict is None else self.verdict.passed
 
     def numbers(self) -> dict[str, Any]:
         """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""
@@ -76,7 +94,9 @@ class ShaderCheck:
             "visible_pixels": self.visible,
             "interior_pixels": f.pop("compared_pixels"),
             **{k: f[k] for k in ("max_abs_difference", "rmse", "within_tolerance", "pixels_outside")},
-            **{k: f[k] for k in ("non_finite_pixels", "mean_signed_difference", "worst_pixels", "passed")},
+            **{k: f[k] for k in ("non_finite_pixels", "mean_signed_difference", "worst_pixels")},
+            "passed": self.passed,
+            **(self.verdict.as_dict() if self.verdict is not None else {}),
         }
         if self.bindings is not None:
             result["bindings"] = self.bindings
@@ -104,11 +124,13 @@ def physical_numbers(check: ShaderCheck) -> dict[str, Any]:
     return out
 
 
-def check_scene(scene: Scene, stem: str, shader: str | Program, *, physical_spp: int = 0, seed: int = 0) -> ShaderCheck:
+def check_scene(
+    scene: Scene, stem: str, shader: str | Program, *, physical_spp: int = 0, seed: int = 0, precision: str = "float32"
+) -> ShaderCheck:
     """Render ``scene`` through ``shader`` under Mesa, a fragment shader's source (with the testbench's vertex
     shader) or a program with its bindings (``bench.gl.program``), and the kernel, and compare; ShaderError or
     ProgramError if it fails to compile or link.  ``physical_spp`` > 0 also path-traces the scene's total at
-    that many samples per pixel."""
+    that many samples per pixel; ``precision``: the module docstring."""
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
     kernel = shade_image(scene, gb, meshes=meshes, shading="fragment")["total"]
@@ -118,6 +140,13 @@ def check_scene(scene: Scene, stem: str, shader: str | Program, *, physical_spp:
     else:
         image = render_scene(scene, shader, meshes=meshes)
     interior = interior_pixels(image, gb)
+    exponent = power_exponent(scene)
+
+    def check_at(p: str) -> PixelCheck:
+        return PixelCheck.against_tolerance(image.rgb, kernel, interior, image_tolerance(kernel, interior, p, exponent))
+
+    floor = float(np.mean(image_tolerance(kernel, interior)[interior])) if interior.any() else 0.0
+    verdict = judge(check_at, precision, image.rgb - kernel.astype(np.float64), interior, floor)
     physical = None
     if physical_spp:
         from bench.physical import render_terms
@@ -129,9 +158,10 @@ def check_scene(scene: Scene, stem: str, shader: str | Program, *, physical_spp:
         shader=np.ascontiguousarray(image.rgb),
         kernel=kernel,
         interior=interior,
-        tolerance=image_tolerance(kernel, interior),
+        tolerance=image_tolerance(kernel, interior, precision, exponent),
         visible=int(gb.hit.sum()),
         physical=physical,
         physical_spp=physical_spp,
         bindings=resolved,
+        verdict=verdict,
     )

@@ -24,7 +24,7 @@ from bench.files import write_bytes, write_text
 from bench.report import kit
 from bench.report.format import fmt, share
 from bench.report.images import framebuffer_bytes, png_bytes
-from bench.shader.check import TOLERANCE, ShaderCheck
+from bench.shader.check import ShaderCheck, tolerance_text
 
 
 def _difference(check: ShaderCheck) -> np.ndarray:
@@ -108,7 +108,7 @@ def page_html(checks: Sequence[ShaderCheck], numbers: Sequence[dict], shader_pat
         shader_path=shader_path,
         passed=all(n["passed"] for n in numbers),
         mesa=mesa_version(),
-        tolerance=TOLERANCE,
+        tolerance=tolerance_text(checks),
         summary=summary,
         scenes=[_scene_view(c, n) for c, n in zip(checks, numbers)],
         source=source,
@@ -130,7 +130,7 @@ def write_report(folder: Path, checks: Sequence[ShaderCheck], shader_path: str, 
     results = {
         "format": "run-bench-shader/1",
         "shader": shader_path,
-        "tolerance": TOLERANCE,
+        "tolerance": tolerance_text(checks),
         "passed": all(n["passed"] for n in numbers),
         "scenes": {c.stem: n for c, n in zip(checks, numbers)},
     }
