@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from bench import resources
-from bench.cli import main
+from bench.cli import SUBCOMMANDS, main
 from bench.compare.metrics import compare_term
 from bench.equivalence import check_equivalence
 from bench.gl.kernel import light_vertices
@@ -84,7 +84,8 @@ def test_bad_input_is_one_line_naming_file_and_key(case, tmp_path, monkeypatch, 
     line = lines[0]
     assert line.isprintable(), repr(line)
     assert len(line) <= LINE_LIMIT, len(line)
-    assert line.startswith("run-bench: ")
+    subcommand = case["args"][0] if case["args"][0] in SUBCOMMANDS else ""
+    assert line.startswith(f"run-bench {subcommand}".rstrip() + ": ")
     for wanted in case["expect"]:
         assert filled(wanted) in line, f"{filled(wanted)!r} not in {line!r}"
     for unwanted in case.get("forbid", []):
