@@ -2,10 +2,13 @@
 # make test:  set up if needed, then run the whole test suite.
 # make sweep: set up if needed, then run the example sweep (examples/sweeps/attenuation.toml):
 #             its atlas is reports/sweep/attenuation/index.html.
+# make docs:  set up if needed, then build the manual (mkdocs.yml, docs/) in strict mode into site/.
+# make docs-tables: run the commands whose figures the manual gives; write docs/tables/*.md (minutes).
+# make docs-images: render the manual's pictures of a report (docs/images/*.png) in headless Chromium.
 VENV ?= .venv
 export VENV
 
-.PHONY: bench test sweep setup lint clean
+.PHONY: bench test sweep docs docs-tables docs-images setup lint clean
 
 bench: setup
 	$(VENV)/bin/run-bench
@@ -16,6 +19,15 @@ test: setup
 sweep: setup
 	$(VENV)/bin/run-bench sweep examples/sweeps/attenuation.toml
 
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
+docs-tables: setup
+	$(VENV)/bin/python tools/docs-tables.py
+
+docs-images: setup
+	$(VENV)/bin/python tools/docs-images.py
+
 setup:
 	@bash tools/setup.sh
 
@@ -23,4 +35,4 @@ lint: setup
 	$(VENV)/bin/ruff check bench tests
 
 clean:
-	rm -rf $(VENV) reports/*/ reports/index.html reports/results.json
+	rm -rf $(VENV) site reports/*/ reports/index.html reports/results.json

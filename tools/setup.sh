@@ -39,6 +39,6 @@ fi
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ constraints.txt -nt "$stamp" ]; then
   echo "setup: installing the project into $VENV"
   "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q -c constraints.txt -e ".[test,ray]"  # ray: run-bench sweep --ray
+  "$VENV/bin/python" -m pip install -q -c constraints.txt -e ".[test,ray,docs]"  # ray: run-bench sweep --ray; docs: make docs
   touch "$stamp"
 fi
