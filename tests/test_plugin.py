@@ -116,16 +116,16 @@ def test_monte_carlo_layers_are_compared_with_z_tests(pytester):
     result.stdout.fnmatch_lines(["*phys.total:*blocks pass, image-mean z*"])
 
 
-def readme_example() -> str:
-    """The README's plugin example, exactly as printed."""
-    text = (ROOT / "README.md").read_text()
+def manual_example() -> str:
+    """The manual's plugin example (docs/plugin.md), exactly as printed."""
+    text = (ROOT / "docs" / "plugin.md").read_text()
     (block,) = [
         b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "def test_my_shading(image_regression)" in b
     ]
     return block
 
 
-README_SETUP = f"""
+EXAMPLE_SETUP = f"""
 from bench.gl import shade_image
 from bench.physical import render_terms
 from bench.scene import load_scene, with_overrides
@@ -139,8 +139,8 @@ def render():
 """
 
 
-def test_the_readmes_example_as_printed_passes_after_one_image_regen(pytester):
-    pytester.makepyfile(test_readme=README_SETUP.replace("FACTOR", "1.0") + readme_example())
+def test_the_manuals_example_as_printed_passes_after_one_image_regen(pytester):
+    pytester.makepyfile(test_readme=EXAMPLE_SETUP.replace("FACTOR", "1.0") + manual_example())
     first = pytester.runpytest("-q", "--image-regen")
     first.assert_outcomes(failed=1)  # regenerating never passes unnoticed
     first.stdout.fnmatch_lines(["*test_my_shading.exr: reference regenerated (--image-regen)*"])
@@ -151,9 +151,9 @@ def test_the_readmes_example_as_printed_passes_after_one_image_regen(pytester):
 
 
 def test_every_check_of_a_test_runs_before_it_fails(pytester):
-    pytester.makepyfile(test_readme=README_SETUP.replace("FACTOR", "1.0") + readme_example())
+    pytester.makepyfile(test_readme=EXAMPLE_SETUP.replace("FACTOR", "1.0") + manual_example())
     pytester.runpytest("-q", "--image-regen").assert_outcomes(failed=1)
-    pytester.makepyfile(test_readme=README_SETUP.replace("FACTOR", "1.01") + readme_example().replace(
+    pytester.makepyfile(test_readme=EXAMPLE_SETUP.replace("FACTOR", "1.01") + manual_example().replace(
         "image_regression.check({", "image_regression.check({k: Estimate(v.mean * 1.1, v.stderr) for k, v in {"
     ).replace('"phys.total": estimate}', '"phys.total": estimate}.items()}').replace(
         "def test_my_shading", "from bench.terms import Estimate\n\n\ndef test_my_shading"))  # fmt: skip

@@ -169,15 +169,15 @@ def test_the_physical_means_standard_error_takes_the_channels_as_correlated():
     assert physical["physical_mean_stderr"] > 1.2 * np.sqrt(np.sum(s**2)) / s.size  # independent: too small
 
 
-def test_the_readme_states_the_contract():
-    readme = (ROOT / "README.md").read_text()
-    section = readme.split("## Checking your own shader", 1)[1].split("\n## ", 1)[0]
+def test_the_manual_states_the_contract():
+    page = (ROOT / "docs" / "shader.md").read_text()  # the page of run-bench shader
+    section = page.split("## The contract", 1)[1].split("\n## ", 1)[0]
     for name in ("varying vec3 position_eye;", "varying vec3 normal_eye;", "uniform int light_count;",
                  "gl_LightSource[i]", "gl_FrontMaterial", "gl_BackMaterial", "gl_LightModel",
                  "gl_FrontLightModelProduct", "gl_FragColor", *SWITCHES):  # fmt: skip
         assert name in section, name
     for example in EXAMPLES.glob("*.frag"):
-        assert example.name in section
+        assert example.name in page.split("## The examples", 1)[1]
 
 
 def test_run_bench_dispatches_the_subcommand(tmp_path):
