@@ -52,7 +52,9 @@ __all__ = [
     "MesaImage",
     "ShaderError",
     "active_uniforms",
+    "begin_frame",
     "check_program",
+    "clear",
     "compile_shader",
     "contract_types",
     "contract_values",
@@ -307,7 +309,18 @@ def _draw(g: SimpleNamespace, positions: np.ndarray, normals: np.ndarray | None,
             R11.glDisableClientState(kind)
 
 
-def _clear(g: SimpleNamespace) -> None:
+def begin_frame(g: SimpleNamespace) -> None:
+    """No dithering or blending, depth-tested (GL_LESS), the colour and depth buffers cleared: what every render
+    of this module and of ``bench.gl.program_render`` starts from."""
+    GL = g.GL
+    GL.glDisable(GL.GL_DITHER)
+    GL.glDisable(GL.GL_BLEND)
+    GL.glEnable(GL.GL_DEPTH_TEST)
+    GL.glDepthFunc(GL.GL_LESS)
+    clear(g)
+
+
+def clear(g: SimpleNamespace) -> None:
     GL, R = g.GL, g.R
     R.glClearColor(0.0, 0.0, 0.0, 0.0)
     R.glClearDepth(1.0)
@@ -346,11 +359,7 @@ def render_scene(scene: Scene, fragment_source: str | None = None, *, meshes: li
         fragment_clamp = GL.GL_TRUE if fragment_source is None and model.clamp else GL.GL_FALSE
         R30.glClampColor(R30.GL_CLAMP_FRAGMENT_COLOR, fragment_clamp)
         R30.glClampColor(R30.GL_CLAMP_READ_COLOR, GL.GL_FALSE)
-        R.glDisable(GL.GL_DITHER)
-        R.glDisable(GL.GL_BLEND)
-        R.glEnable(GL.GL_DEPTH_TEST)
-        R.glDepthFunc(GL.GL_LESS)
-        _clear(g)
+        begin_frame(g)
         GL.glUseProgram(program)
         if program:
             _set_uniforms(g, program, scene)
@@ -382,7 +391,7 @@ def _identify(g: SimpleNamespace, meshes: list[TriangleMesh]) -> tuple[np.ndarra
     R30.glClampColor(R30.GL_CLAMP_VERTEX_COLOR, GL.GL_FALSE)  # ids exceed 1
     R30.glClampColor(R30.GL_CLAMP_FRAGMENT_COLOR, GL.GL_FALSE)
     R.glShadeModel(GL.GL_FLAT)  # the provoking vertex's colour, exactly: no interpolation rounding
-    _clear(g)
+    clear(g)
     for s, mesh in enumerate(meshes):
         if not len(mesh.faces):
             continue

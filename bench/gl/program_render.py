@@ -37,6 +37,8 @@ from bench.gl.mesa_render import (
     MesaImage,
     ShaderError,
     active_uniforms,
+    begin_frame,
+    clear,
     contract_types,
     contract_values,
     depth_range,
@@ -254,13 +256,6 @@ def _fixed_function_state(g: SimpleNamespace, scene: Scene, frame: bindings.Fram
     set_light_model(g, scene.light_model)
 
 
-def _clear(g: SimpleNamespace) -> None:
-    GL = g.GL
-    GL.glClearColor(0.0, 0.0, 0.0, 0.0)
-    GL.glClearDepth(1.0)
-    GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
-
-
 def render_program(
     scene: Scene, program: Program, *, meshes: list[TriangleMesh] | None = None
 ) -> tuple[MesaImage, dict[str, Any]]:
@@ -279,11 +274,7 @@ def render_program(
         if g.profile == "compatibility":
             _fixed_function_state(g, scene, frame)
             GL.glClampColor(GL.GL_CLAMP_FRAGMENT_COLOR, GL.GL_FALSE)  # what the program writes, never clamped
-        GL.glDisable(GL.GL_DITHER)
-        GL.glDisable(GL.GL_BLEND)
-        GL.glEnable(GL.GL_DEPTH_TEST)
-        GL.glDepthFunc(GL.GL_LESS)
-        _clear(g)
+        begin_frame(g)
         GL.glUseProgram(handle)
         for name, value in contract_values(scene).items():
             if name in plan.contract:
@@ -321,7 +312,7 @@ def _identify(g: SimpleNamespace, meshes: list[TriangleMesh], frame: bindings.Fr
         GL.glUniformMatrix4fv(GL.glGetUniformLocation(handle, "world_to_clip"), 1, GL.GL_TRUE, world_to_clip)
         if g.profile == "compatibility":
             GL.glClampColor(GL.GL_CLAMP_FRAGMENT_COLOR, GL.GL_FALSE)  # ids exceed 1
-        _clear(g)
+        clear(g)
         for s, mesh in enumerate(meshes):
             if len(mesh.faces):
                 GL.glUniform1f(GL.glGetUniformLocation(handle, "shape_id"), float(s + 1))
