@@ -44,6 +44,7 @@ SUBCOMMANDS = {
     "compare-image": ("bench.compare_image", "IMAGE --scene S", "check another renderer's image"),
     "sweep": ("bench.sweep", "GRID", "a parameter sweep and its atlas"),
     "fit": ("bench.fit", "SCENE", "fit GL's settings to physical light"),
+    "import": ("bench.importer", "MODEL.obj", "an OBJ + MTL model as a scene file"),
 }
 
 
@@ -60,7 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = command.OneLineParser(
         prog=PROG, description=_description(), formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
+    p.add_argument(
+        "scenes",
+        nargs="*",
+        help="scene files, OBJ models (imported in memory, 'run-bench import') or "
+        "names of scenes in ./scenes (default: all of them)",
+    )
     command.add_output(p, Path("reports"), "output folder (default: reports)")
     p.add_argument("--resolution", type=command.resolution, metavar="WxH", help="override every scene's resolution")
     p.add_argument(
@@ -124,11 +130,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _load_and_run(args: argparse.Namespace) -> int:
-    from bench.scene import load_scene, with_overrides
+    from bench.scene import with_overrides
+    from bench.scene.imported import load_scene_or_model
 
     paths = command.resolve_scenes(args.scenes)
     scenes = [
-        with_overrides(load_scene(p), resolution=args.resolution, shading=args.shading, specular=args.specular)
+        with_overrides(load_scene_or_model(p), resolution=args.resolution, shading=args.shading, specular=args.specular)
         for p in paths
     ]
     precheck(args, paths, scenes)  # what can be refused is refused before anything renders
@@ -153,7 +160,8 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
     from bench.io import references
     from bench.messages import shown, shown_path
     from bench.report.format import slug
-    from bench.scene import SceneError, load_scene, scene_hash
+    from bench.scene import SceneError, scene_hash
+    from bench.scene.imported import load_scene_or_model as load_scene
     from bench.scene.mitsuba import scene_meshes
 
     for path in paths:

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 
 from bench.physical.mapping import PhysicalOptions, physical_albedos
+from bench.scene.imported import import_notes
 from bench.scene.model import Light, Material, Scene
 
 CONVENTIONS = ("one colour per light", "no per-light ambient", "energy rescale", "ambient reflectance", "light units")
@@ -123,6 +124,12 @@ def mapping_notes(scene: Scene, options: PhysicalOptions | None = None) -> list[
     options = options or PhysicalOptions()
     notes = []
     for i, light in enumerate(scene.lights):
+        if light.stands_in_for:
+            notes.append(
+                f"lights[{i}]: GL's stand-in for the area light of shape {light.stands_in_for!r}: the physical "
+                "side leaves it out (the emitter is the light there), so the light is counted once"
+            )
+            continue
         ld, ls = tuple(light.diffuse[:3]), tuple(light.specular[:3])
         if ls != ld and any(max(m.specular[:3]) > 0 for m in _all_materials(scene)):
             lit = (
@@ -167,7 +174,7 @@ def mapping_notes(scene: Scene, options: PhysicalOptions | None = None) -> list[
             notes.append(f"shapes[{i}]: emission becomes an area light, which also lights the other shapes")
         if shape.back_material is not None and scene.light_model.two_side:
             notes.append(f"shapes[{i}]: the back material becomes the back of a twosided BSDF")
-    return notes
+    return notes + import_notes(scene)
 
 
 def with_light_scales(scene: Scene, scales) -> Scene:

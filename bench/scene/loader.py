@@ -285,9 +285,21 @@ def with_overrides(
     return dataclasses.replace(scene, camera=camera, light_model=model)
 
 
+# Fields added after references were stored, hashed only where set: a scene without them keeps its hash.
+_LATER_FIELDS = {"usemtl": None, "stands_in_for": ""}
+
+
+def _hashed(plain):
+    if isinstance(plain, dict):
+        return {k: _hashed(v) for k, v in plain.items() if not (k in _LATER_FIELDS and v == _LATER_FIELDS[k])}
+    if isinstance(plain, list):
+        return [_hashed(v) for v in plain]
+    return plain
+
+
 def scene_hash(scene: Scene) -> str:
     """A digest of everything that determines the renders (not the file's comments)."""
-    text = json.dumps(to_plain(scene), sort_keys=True)
+    text = json.dumps(_hashed(to_plain(scene)), sort_keys=True)
     for shape in scene.shapes:
         if shape.type == "mesh" and scene.path is not None:
             mesh = Path(shape.filename)

@@ -133,7 +133,10 @@ class Light:
 
     ``position`` is homogeneous: w = 0 is a directional light shining from
     direction xyz, w != 0 a positional light at xyz / w.  ``spot_cutoff`` is in
-    degrees, in [0, 90] or exactly 180 (no spot).
+    degrees, in [0, 90] or exactly 180 (no spot).  ``stands_in_for`` names an
+    emissive shape whose area light GL cannot render: GL lights the scene with
+    this light in its place, and the physical side leaves it out (the shape's
+    emission is the light there), so the light is counted once.
     """
 
     position: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 0.0)
@@ -146,8 +149,11 @@ class Light:
     constant_attenuation: float = 1.0
     linear_attenuation: float = 0.0
     quadratic_attenuation: float = 0.0
+    stands_in_for: str = ""  # the name of the emissive shape this GL light stands in for ("": a light of its own)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.stands_in_for, str):
+            raise SceneError(f"stands_in_for: expected a shape's name, got {shown(self.stands_in_for)}")
         pos = _vec(self.position, 4, "position")
         object.__setattr__(self, "position", pos)
         if pos[3] == 0.0 and math.hypot(*pos[:3]) == 0.0:
@@ -309,7 +315,9 @@ class Shape:
     ``slices`` x ``stacks``; ``rectangle`` [-1, 1]^2 in the xy plane facing +z;
     ``cube`` [-1, 1]^3; ``teapot`` the Utah teapot (y up, Bezier patches
     tessellated ``subdivisions`` x ``subdivisions``); ``mesh`` an OBJ or PLY
-    file (``filename``, relative to the scene file).  ``rotate`` is
+    file (``filename``, relative to the scene file); with ``usemtl`` only the
+    faces of that OBJ material (``bench.scene.obj``; ``""``: the faces
+    before any usemtl), read by the testbench's OBJ reader.  ``rotate`` is
     (axis x, axis y, axis z, angle in degrees).  ``normals`` picks the normals:
     'face', 'vertex' (normalised sum of adjacent unit face normals), 'area'
     (area-weighted), 'analytic' (sphere, teapot) or 'file' (mesh); empty means
@@ -325,6 +333,7 @@ class Shape:
     stacks: int = 16
     subdivisions: int = 8
     filename: str = ""
+    usemtl: str | None = None
     normals: str = ""
     translate: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotate: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 0.0)
@@ -344,6 +353,11 @@ class Shape:
             raise SceneError("normals: 'file' exists for mesh shapes only")
         if self.type == "mesh" and not self.filename:
             raise SceneError("filename: a mesh shape needs an OBJ or PLY file")
+        if self.usemtl is not None:
+            if not isinstance(self.usemtl, str):
+                raise SceneError(f"usemtl: expected a string, got {shown(self.usemtl)}")
+            if self.type != "mesh" or not self.filename.lower().endswith(".obj"):
+                raise SceneError("usemtl: picks the faces of one material of an OBJ file: only for a mesh from a .obj")
         object.__setattr__(self, "radius", _scalar(self.radius, "radius"))
         if not SCALE_MIN <= self.radius <= SCALE_MAX:
             raise SceneError(f"radius: must be in [{SCALE_MIN:g}, {SCALE_MAX:g}], got {self.radius:g}")

@@ -51,6 +51,7 @@ def check_ranges(scene: Scene) -> None:
                     f"{key}.{name}: must be 0 or in [{ATTENUATION_MIN:g}, {ATTENUATION_MAX:g}] (so that "
                     f"1/(kc + kl d + kq d^2) stays finite and non-zero in float32), got {a:g}"
                 )
+    _stand_ins(scene)
     for i, shape in enumerate(scene.shapes):
         for name in ("material", "back_material"):
             material = getattr(shape, name)
@@ -62,6 +63,20 @@ def check_ranges(scene: Scene) -> None:
             f"shapes: the shapes tessellate into {triangles} triangles, more than the limit {MAX_TRIANGLES}; "
             "lower slices, stacks or subdivisions"
         )
+
+
+def _stand_ins(scene: Scene) -> None:
+    """Each stand-in light names one shape of the scene, by its unique name, and that shape emits light."""
+    names = [shape.name for shape in scene.shapes]
+    for i, light in enumerate(scene.lights):
+        target = light.stands_in_for
+        if not target:
+            continue
+        if names.count(target) != 1:
+            found = "no shape" if target not in names else f"{names.count(target)} shapes"
+            raise SceneError(f"lights[{i}].stands_in_for: {found} named {shown(target)}; it names one shape")
+        if max(scene.shapes[names.index(target)].material.emission[:3]) <= 0.0:
+            raise SceneError(f"lights[{i}].stands_in_for: shape {shown(target)} has no emission to stand in for")
 
 
 def triangle_count(shape: Shape) -> int:
