@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -12,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.scene import load_scene, scene_hash
+from bench.gl import shade_image
+from bench.physical import render_terms
+from bench.scene import load_scene, scene_hash, with_overrides
 from bench.scene.geometry import tessellate
 from bench.scene.imported import STAND_IN_OFFSET, import_model, import_notes, scene_text
 from bench.scene.obj import read_mtl, read_obj
@@ -204,3 +207,18 @@ def test_run_bench_model_directly(tmp_path):
     assert entry["stem"] == "scene" and entry["equivalence"]["passed"]
     assert [s["material"]["diffuse"][:3] for s in entry["parameters"]["shapes"]][1] == [0.5, 0.6, 0.7]
     assert any("Ns 500 clamped" in n for n in entry["mapping_notes"])
+
+
+def test_stand_in_is_counted_once(tmp_path):
+    """The physical side renders the emitter, not its stand-in: the same numbers as the scene without the light; the
+    same light as an ordinary GL light would be added, and GL does light the floor with it."""
+    scene = with_overrides(import_model(write_model(tmp_path)), resolution=(24, 24))
+    (light,) = scene.lights
+    with_stand_in = render_terms(scene, spp=4, seed=3)
+    without = render_terms(dataclasses.replace(scene, lights=()), spp=4, seed=3)
+    ordinary = render_terms(dataclasses.replace(scene, lights=(dataclasses.replace(light, stands_in_for=""),)), spp=4,
+                            seed=3)  # fmt: skip
+    for term in ("total", "diffuse", "indirect"):
+        np.testing.assert_array_equal(with_stand_in[term].mean, without[term].mean)
+    assert not with_stand_in["diffuse"].mean.any() and ordinary["diffuse"].mean.sum() > 1.0
+    assert shade_image(scene)["diffuse"].max() > 0.0

@@ -1,7 +1,10 @@
 """Rendering the physical terms with rays through exact pixel centres, each with its standard error.
 
 ``render_terms`` renders, with rays through exact pixel centres (the
-G-buffer's rays), each term as a mean image and its per-pixel standard error:
+G-buffer's rays), each term as a mean image and its per-pixel standard error
+(GL lights that stand in for an emissive shape, ``Light.stands_in_for``, are
+left out: the shape's area emitter is their light here, and its direct light
+is part of ``indirect``):
 
 * ``emission``: emitters seen directly (deterministic, one sample);
 * ``diffuse`` / ``specular``: direct light from the GL lights through the
@@ -42,6 +45,7 @@ from bench.limits import check_seed, check_spp
 from bench.physical.mapping import PhysicalOptions, build_scene
 from bench.physical.paths import trace_terms
 from bench.scene.geometry import TriangleMesh
+from bench.scene.imported import without_stand_ins
 from bench.scene.mitsuba import pixel_rays, scene_meshes
 from bench.scene.model import Scene
 from bench.terms import PHYSICAL_TERMS, Estimate
@@ -233,6 +237,7 @@ def render_terms(
     check_spp(spp)
     check_seed(seed)
     meshes = scene_meshes(scene) if meshes is None else meshes
+    scene = without_stand_ins(scene)  # a GL stand-in's emitter is the light here: counted once
     step = progress or (lambda _name: None)
     ambient_rgb = scene.light_model.ambient[:3]
     out: dict[str, Estimate] = {}
