@@ -95,13 +95,14 @@ class Calibration:
                                  residual_rms=self.residual_rms, metrics=metrics)  # fmt: skip
 
 
-def calibrate(scene: Scene, gbuffer, meshes, physical: dict[str, Estimate]) -> Calibration:
-    """The calibrated GL scene of ``scene`` and its images (see the module docstring)."""
+def calibrate(scene: Scene, gbuffer, meshes, physical: dict[str, Estimate], mask=None) -> Calibration:
+    """The calibrated GL scene of ``scene`` and its images (see the module docstring), fitted over ``mask``
+    (default: the pixels that see a surface; the pipeline passes those that see a lit one)."""
     target = physical["total"].mean - physical["emission"].mean
     images = light_images(scene, gbuffer, meshes=meshes)
     dark = dataclasses.replace(scene, lights=())
     images.append(shade_image(dark, gbuffer, meshes=meshes)["ambient"])  # the global ambient term alone
-    fit = light_scales(images, target, gbuffer.hit, physical["total"].stderr)
+    fit = light_scales(images, target, gbuffer.hit if mask is None else mask, physical["total"].stderr)
     g_a = float(fit.scale[-1])
     calibrated = with_light_scales(scene, fit.scale[:-1])
     model = calibrated.light_model

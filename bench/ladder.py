@@ -2,7 +2,7 @@
 
 Each rung is an image of the whole scene (emission + ambient + direct light
 [+ indirect]); the measured quantity is its mean over the pixels that see a
-surface (all channels), so the rungs' contributions (each rung's mean minus
+lit surface (not an emitter, as the headline figures; all channels), so the rungs' contributions (each rung's mean minus
 the previous one's) add up exactly to physical total - GL total.  Each rung
 is of one kind:
 
@@ -183,13 +183,16 @@ def error_ladder(
     meshes,
     physical: dict[str, Estimate],
     options: PhysicalOptions | None = None,
+    mask: np.ndarray | None = None,
 ) -> Ladder:
     """The ladder's rungs for ``scene``: names, kinds, image means, contributions, errors and verdicts.
 
     ``physical`` is ``render_terms``' output: its terms and, from the same
     paths, the unoccluded environment (rung 4) and its occlusion (rung 6).
+    The means are over ``mask`` (default: the pixels that see a surface; the
+    pipeline passes those that see a lit surface, as its headline figures).
     """
-    hit = gbuffer.hit
+    hit = gbuffer.hit if mask is None else mask
     rungs, units = _rung_images(scene, gbuffer, meshes, physical, options or PhysicalOptions())
     total = rungs[-1]
     n = max(int(hit.sum()) * 3, 1)
@@ -206,7 +209,8 @@ def error_ladder(
         rmse = float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None
         steps.append(_step(name, value, previous, errors[name], physical_mean, rmse))
     return Ladder(
-        metric="mean radiance over the pixels that see a surface (all channels); contributions: rung - previous",
+        metric="mean radiance over the pixels that see a lit surface (not an emitter; all channels); contributions: "
+        "rung - previous",
         steps=steps,
         total_difference=Measured(value=physical_mean - mean(rungs[0]), stderr=_mean_stderr(physical["total"], hit)),
         light_units=[float(u) for u in units],

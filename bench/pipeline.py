@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from bench.calibrated import calibrate
-from bench.compare import compare_terms, reference_terms
+from bench.compare import compare_term, compare_terms, reference_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
-from bench.gl import light_images, render_gbuffer, shade_image
+from bench.gl import emitter_pixels, light_images, render_gbuffer, shade_image
 from bench.gl.opengl_check import check_against_mesa
 from bench.io import outdir, references
 from bench.io.exr import exr_layers, write_exr, write_png
@@ -37,6 +37,7 @@ from bench.report.format import slug
 from bench.results import Results, write_json
 from bench.results_model import Calibration as CalibrationResult
 from bench.results_model import (
+    EmitterPixels,
     FalloffAnalysis,
     Ladder,
     PhysicalOptionsResult,
@@ -65,6 +66,7 @@ class SceneRun:
 
 
 NO_SURFACE = "the camera sees no surface: no pixel centre's ray hits a shape, so there is nothing to compare"
+ONLY_EMITTERS = "the camera sees only emitters: no pixel sees a lit surface, so there is no lighting to compare"
 
 
 def run_scene(
@@ -119,11 +121,17 @@ def run_scene(
         images["opengl.mesa"] = mesa_image  # the report's real-OpenGL section
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
     metrics, calibration, falloff, ladder, summary, withheld = None, None, [], None, None, None
+    emitters = emitter_pixels(scene, gb)
+    lit = gb.hit & ~emitters
+    emitter_entry = None
     if not sees_surface:
         withheld = NO_SURFACE
+    elif not lit.any():
+        withheld = ONLY_EMITTERS
     elif equivalence.passed:
         metrics, calibration, falloff, ladder, summary = compare_scene(scene, gb, meshes, gl, physical, seed, options,
-                                                                       images, step)  # fmt: skip
+                                                                       images, step, lit)  # fmt: skip
+        emitter_entry = compare_emitters(gl, physical, emitters, seed)
     else:
         withheld = "the equivalence self-check failed: " + equivalence.summary()
 
@@ -144,6 +152,7 @@ def run_scene(
         opengl=opengl,
         equivalence=equivalence,
         metrics=metrics,
+        emitter_pixels=emitter_entry,
         falloff=falloff,
         ladder=ladder,
         calibration=calibration,
@@ -164,18 +173,22 @@ def compare_scene(
     options: PhysicalOptions,
     images: dict[str, np.ndarray],
     step: Callable[[str], None],
+    lit: np.ndarray,
 ) -> tuple[dict[str, TermMetrics], CalibrationResult, list[FalloffAnalysis], Ladder, str]:
     """The comparison of a scene that passed the self-check: the per-term metrics, the calibrated figures, the
-    falloff, the ladder and what dominates; the report's signed, FLIP and calibrated images go into ``images``."""
+    falloff, the ladder and what dominates; the report's signed, FLIP and calibrated images go into ``images``.
+
+    Every figure is over ``lit``, the pixels that see a lit surface (not an emitter: ``compare_emitters``).
+    """
     step("comparison")
-    references = reference_terms(physical, gb.hit, seed)  # the physical side of both comparisons, once
-    comparison = compare_terms(gl, physical, gb.hit, seed, references=references)
+    references = reference_terms(physical, lit, seed)  # the physical side of both comparisons, once
+    comparison = compare_terms(gl, physical, lit, seed, references=references)
     for t, c in comparison.items():
         images[f"signed.{t}"] = c.signed
     images["flip.total"] = comparison["total"].flip
     step("calibration")
-    calibrated = calibrate(scene, gb, meshes, physical)
-    calibrated_comparison = compare_terms(calibrated.gl, physical, gb.hit, seed, flip=False, references=references)
+    calibrated = calibrate(scene, gb, meshes, physical, lit)
+    calibrated_comparison = compare_terms(calibrated.gl, physical, lit, seed, flip=False, references=references)
     images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
     images["phys.calibrated"] = physical["total"].mean
     images["signed.calibrated"] = calibrated_comparison["total"].signed
@@ -184,7 +197,7 @@ def compare_scene(
     step("falloff")
     falloff = falloff_analyses(scene, gb, meshes, options)
     step("error ladder")
-    ladder = error_ladder(scene, gb, meshes, physical, options)
+    ladder = error_ladder(scene, gb, meshes, physical, options, lit)
     summary = what_dominates(
         scene,
         metrics["total"].bias_percent.value,
@@ -195,6 +208,16 @@ def compare_scene(
         calibration.metrics["total"].rmse.value,
     )
     return metrics, calibration, falloff, ladder, summary
+
+
+def compare_emitters(
+    gl: dict[str, np.ndarray], physical: dict[str, Estimate], emitters: np.ndarray, seed: int
+) -> EmitterPixels | None:
+    """GL's total against the physical total over the pixels that see an emitter (None where none is seen)."""
+    if not emitters.any():
+        return None
+    metrics = compare_term(gl["total"], physical["total"], emitters, seed, flip=False).result
+    return EmitterPixels(pixels=int(emitters.sum()), metrics=metrics)
 
 
 def falloff_analyses(scene: Scene, gb, meshes, options: PhysicalOptions) -> list[FalloffAnalysis]:

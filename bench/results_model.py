@@ -1,4 +1,4 @@
-"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/2``).
+"""The results model: every number a run computes, typed, as ``results.json`` holds it (schema ``bench-results/3``).
 
 The stages that compute the numbers return it (``bench.compare`` the per-term
 metrics and the falloff, ``bench.equivalence`` the self-check, ``bench.ladder``
@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from bench.scene.model import Camera, Light, LightModel, Shape
 
-SCHEMA = "bench-results/2"
+SCHEMA = "bench-results/3"
 
 
 class _Model(BaseModel):
@@ -240,6 +240,14 @@ class Calibration(_Model):
 # ------------------------------------------------------------------ a scene, a run
 
 
+class EmitterPixels(_Model):
+    """The pixels that see an emitter directly: GL's (clamped) emission against its radiance, apart from the
+    headline figures (an emitter's radiance is not lighting)."""
+
+    pixels: int = Field(description="pixels whose visible surface emits light")
+    metrics: TermMetrics = Field(description="GL's total against the physical total over those pixels (no FLIP)")
+
+
 class PhysicalOptionsResult(_Model):
     spot: str
     bsdf: str
@@ -272,7 +280,12 @@ class SceneResult(_Model):
     mapping_notes: list[str] = Field(description="what the physical side cannot reproduce")
     equivalence: EquivalenceResult
     opengl: OpenGLCheck = Field(description="the kernel's image against real OpenGL's (Mesa)")
-    metrics: dict[str, TermMetrics] | None = Field(description="per GL term; null when withheld")
+    metrics: dict[str, TermMetrics] | None = Field(
+        description="per GL term, over the pixels that see a lit surface (not an emitter); null when withheld"
+    )
+    emitter_pixels: EmitterPixels | None = Field(
+        description="the pixels that see an emitter directly, apart; null when none is seen or when withheld"
+    )
     falloff: list[FalloffAnalysis] = Field(description="per positional light that lights something")
     ladder: Ladder | None = Field(description="null when withheld")
     calibration: Calibration | None = Field(description="null when withheld")
@@ -300,7 +313,7 @@ class Results(_Model):
 
     model_config = ConfigDict(title="bench-results", populate_by_name=True)
 
-    schema_: Literal["bench-results/2"] = Field(alias="schema")
+    schema_: Literal["bench-results/3"] = Field(alias="schema")
     created: str = Field(description="ISO 8601 UTC time of the run")
     software: dict[str, str] = Field(description="versions of everything that shapes the numbers, and the variant")
     settings: Settings

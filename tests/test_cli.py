@@ -40,7 +40,7 @@ def test_run_writes_exr_layers_results_and_report(in_root, tmp_path):
         np.testing.assert_array_equal(layers[f"gl.{term}"], want[term])  # GL renders are bit-reproducible
     assert header["variant"] == bench.variant() and header["spp"] == 4 and len(header["scene_hash"]) == 16
     results = json.loads((out / "results.json").read_text())
-    assert results["schema"] == "bench-results/2"
+    assert results["schema"] == "bench-results/3"
     entry = results["scenes"][0]
     assert entry["stem"] == "point-sphere" and entry["equivalence"]["passed"]
     assert entry["metrics"]["total"]["significance"]["verdict"] in ("significant", "within noise")

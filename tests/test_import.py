@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.gl import shade_image
+from bench.gl import render_gbuffer, shade_image
 from bench.physical import render_terms
+from bench.pipeline import run_scene
 from bench.scene import load_scene, scene_hash, with_overrides
 from bench.scene.geometry import tessellate
 from bench.scene.imported import STAND_IN_OFFSET, import_model, import_notes, scene_text
@@ -222,3 +223,29 @@ def test_stand_in_is_counted_once(tmp_path):
         np.testing.assert_array_equal(with_stand_in[term].mean, without[term].mean)
     assert not with_stand_in["diffuse"].mean.any() and ordinary["diffuse"].mean.sum() > 1.0
     assert shade_image(scene)["diffuse"].max() > 0.0
+
+
+def test_headline_over_lit_surfaces_and_emitter_pixels_apart(tmp_path):
+    """metrics.total is over the pixels that see a lit surface; the emitter's own pixels have their entry. Both
+    recomputed by hand from the run's images."""
+    scene = with_overrides(import_model(write_model(tmp_path)), resolution=(48, 48))
+    camera = dataclasses.replace(scene.camera, eye=(0.0, 1.0, 2.0), target=(0.0, 1.0, 0.0), fov=90.0)
+    scene = dataclasses.replace(scene, camera=camera)  # sees the floor and the lamp's underside
+    run = run_scene(scene, "model", spp=4, seed=1)
+    gb = render_gbuffer(scene)
+    lamp = [s.name for s in scene.shapes].index("lamp")
+    emitters = gb.shape_index == lamp
+    lit = gb.hit & ~emitters
+    assert emitters.sum() >= 8 and lit.sum() > 100
+    gl, phys = run.gl["total"].astype(np.float64), run.physical["total"].mean
+
+    def bias(mask):
+        return 100.0 * (gl[mask].mean() - phys[mask].mean()) / phys[mask].mean()
+
+    result = run.result
+    assert result.metrics["total"].bias_percent.value == pytest.approx(bias(lit), rel=1e-9)
+    assert result.emitter_pixels.pixels == int(emitters.sum())
+    assert result.emitter_pixels.metrics.bias_percent.value == pytest.approx(bias(emitters), rel=1e-9)
+    assert bias(emitters) < -80.0  # GL's emission clamped to 1 against radiance 8, 6, 4
+    steps = result.ladder.steps
+    assert steps[0].value == pytest.approx(gl[lit].mean(), rel=1e-6)  # the same pixels (the ladder sums in float32)

@@ -99,6 +99,7 @@ class Case:
     gb: GBuffer
     meshes: list[TriangleMesh]
     visibility: np.ndarray  # (N, L) light_visibility at the hit pixels
+    lit: np.ndarray  # the pixels of the headline figures: they see a surface whose GL emission is 0
 
     @property
     def hit(self) -> np.ndarray:
@@ -111,7 +112,8 @@ def make_case(scene: Scene, stem: str) -> Case:
     gb = render_gbuffer(scene, meshes)
     hit = gb.hit
     vis = light_visibility(geometry_scene(meshes)[0], gb.position[hit], gb.geometric_normal[hit], list(scene.lights))
-    return Case(scene, run, gb, meshes, vis)
+    lit = hit & ~hc.gl_image(scene, gb, meshes)["emission"].any(axis=-1)  # an emitter's own pixels are apart
+    return Case(scene, run, gb, meshes, vis, lit)
 
 
 @functools.cache
@@ -249,7 +251,7 @@ def ladder_by_hand(case: Case) -> tuple[list[float], np.ndarray]:
     scenes.append(hc.inverse_square(conventional))
     images = [hc.gl_image(s, gb, meshes) for s in scenes]
     rungs = [images[0]["total"]] + [hc.unclamped_sum(img) for img in images[1:]]
-    return [mean(r, hit) for r in rungs], np.asarray(units)
+    return [mean(r, case.lit) for r in rungs], np.asarray(units)  # the headline's pixels; the units fit every hit
 
 
 def test_ladder_rungs_by_hand(case):
@@ -277,7 +279,7 @@ def test_as_configured_total_bias_by_hand(case):
     Closed form: GL's total; the physical emission and direct light.  From the render: the environment light
     (``physical['ambient']``) and the indirect light (``physical['indirect']``).
     """
-    scene, gb, hit, phys = case.scene, case.gb, case.hit, case.run.physical
+    scene, gb, hit, phys = case.scene, case.gb, case.lit, case.run.physical  # over the pixels that see a lit surface
     gl = mean(hc.gl_image(scene, gb, case.meshes)["total"], hit)
     closed = hc.physical_emission(scene, gb) + hc.physical_direct(scene, gb, case.visibility)
     predicted = mean(closed + phys["ambient"].mean + phys["indirect"].mean, hit)
@@ -309,7 +311,7 @@ def calibration_columns(scene: Scene, gb, meshes) -> list[np.ndarray]:
 
 def test_calibrated_figures_by_hand(case):
     """The NNLS scales of the lights and the global ambient, and the calibrated total bias."""
-    scene, gb, meshes, hit, phys = case.scene, case.gb, case.meshes, case.hit, case.run.physical
+    scene, gb, meshes, hit, phys = case.scene, case.gb, case.meshes, case.lit, case.run.physical  # lit surfaces
     columns = calibration_columns(scene, gb, meshes)
     target = phys["total"].mean - phys["emission"].mean
     g = hc.nnls_scales(columns, target, hit)

@@ -229,6 +229,7 @@ def synthetic_results() -> dict:
         },
         "summary": "GL is 38.2 % brighter than the path tracer, mostly from the light units.",
         "withheld": None,
+        "emitter_pixels": {"pixels": 12, "metrics": synthetic_term_metrics(5)},
         "seconds": 1.5,
     }
     # Numbers that do not exist are null, NaN or infinite; every text field carries markup that must stay text.
@@ -258,7 +259,7 @@ def synthetic_results() -> dict:
         },
     }
     return {
-        "schema": "bench-results/2",
+        "schema": "bench-results/3",
         "created": "2026-01-01T00:00:00+00:00",
         "software": {"bench": "0.1.0", "mitsuba": "3.9.1", "drjit": "1.5.0", "variant": "llvm_ad_rgb"},
         "settings": {

@@ -75,7 +75,8 @@ FLIP_REPLICAS = 2  # one pair of replicas: FLIP's standard error from their loca
 FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}
 CONVENTIONS = {
     "test": "GL (bench.gl); reference: path traced (bench.physical)",
-    "pixels": "pixels where the camera sees a surface; metrics average over pixels and RGB channels",
+    "pixels": "pixels where the camera sees a lit surface (not an emitter: those are apart, emitter_pixels); "
+    "metrics average over pixels and RGB channels",
     "signed_error": "GL - physical (positive: GL brighter)",
     "relmse": "mean (t - r)^2 / (r^2 + 0.01)",
     "smape": "mean |t - r| / (|t| + |r| + 0.01)",

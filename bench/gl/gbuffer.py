@@ -46,6 +46,20 @@ class GBuffer:
         return np.einsum("hwk,hwk->hw", self.geometric_normal, self.ray_direction) < 0
 
 
+def emitter_pixels(scene: Scene, gb: GBuffer) -> np.ndarray:
+    """(H, W) bool: the pixels whose visible surface emits light (GL's emission of the material on the side seen).
+
+    Their colour is the emitter's own (GL's clamped emission, the physical
+    radiance), not light it receives: the comparison reports them apart.
+    """
+    emits = np.array([max(s.material.emission[:3]) > 0 for s in scene.shapes] + [False])
+    back = np.array([max((s.back_material or s.material).emission[:3]) > 0 for s in scene.shapes] + [False])
+    if not scene.light_model.two_side:
+        back = emits
+    index = np.where(gb.hit, gb.shape_index, -1)  # -1: the appended False
+    return np.where(gb.front_facing, emits[index], back[index]) & gb.hit
+
+
 def render_gbuffer(scene: Scene, meshes: list[TriangleMesh] | None = None) -> GBuffer:
     """Trace one primary ray per pixel centre and record what it hits.
 

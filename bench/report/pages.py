@@ -1,7 +1,7 @@
 """The self-contained HTML report: an index page with a card per scene, and one page per scene.
 
 ``write_report(results, images, out_dir, perf)`` turns a run's results (``bench.results.Results``,
-schema "bench-results/2") and its images into::
+schema "bench-results/3") and its images into::
 
     out_dir/index.html           a card per scene, the software versions, the optional performance section
     out_dir/<stem>/index.html    per scene: the renders, error maps, metrics, falloff, ladder, parameters

@@ -345,6 +345,7 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         "terms": views,
         "data": script_json(data),
         "metrics": metrics_table(scene.metrics),
+        "emitters": emitters_view(scene),
         "equivalence": equivalence_view(scene.equivalence),
         "falloff": falloff_views(scene.falloff),
         "ladder": {
@@ -360,6 +361,13 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         "panel_px": PANEL_PX,
         **software_view(results),
     }
+
+
+def emitters_view(scene: SceneResult) -> dict[str, Any] | None:
+    """The pixels that see an emitter, apart from the headline figures: their count and GL's total against physical."""
+    if scene.emitter_pixels is None:
+        return None
+    return {"pixels": scene.emitter_pixels.pixels, "metrics": metrics_table({"total": scene.emitter_pixels.metrics})}
 
 
 def software_view(results: Results) -> dict[str, Any]:
