@@ -31,13 +31,17 @@ physics
     the lights (unshadowed) and by the unoccluded environment (whose lobe
     reflects less than ks away from normal incidence);
  5. shadows;
+ 5a. area light against its point stand-in (only in a scene with stand-ins,
+    ``Light.stands_in_for``): the stand-ins' shadowed direct light replaced by
+    the area emitters' path-traced direct light at the first vertex (their
+    extent: near field, penumbrae; ``render_terms``' ``area_direct``);
  6. environment occlusion: the path-traced environment light instead of the
     unoccluded one;
  7. indirect light: the full path-traced image.
 
 Rungs up to 3 and rung 5 are deterministic (standard error 0, judged
-against float32 rounding); 4, 6 and 7 carry the Monte Carlo error of the
-environment and total renders.  Each rung has its verdict: "significant" when
+against float32 rounding); 4, 5a, 6 and 7 carry the Monte Carlo error of the
+environment, area-light and total renders.  Each rung has its verdict: "significant" when
 |contribution| > 2.576 standard errors (two-sided, alpha 0.01) plus the
 rounding allowance, "within noise" otherwise.
 """
@@ -79,7 +83,19 @@ STEPS = (
     "environment occlusion",
     "indirect light",
 )
-KINDS = dict.fromkeys(STEPS[:4], "gl") | dict.fromkeys(STEPS[4:9], "convention") | dict.fromkeys(STEPS[9:], "physics")
+AREA_LIGHT = "area light against its point stand-in"  # after "shadows", in a scene with stand-ins only
+KINDS = (dict.fromkeys(STEPS[:4], "gl") | dict.fromkeys(STEPS[4:9], "convention")
+         | dict.fromkeys((*STEPS[9:], AREA_LIGHT), "physics"))  # fmt: skip
+
+
+def steps_of(scene: Scene) -> tuple[str, ...]:
+    """The rungs of ``scene``'s ladder: ``STEPS``, with ``AREA_LIGHT`` after shadows where a light stands in."""
+    if not any(light.stands_in_for for light in scene.lights):
+        return STEPS
+    at = STEPS.index("shadows") + 1
+    return (*STEPS[:at], AREA_LIGHT, *STEPS[at:])
+
+
 Z_CRITICAL = 2.576  # two-sided, alpha = 0.01
 ROUNDING = (1e-5, 1e-7)  # float32 allowance on a deterministic rung: relative, absolute
 
@@ -133,12 +149,18 @@ def _rung_images(
     # The conventions change GL's materials only as the mapping does (the energy rescale): the physical BSDFs
     # of the conventional scene are the scene's own, so render_terms' unoccluded environment is this rung's.
     unoccluded = physical["unoccluded"]
-    shadowed = flat + physical["ambient"].mean + direct(falloff_scene, "modphong", True)
+    shadowed = flat + unoccluded.mean + direct(falloff_scene, "modphong", True)
     rungs += [
         flat + gl_images[-1]["ambient"] + direct(falloff_scene, "glexact", False),  # spot profile
         flat + unoccluded.mean + direct(falloff_scene, "modphong", False),  # the lobe
-        shadowed - physical["ambient"].mean + unoccluded.mean,  # shadows
-        shadowed,  # environment occlusion
+        shadowed,  # shadows
+    ]
+    if any(light.stands_in_for for light in scene.lights):  # the stand-ins' light becomes the emitters'
+        stand_ins = dataclasses.replace(falloff_scene, lights=[x for x in falloff_scene.lights if x.stands_in_for])
+        shadowed = shadowed - direct(stand_ins, "modphong", True) + physical["area_direct"].mean
+        rungs.append(shadowed)
+    rungs += [
+        shadowed - unoccluded.mean + physical["ambient"].mean,  # environment occlusion
         physical["total"].mean,  # indirect light
     ]
     return rungs, units
@@ -149,14 +171,16 @@ def _mean_stderr(est: Estimate, hit: np.ndarray) -> float:
     return image_mean_stderr(est.stderr[hit])
 
 
-def _rung_errors(physical: dict[str, Estimate], hit: np.ndarray) -> dict[str, float]:
+def _rung_errors(physical: dict[str, Estimate], hit: np.ndarray, area_light: bool) -> dict[str, float]:
     """Each rung's standard error: 0 for the deterministic ones, the traced part's for the Monte Carlo ones."""
-    errors = dict.fromkeys(STEPS, 0.0)
+    errors = dict.fromkeys((*STEPS, AREA_LIGHT), 0.0)
     errors["cos theta_i and the normalised specular lobe"] = _mean_stderr(physical["unoccluded"], hit)
     # ambient - unoccluded is the blocked environment light, sample by sample: its error is exact
     errors["environment occlusion"] = _mean_stderr(physical["occlusion"], hit)
-    # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample
-    errors["indirect light"] = _mean_stderr(physical["indirect"], hit)
+    # total - (emission + ambient + exact direct light) is the traced indirect light, sample by sample; with the
+    # area-light rung, its area emitters' direct light is that rung's and the rest is this one's
+    errors["indirect light"] = _mean_stderr(physical["beyond_first_vertex" if area_light else "indirect"], hit)
+    errors[AREA_LIGHT] = _mean_stderr(physical["area_direct"], hit)
     return errors
 
 
@@ -200,10 +224,11 @@ def error_ladder(
     def mean(img: np.ndarray) -> float:
         return float(img[hit].sum() / n)
 
-    errors = _rung_errors(physical, hit)
+    names = steps_of(scene)
+    errors = _rung_errors(physical, hit, AREA_LIGHT in names)
     physical_mean = mean(total)
     steps = []
-    for i, (name, img) in enumerate(zip(STEPS, rungs, strict=True)):
+    for i, (name, img) in enumerate(zip(names, rungs, strict=True)):
         value = mean(img)
         previous = mean(rungs[i - 1]) if i else value
         rmse = float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None

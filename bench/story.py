@@ -26,6 +26,8 @@ CAUSES = {
     "physical spot profile": "the spot profile",
     "cos theta_i and the normalised specular lobe": "the specular lobe (cos theta_i, normalisation) against GL's",
     "shadows": "shadows, which GL does not have",
+    "area light against its point stand-in": "the area light's extent (near field, penumbrae) against GL's point "
+    "stand-in",
     "environment occlusion": "the occlusion of the environment, which GL's flat ambient ignores",
     "indirect light": "interreflected light, which GL does not have",
 }

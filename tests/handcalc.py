@@ -433,3 +433,30 @@ def calibrated_noise(emission, columns, target_total, stderr, hit, clamp: bool, 
         z = rng.standard_normal(stderr.shape[:2])[..., None]
         draws.append(calibrated_figures(emission, columns, target_total + stderr * z, hit, clamp, stderr))
     return {key: np.std([d[key] for d in draws], axis=0, ddof=1) for key in draws[0] if key != "max_total"}
+
+
+def square_over_point(a: float, h: float, s: np.ndarray) -> np.ndarray:
+    """Irradiance of a small square emitter over that of its point stand-in, on a plane below it, to (a/h)^2.
+
+    A Lambertian square of side a and radiance L, parallel to the plane at height h and facing it; the receiver
+    at horizontal distance s from the square's centre, R^2 = h^2 + s^2.  The square gives
+
+        E = L int cos(theta) cos(theta') / r^2 dA = L h^2 int f(u) dA,   f(u) = (h^2 + |s - u|^2)^-2,
+
+    u over the square (both cosines are h / r).  Taylor about u = 0, averaged over the square (<u> = 0,
+    <u_x^2> = <u_y^2> = a^2 / 12, <u_x u_y> = 0):  <f> = f(0) + (a^2 / 24) lap f(0) + O(a^4), and in 2D, for
+    g(q) = (h^2 + q^2)^-2,  lap g = g'' + g'/q = (16 q^2 - 8 h^2) (h^2 + q^2)^-4.  So
+
+        E = L A h^2 / R^4 [1 + (a^2 / 3) (2 s^2 - h^2) / R^4 + O((a/R)^4)],
+
+    and the point stand-in (intensity L A cos(theta), the far field) gives L A h^2 / R^4: the ratio is the
+    bracket.  Below the centre it is 1 - (a/h)^2 / 3 (the square's edges are farther and more oblique); it
+    crosses 1 at s = h / sqrt(2).  The next term below the centre is 3 <rho^4> / h^4 = (7 / 60) (a/h)^4
+    (<rho^4> = a^4 (1/40 + 1/72)); elsewhere it is smaller (checked numerically to s = 2h).
+    """
+    s = np.asarray(s, dtype=np.float64)
+    r2 = h * h + s * s
+    return 1.0 + (a * a / 3.0) * (2.0 * s * s - h * h) / (r2 * r2)
+
+
+NEAR_FIELD_REMAINDER = 7.0 / 60.0  # times (a/h)^4: the largest O(a^4) term of square_over_point (below the centre)

@@ -69,12 +69,14 @@ import handcalc as hc
 import numpy as np
 import pytest
 
-from bench.gl import light_visibility, render_gbuffer, shade_image
+from bench.gl import emitter_pixels, light_visibility, render_gbuffer, shade_image
 from bench.gl.gbuffer import GBuffer
-from bench.ladder import STEPS
+from bench.ladder import AREA_LIGHT, STEPS, error_ladder
+from bench.physical import render_terms
 from bench.pipeline import SceneRun, run_scene
-from bench.scene import Scene, load_scene, scene_from_dict, with_overrides
+from bench.scene import Camera, LightModel, Material, Scene, Shape, load_scene, scene_from_dict, with_overrides
 from bench.scene.geometry import TriangleMesh
+from bench.scene.imported import STAND_IN_OFFSET, stand_in_light
 from bench.scene.mitsuba import geometry_scene, scene_meshes
 
 SCENE_DIR = Path(__file__).resolve().parents[1] / "scenes"
@@ -559,3 +561,61 @@ def test_scaling_with_ambient_predicted_by_hand(stem):
     unscaled, unscaled_noise = figures_of(one)
     g, g4 = figures["scales"][0], unscaled["scales"][0] / 4
     assert abs(g - g4) > Z * np.hypot(pipeline_noise["scales"][0], unscaled_noise["scales"][0] / 4)
+
+
+# -------------------------------------------------------------------------------------------------------------
+# An area light against its point stand-in
+
+
+def test_square_emitter_against_its_stand_in_to_the_near_field_term():
+    """GL's stand-in (a cos^1 spot of Ke A / pi) and the path tracer's direct light from the square it stands in for
+    differ by the near-field term of ``hc.square_over_point``: (a^2 / 3)(2 s^2 - h^2) / R^4.
+
+    A square of side a = 0.25 at height h = 1 above a grey floor.  Predicted: the path-traced direct light =
+    GL's stand-in image (by the kernel: it is the mapping's point light, proven equal by the self-check) times
+    the distance change of the stand-in's offset (h^2 / R^4 over h'^2 / R'^4) times the bracket.  Compared over
+    the pixels near the axis (s < 0.4 h, where the bracket is about 1 - 2 %) and far from it (s > 0.9 h, about
+    + 0.5 %): within Z standard errors of the mean plus the O((a/h)^4) remainder (5e-4 relative) and float32
+    rounding; and without the bracket the near-axis prediction fails, so the test sees the term.
+    """
+    a, h, L = 0.25, 1.0, 10.0
+    floor = Shape(type="rectangle", name="floor", rotate=(1.0, 0.0, 0.0, -90.0), scale=(3.0, 3.0, 1.0),
+                  material=Material(ambient=(0, 0, 0), diffuse=(0.5, 0.5, 0.5)))  # fmt: skip
+    glow = Material(ambient=(0, 0, 0), diffuse=(0, 0, 0), emission=(L, L, L))
+    lamp = Shape(type="rectangle", name="lamp", rotate=(1.0, 0.0, 0.0, 90.0), scale=(a / 2, a / 2, 1.0),
+                 translate=(0.0, h, 0.0), material=glow)  # fmt: skip
+    bare = Scene("square", Camera(eye=(0.0, 2.2, 2.2), target=(0.0, 0.0, 0.0), fov=60.0, resolution=(64, 64)),
+                 (), LightModel(ambient=(0, 0, 0)), (floor, lamp))  # fmt: skip
+    meshes = scene_meshes(bare)
+    offset = STAND_IN_OFFSET * 6.0
+    stand_in = stand_in_light("lamp", lamp.material.emission, meshes[1].positions, meshes[1].faces, offset)
+    scene = dataclasses.replace(bare, lights=(stand_in,))
+    gb = render_gbuffer(scene, meshes)
+    on_floor = gb.shape_index == 0
+    physical = render_terms(scene, spp=32, seed=5, meshes=meshes)
+    gl = shade_image(dataclasses.replace(scene, light_model=dataclasses.replace(scene.light_model, clamp=False)),
+                     gb, meshes=meshes)["diffuse"]  # fmt: skip
+    p = gb.position[on_floor]
+    s = np.hypot(p[:, 0], p[:, 2])
+    h_light = stand_in.position[1] - p[:, 1]
+    distance = (h * h / (h * h + s * s) ** 2) / (h_light**2 / (h_light**2 + s * s) ** 2)
+    predicted = gl[on_floor] * (distance * hc.square_over_point(a, h, s))[:, None]
+    traced, stderr = physical["area_direct"].mean[on_floor], physical["area_direct"].stderr[on_floor]
+    remainder = hc.NEAR_FIELD_REMAINDER * (a / h) ** 4
+    for region in (s < 0.4 * h, s > 0.9 * h):
+        assert region.sum() > 50
+        measured, expected = traced[region].mean(), predicted[region].mean()
+        se = hc.mean_stderr(stderr[region], np.ones(len(stderr[region]), dtype=bool))
+        allowed = Z * se + (remainder + 1e-5) * expected
+        assert measured == pytest.approx(expected, abs=allowed)
+    near = s < 0.4 * h
+    far_field = (gl[on_floor] * distance[:, None])[near].mean()  # the stand-in's own prediction, no bracket
+    se = hc.mean_stderr(stderr[near], np.ones(int(near.sum()), dtype=bool))
+    assert abs(traced[near].mean() - far_field) > Z * se + (remainder + 1e-5) * far_field  # the same test fails
+
+    ladder = error_ladder(scene, gb, meshes, physical, mask=gb.hit & ~emitter_pixels(scene, gb))
+    (rung,) = [step for step in ladder.steps if step.name == AREA_LIGHT]
+    lit = gb.hit & ~emitter_pixels(scene, gb)
+    expected = (physical["area_direct"].mean[lit].sum() - gl[lit].sum()) / (3 * lit.sum())
+    assert rung.kind == "physics" and rung.contribution == pytest.approx(expected, rel=1e-4, abs=1e-7)
+    assert AREA_LIGHT not in [step.name for step in error_ladder(bare, gb, meshes, physical).steps]

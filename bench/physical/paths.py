@@ -22,7 +22,9 @@ sample's ambient and indirect come from one trace, and no term is a
 difference of two noisy renders.  The trace also returns the first BSDF
 sample's weight (``albedo``): times a constant environment A, it is the
 environment as the visible surface would reflect it with nothing in the way,
-from the same draws as ``ambient`` (the error ladder's occlusion rung).  Each strategy's MIS weight uses the pdf
+from the same draws as ``ambient`` (the error ladder's occlusion rung), and
+the part of ``indirect`` that is the area emitters' direct light at the first
+vertex, both strategies (the ladder's area-light rung).  Each strategy's MIS weight uses the pdf
 of the strategies that actually sample that light at that vertex, so every
 term is unbiased.
 """
@@ -43,14 +45,16 @@ def _power_heuristic(a: mi.Float, b: mi.Float) -> mi.Float:
 @dr.syntax
 def trace_terms(
     scene: mi.Scene, sampler: mi.Sampler, ray: mi.RayDifferential3f, max_depth: int
-) -> tuple[mi.Spectrum, mi.Spectrum, mi.Spectrum]:
-    """(ambient, indirect) radiance along ``ray`` and the first BSDF sample's weight, one path per lane."""
+) -> tuple[mi.Spectrum, mi.Spectrum, mi.Spectrum, mi.Spectrum]:
+    """(ambient, indirect) radiance along ``ray``, the first BSDF sample's weight and the part of ``indirect``
+    that is the area emitters' direct light at the first vertex (``area_direct``), one path per lane."""
     ctx = mi.BSDFContext()
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     beta = mi.Spectrum(1.0)
     ambient = mi.Spectrum(0.0)
     indirect = mi.Spectrum(0.0)
+    area_direct = mi.Spectrum(0.0)
     albedo = mi.Spectrum(0.0)
     active = mi.Bool(True)
     si_prev = dr.zeros(mi.SurfaceInteraction3f)
@@ -74,6 +78,7 @@ def trace_terms(
         emitted = beta * mis * ds.emitter.eval(si, active & ~first)
         ambient += dr.select(from_first_to_env, emitted, 0.0)
         indirect += dr.select(from_first_to_env, 0.0, emitted)
+        area_direct += dr.select((depth == 1) & ~from_first_to_env, emitted, 0.0)  # an emitter hit from the first
 
         active_next = active & si.is_valid() & (depth + 1 < max_depth)
         draw_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
@@ -90,7 +95,9 @@ def trace_terms(
         keep = active_em & (ds_em.pdf != 0) & (~first | (~ds_em.delta & ~infinite))
         value_em, bsdf_pdf_em = bsdf.eval_pdf(ctx, si, si.to_local(ds_em.d), keep)
         mis_em = dr.select(ds_em.delta, 1.0, _power_heuristic(ds_em.pdf, bsdf_pdf_em))
-        indirect += dr.select(keep, beta * mis_em * value_em * weight_em, 0.0)
+        nee = dr.select(keep, beta * mis_em * value_em * weight_em, 0.0)
+        indirect += nee
+        area_direct += dr.select(first, nee, 0.0)  # at the first vertex only area emitters are kept
 
         # Continue the path.
         ray = si.spawn_ray(si.to_world(bs.wo))
@@ -108,4 +115,4 @@ def trace_terms(
         depth += 1
         active = active_next
 
-    return ambient, indirect, albedo
+    return ambient, indirect, albedo, area_direct

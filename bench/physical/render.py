@@ -26,7 +26,10 @@ From the same paths, for the error ladder (not terms: no GL counterpart):
   would reflect it with nothing in the way, A times the first BSDF sample's
   weight (an estimate of the directional albedo at the viewing direction);
 * ``occlusion``: unoccluded - ambient, sample by sample: the environment
-  light the scene blocks at the first vertex, with its exact error.
+  light the scene blocks at the first vertex, with its exact error;
+* ``area_direct``: the part of ``indirect`` that is the area emitters' direct
+  light at the first vertex (shadowed), and ``beyond_first_vertex`` the rest
+  (indirect - area_direct, sample by sample, with its exact error).
 
 Standard errors come from the per-pixel sample variance of independent
 samples (sum and sum of squares, not the ``moment`` integrator), so sums
@@ -51,7 +54,8 @@ from bench.scene.model import Scene
 from bench.terms import PHYSICAL_TERMS, Estimate
 
 TERMS = PHYSICAL_TERMS
-LADDER_ESTIMATES = ("unoccluded", "occlusion")  # render_terms' estimates beyond the terms (module docstring)
+# render_terms' estimates beyond the terms (module docstring)
+LADDER_ESTIMATES = ("unoccluded", "occlusion", "area_direct", "beyond_first_vertex")
 # Samples per wavefront.  Each launch and copy costs ~20 ms, but each new size of wavefront first touches its
 # memory (~60 B a sample): 16M-sample wavefronts render 512^2 at 256 spp 20 % faster, 4M ones the default suite
 # (256^2, 64 to 320 spp, scene after scene) 15 % faster.
@@ -261,7 +265,7 @@ def render_terms(
     def paths(ray, s, n):
         sampler = mi.load_dict({"type": "independent"})
         sampler.seed(s, n)
-        ambient, indirect, albedo = trace_terms(full_scene, sampler, ray, options.max_depth)
+        ambient, indirect, albedo, area_direct = trace_terms(full_scene, sampler, ray, options.max_depth)
         unoccluded = albedo * mi.Color3f(ambient_rgb)
         return {
             "ambient": mi.Color3f(ambient),
@@ -269,6 +273,8 @@ def render_terms(
             "rest": mi.Color3f(ambient + indirect),
             "unoccluded": mi.Color3f(unoccluded),
             "occlusion": mi.Color3f(unoccluded - ambient),
+            "area_direct": mi.Color3f(area_direct),
+            "beyond_first_vertex": mi.Color3f(indirect - area_direct),
         }
 
     traced = render_samples(scene, {"paths": paths}, spp, seed)
