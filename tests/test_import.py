@@ -249,3 +249,26 @@ def test_headline_over_lit_surfaces_and_emitter_pixels_apart(tmp_path):
     assert bias(emitters) < -80.0  # GL's emission clamped to 1 against radiance 8, 6, 4
     steps = result.ladder.steps
     assert steps[0].value == pytest.approx(gl[lit].mean(), rel=1e-6)  # the same pixels (the ladder sums in float32)
+
+
+def test_example_room_is_its_import():
+    """examples/models/room.toml is what run-bench import writes for room.obj, and it loads."""
+    folder = Path(__file__).resolve().parents[1] / "examples" / "models"
+    scene = import_model(folder / "room.obj", scene_path=folder / "room.toml")
+    written = tomllib.loads(scene_text(scene, "room.obj"))
+    committed = tomllib.loads((folder / "room.toml").read_text())
+    assert _approx_equal(committed, written)  # floats to 1e-12: any CPU's rounding
+    loaded = load_scene(folder / "room.toml")
+    assert [s.name for s in loaded.shapes] == ["white", "red", "green", "box", "lamp"]
+    assert [light.stands_in_for for light in loaded.lights] == ["lamp"]
+
+
+def _approx_equal(a, b) -> bool:
+    """Equal TOML data, floats to 1e-12 relative (a centroid's last bits may differ between CPUs)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_approx_equal(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_approx_equal(x, y) for x, y in zip(a, b))
+    if isinstance(a, float):
+        return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15)
+    return a == b
