@@ -12,9 +12,10 @@ from bench.cli import main as run_bench
 SPP_OPTION = {"": "--spp", "shader": "--spp", "compare-image": "--spp", "fit": "--spp", "sweep": "--spp",
               "perf": "--e2e-spp"}  # fmt: skip
 COMMANDS = sorted(SPP_OPTION)
+UNSAMPLED = ("import",)  # commands that render nothing, so take no sample count
 # Positional arguments that parse (nothing is opened before the options are checked).
 POSITIONALS = {"": (), "shader": ("my.frag",), "compare-image": ("my.exr", "--scene", "point-sphere"),
-               "fit": ("point-sphere",), "sweep": ("grid.toml",), "perf": ()}  # fmt: skip
+               "fit": ("point-sphere",), "sweep": ("grid.toml",), "perf": (), "import": ("model.obj",)}  # fmt: skip
 
 
 def refusal(capsys: pytest.CaptureFixture[str], name: str, *argv: str) -> str:
@@ -29,7 +30,7 @@ def refusal(capsys: pytest.CaptureFixture[str], name: str, *argv: str) -> str:
 
 
 def test_every_subcommand_is_covered():
-    assert set(COMMANDS) == {"", *SUBCOMMANDS}
+    assert {*COMMANDS, *UNSAMPLED} == {"", *SUBCOMMANDS}
 
 
 @pytest.mark.parametrize("value", ["1", "0.5", "65537", "many"])
@@ -48,7 +49,7 @@ def test_a_bad_spp_reads_the_same_in_every_command(capsys, value):
 
 def test_an_unknown_option_reads_the_same_in_every_command(capsys):
     messages = set()
-    for name in COMMANDS:
+    for name in [*COMMANDS, *UNSAMPLED]:
         prog = f"{PROG} {name}".strip()
         line = refusal(capsys, name, *POSITIONALS[name], "--bogus")
         assert line.startswith(f"{prog}: ") and line.endswith(f"(see {prog} --help)"), line

@@ -353,6 +353,11 @@ def test_missing_pieces_show_as_na(report):
     assert "∞" in html  # PSNR of identical images
 
 
+def test_emitter_pixels_have_their_own_table(report):
+    html = (report / "point-sphere" / "index.html").read_text()
+    assert 'id="emitter-metrics-table"' in html and "These 12 pixels see an emitter directly" in html
+
+
 def test_index_has_cards_headline_numbers_and_performance(report):
     html = (report / "index.html").read_text()
     assert html.count('class="card"') == 2
