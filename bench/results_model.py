@@ -241,6 +241,14 @@ class Calibration(_Model):
 # ------------------------------------------------------------------ a scene, a run
 
 
+class EmitterPixels(_Model):
+    """The pixels that see an emitter directly: GL's (clamped) emission against its radiance, apart from the
+    headline figures (an emitter's radiance is not lighting)."""
+
+    pixels: int = Field(description="pixels whose visible surface emits light")
+    metrics: TermMetrics = Field(description="GL's total against the physical total over those pixels (no FLIP)")
+
+
 class PhysicalOptionsResult(_Model):
     spot: str
     bsdf: str
@@ -273,7 +281,12 @@ class SceneResult(_Model):
     mapping_notes: list[str] = Field(description="what the physical side cannot reproduce")
     equivalence: EquivalenceResult
     opengl: OpenGLCheck = Field(description="the kernel's image against real OpenGL's (Mesa)")
-    metrics: dict[str, TermMetrics] | None = Field(description="per GL term; null when withheld")
+    metrics: dict[str, TermMetrics] | None = Field(
+        description="per GL term, over the pixels that see a lit surface (not an emitter); null when withheld"
+    )
+    emitter_pixels: EmitterPixels | None = Field(
+        description="the pixels that see an emitter directly, apart; null when none is seen or when withheld"
+    )
     falloff: list[FalloffAnalysis] = Field(description="per positional light that lights something")
     ladder: Ladder | None = Field(description="null when withheld")
     calibration: Calibration | None = Field(description="null when withheld")

@@ -229,6 +229,7 @@ def synthetic_results() -> dict:
         },
         "summary": "GL is 38.2 % brighter than the path tracer, mostly from the light units.",
         "withheld": None,
+        "emitter_pixels": {"pixels": 12, "metrics": synthetic_term_metrics(5)},
         "seconds": 1.5,
     }
     # Numbers that do not exist are null, NaN or infinite; every text field carries markup that must stay text.
@@ -350,6 +351,11 @@ def test_missing_pieces_show_as_na(report):
     assert "no positional light" in html
     assert html.count("n/a") >= 5
     assert "∞" in html  # PSNR of identical images
+
+
+def test_emitter_pixels_have_their_own_table(report):
+    html = (report / "point-sphere" / "index.html").read_text()
+    assert 'id="emitter-metrics-table"' in html and "These 12 pixels see an emitter directly" in html
 
 
 def test_index_has_cards_headline_numbers_and_performance(report):
