@@ -272,3 +272,54 @@ def _approx_equal(a, b) -> bool:
     if isinstance(a, float):
         return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15)
     return a == b
+
+
+def test_the_rooms_physical_total_is_mitsubas_own_render_of_the_model(tmp_path):
+    """The imported room, Lambertian (the box's Ks set to 0 in a copy of its MTL), path traced by the testbench
+    and by Mitsuba alone: its built-in ``diffuse`` BSDF (reflectance Kd), ``area`` emitter (radiance Ke) and
+    ``path`` integrator on the same triangles and camera.  The means over the lit surfaces agree within 1.5 %
+    and within the two renders' noise (z < 4: independent samples, so the tolerance is statistics)."""
+    import mitsuba as mi
+
+    from bench.compare.stats import image_mean_stderr
+    from bench.gl import emitter_pixels
+    from bench.gl.pixel_check import same_shape_neighbourhood
+    from bench.physical import PhysicalOptions
+    from bench.scene.camera import sensor_dict
+    from bench.scene.mitsuba import scene_meshes
+
+    folder = Path(__file__).resolve().parents[1] / "examples" / "models"
+    (tmp_path / "room.obj").write_text((folder / "room.obj").read_text())
+    (tmp_path / "room.mtl").write_text((folder / "room.mtl").read_text().replace("Ks 0.25 0.25 0.25", "Ks 0 0 0"))
+    scene = with_overrides(import_model(tmp_path / "room.obj"), resolution=(64, 64))
+    meshes = scene_meshes(scene)
+    gb = render_gbuffer(scene, meshes)
+    # Mitsuba's own sensor averages each pixel's area, the testbench's rays its centre: the two agree away from
+    # edges, where a pixel and its eight neighbours see one surface (beside the lamp, its radiance would bleed in)
+    lit = same_shape_neighbourhood(np.where(gb.hit, gb.shape_index, -1)) & ~emitter_pixels(scene, gb)
+    spp = 256
+    ours = render_terms(scene, spp, 3, meshes=meshes)["total"]
+
+    shapes = {}
+    for i, (shape, mesh) in enumerate(zip(scene.shapes, meshes)):
+        m = mi.Mesh(f"s{i}", len(mesh.positions), len(mesh.faces), has_vertex_normals=False)
+        params = mi.traverse(m)
+        params["vertex_positions"] = np.ravel(np.asarray(mesh.positions, dtype=np.float32))
+        params["faces"] = np.ravel(np.asarray(mesh.faces, dtype=np.uint32))
+        params.update()
+        m.write_ply(str(tmp_path / f"s{i}.ply"))  # the same triangles, in a file Mitsuba's own loader reads
+        diffuse = {"type": "diffuse", "reflectance": {"type": "rgb", "value": shape.material.diffuse[:3]}}
+        shapes[f"s{i}"] = {"type": "ply", "filename": str(tmp_path / f"s{i}.ply"), "face_normals": True,
+                           "bsdf": diffuse}  # fmt: skip
+        if max(shape.material.emission[:3]) > 0:
+            emission = {"type": "rgb", "value": shape.material.emission[:3]}
+            shapes[f"s{i}"]["emitter"] = {"type": "area", "radiance": emission}
+    depth = PhysicalOptions().max_depth
+    sensor = sensor_dict(scene.camera, {"type": "independent", "sample_count": spp})
+    builtin = mi.load_dict({"type": "scene", "integrator": {"type": "path", "max_depth": depth}, "sensor": sensor,
+                            **shapes})  # fmt: skip
+    theirs = np.asarray(mi.render(builtin, seed=11, spp=spp), dtype=np.float64)[..., :3]
+
+    a, b = ours.mean[lit].mean(), theirs[lit].mean()
+    se = image_mean_stderr(ours.stderr[lit]) * np.sqrt(2.0)  # the built-in render's error taken as ours: same spp
+    assert abs(a / b - 1) < 0.015 and abs(a - b) < 4 * se, (a / b, (a - b) / se)
