@@ -30,11 +30,11 @@ from bench.messages import one_line
 
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
-DEFAULT_SPP = 64
-# With none of --spp, --target-error, --time-budget: from DEFAULT_SPP, adding samples, until the physical total's median
-# relative standard error is DEFAULT_TARGET_ERROR (a report clean enough to project), at most DEFAULT_MAX_SPP.
-DEFAULT_TARGET_ERROR = 0.02
-DEFAULT_MAX_SPP = 1024
+DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP = (
+    command.DEFAULT_SPP,
+    command.DEFAULT_TARGET_ERROR,
+    command.DEFAULT_MAX_SPP,
+)
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
 PROG = "run-bench"
 # Each subcommand: its module (whose main takes the arguments after the name), its usage and what it does.

@@ -38,6 +38,10 @@ from bench.scene.loader import resolve_scenes
 __all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "sayer"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+# A run's physical side with none of --spp, --target-error, --time-budget: from DEFAULT_SPP, adding samples, until the
+# total's median relative standard error is DEFAULT_TARGET_ERROR (a report clean enough to project), at most
+# DEFAULT_MAX_SPP (``run-bench``'s default run, and the lab's accumulation).
+DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP = 64, 0.02, 1024
 INTERRUPTED = "temporary files removed"  # what an interrupted command has left as it was
 SPP = f"an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least {MIN_SPP} samples per pixel)"
 SEED = "an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in EXR headers)"

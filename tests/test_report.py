@@ -686,3 +686,20 @@ def test_an_exact_physical_total_shows_its_zero_error(tmp_path):
     write_report(with_scenes(scene), {}, tmp_path)
     html = (tmp_path / scene["stem"] / "index.html").read_text()
     assert "<dt>physical total, median relative error</dt><dd>0.00 %</dd>" in html
+
+
+def test_the_index_shows_each_scenes_error_budget(report):
+    # The bar splits the as-configured bias by the ladder's kinds: share_k = -100 sum(contributions of kind k) / P,
+    # with P the last rung's mean (the physical total), so the shares add up to 100 (GL - P) / P.
+    html = (report / "index.html").read_text()
+    cards = html.split('<article class="card"')[1:]
+    assert len(cards) == 2 and "budget-gl" not in cards[1]  # the second scene has no ladder
+    steps = synthetic_results()["scenes"][0]["ladder"]["steps"]
+    physical, start = steps[-1]["value"], steps[0]["value"]
+    expected = {kind: -100 * sum(s["contribution"] for s in steps if s["kind"] == kind) / physical
+                for kind in ("gl", "convention", "physics")}  # fmt: skip
+    shown = {k: float(v) for k, v in re.findall(r'class="budget-(\w+)" data-share="([^"]+)"', cards[0])}
+    assert shown == pytest.approx(expected, rel=1e-5)
+    assert sum(shown.values()) == pytest.approx(100 * (start - physical) / physical, rel=1e-5)
+    calibrated = synthetic_results()["scenes"][0]["calibration"]["metrics"]["total"]["bias_percent"]["value"]
+    assert re.search(r'class="budget-calibrated"[^>]*>[+−]' + re.escape(f"{abs(calibrated):.4g}"), cards[0])

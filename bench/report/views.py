@@ -10,6 +10,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from bench.report.budget import budget_bar
 from bench.report.charts import falloff_charts, ladder_chart
 from bench.report.format import NA, compact, fmt, fmt_pm, number, script_json, shown
 from bench.report.images import (
@@ -303,7 +304,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
 
 
 def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, Any]:
-    """One scene's card on the index page."""
+    """One scene's card on the index page, with its error budget (``bench.report.budget``) when it has a ladder."""
+    calibrated = scene.calibration.metrics.get("total") if scene.calibration else None
     thumbs = {}
     for side in ("gl", "phys"):
         rgb = as_rgb(imgs.get(f"{side}.total"))
@@ -315,6 +317,9 @@ def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, 
         "description": scene.description,
         "thumb_gl": thumbs["gl"],
         "thumb_phys": thumbs["phys"],
+        "budget": budget_bar(scene.ladder, calibrated.bias_percent.value if calibrated else None)
+        if scene.ladder is not None
+        else None,
         **headline(scene),
     }
 
