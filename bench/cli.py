@@ -44,6 +44,7 @@ SUBCOMMANDS = {
     "compare-image": ("bench.compare_image", "IMAGE --scene S", "check another renderer's image"),
     "sweep": ("bench.sweep", "GRID", "a parameter sweep and its atlas"),
     "fit": ("bench.fit", "SCENE", "fit GL's settings to physical light"),
+    "lab": ("bench.lab", "[SCENE]", "change lights and materials in the browser, live"),
 }
 
 

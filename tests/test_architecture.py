@@ -12,7 +12,8 @@ functions count too):
     outputs   bench.io.*, bench.results.* (results.json: the model's document and its files)
     report    bench.report.*
     run       bench.pipeline, bench.console, bench.resources, bench.command (what every command's main shares)
-    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.pytest_plugin
+    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.lab.*,
+              bench.pytest_plugin
     cli       bench.cli
 
 The tools are siblings: none imports another (what two of them share belongs in an earlier stage). And a
@@ -50,7 +51,18 @@ STAGES = [
     ("outputs", ("bench.io", "bench.results")),
     ("report", ("bench.report",)),
     ("run", ("bench.pipeline", "bench.console", "bench.resources", "bench.command")),
-    ("tools", ("bench.perf", "bench.shader", "bench.compare_image", "bench.sweep", "bench.fit", "bench.pytest_plugin")),
+    (
+        "tools",
+        (
+            "bench.perf",
+            "bench.shader",
+            "bench.compare_image",
+            "bench.sweep",
+            "bench.fit",
+            "bench.lab",
+            "bench.pytest_plugin",
+        ),
+    ),
     ("cli", ("bench.cli",)),
 ]
 SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}

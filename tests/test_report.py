@@ -12,9 +12,7 @@ import base64
 import json
 import math
 import re
-import shutil
 import struct
-import tempfile
 import time
 import zlib
 from pathlib import Path
@@ -22,6 +20,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from chromium import chromium
 
 from bench.report import write_report
 from bench.report.charts import Axis
@@ -29,8 +28,6 @@ from bench.report.format import fmt_pm, script_json, slug
 from bench.report.images import apply_lut, png_bytes
 from bench.results import ResultsError
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
 W, H = 64, 48  # non-square, so a swapped x and y shows
 XSS_NAME = "<script>alert(1)</script>"
 XSS_DESCRIPTION = "</script><script>alert(2)</script> & <img src=x onerror=alert(3)>"
@@ -461,45 +458,8 @@ def test_colour_maps_cover_the_range():
 @pytest.fixture(scope="module")
 def browser():
     """Headless Chromium driven by Selenium, with a fresh profile and no network features."""
-    missing = [str(p) for p in (CHROMIUM, CHROMEDRIVER) if not p.exists()]
-    if missing:
-        pytest.fail(f"{', '.join(missing)} not found: run `make setup` (it installs chromium and chromium-driver)")
-    try:
-        from selenium import webdriver
-        from selenium.webdriver.chrome.service import Service
-    except ImportError:
-        pytest.fail("selenium is not installed: run `make setup`")
-    profile = tempfile.mkdtemp(prefix="report-test-chromium-")
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for flag in (
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-dev-shm-usage",
-        "--window-size=1400,1000",
-        "--force-device-scale-factor=1",
-        f"--user-data-dir={profile}",
-    ):
-        options.add_argument(flag)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
-    # Record any alert, confirm or prompt instead of letting it block the page.
-    driver.execute_cdp_cmd(
-        "Page.addScriptToEvaluateOnNewDocument",
-        {
-            "source": "window.__dialogs = [];"
-            "for (const f of ['alert', 'confirm', 'prompt']) window[f] = (m) => { window.__dialogs.push(String(m)); };"
-        },
-    )
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    with chromium() as driver:
+        yield driver
 
 
 def open_page(driver, path: Path, ready: bool = True) -> None:

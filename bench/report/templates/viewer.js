@@ -1,9 +1,11 @@
 // Scene page viewer: draws the embedded float renders to canvases, with exposure, an sRGB toggle,
 // an A/B flip and a wipe per comparison viewer, and the exact pixel values under the mouse.
+// The lab's page (lab.js) draws its live images with the same pieces: window.BenchViewer.
 "use strict";
 (function () {
-  const DATA = JSON.parse(document.getElementById("scene-data").textContent);
   const state = { exposure: 0, srgb: false };
+  // The canvases of a term's two renders (the lab names its own: gl-image, physical-image).
+  const ID = { gl: (term) => `gl-${term}`, phys: (term) => `phys-${term}` };
   const viewers = {}; // term -> { gl, phys, stderr, flip, glBytes, physBytes, swapped, wipe }
   const status = document.getElementById("load-status");
 
@@ -67,8 +69,8 @@
     const v = viewers[term];
     v.glBytes = v.gl && toRGBA(v.gl);
     v.physBytes = v.phys && toRGBA(v.phys);
-    put(document.getElementById(`gl-${term}`), v.glBytes, v.gl);
-    put(document.getElementById(`phys-${term}`), v.physBytes, v.phys);
+    put(document.getElementById(ID.gl(term)), v.glBytes, v.gl);
+    put(document.getElementById(ID.phys(term)), v.physBytes, v.phys);
     drawCompare(term);
   }
 
@@ -171,7 +173,10 @@
     });
   }
 
+  window.BenchViewer = { ID, state, viewers, decode, drawTerm, bindHover, bindControls, showPixel };
+
   async function main() {
+    const DATA = JSON.parse(document.getElementById("scene-data").textContent);
     const flipMap = await decode(DATA.flip);
     for (const [term, packed] of Object.entries(DATA.terms)) {
       const [gl, phys, stderr] = await Promise.all([decode(packed.gl), decode(packed.phys), decode(packed.stderr)]);
@@ -188,6 +193,7 @@
     document.body.dataset.ready = "1";
   }
 
+  if (!document.getElementById("scene-data")) return; // the lab's page: lab.js drives the viewer
   main().catch((err) => {
     status.textContent = `could not show the images: ${err}`;
     document.body.dataset.ready = "error";
