@@ -84,9 +84,10 @@ def test_a_scalar_scale_is_changed_by_component_and_the_controls_name_scene_keys
 
 
 def test_the_batches_start_small_double_and_stop_at_the_most_samples():
-    assert list(batch_sizes(64 * 64, 1024)) == [4, 4, 8, 16, 32, 64, 128, 256, 256, 256]
-    assert list(batch_sizes(256 * 256, 64)) == [4, 4, 8, 16, 16, 16]  # 16 spp: 2^20 samples a batch at 256^2
-    assert sum(batch_sizes(512 * 512, 1024)) == 1024 and max(batch_sizes(512 * 512, 1024)) == FIRST_SPP
+    assert FIRST_SPP == 2
+    assert list(batch_sizes(64 * 64, 1024)) == [2, 2, 4, 8, 16, 32, 64, 128, 256, 256, 256]
+    assert list(batch_sizes(256 * 256, 64)) == [2, 2, 4, 8, 16, 16, 16]  # 16 spp: 2^20 samples a batch at 256^2
+    assert list(batch_sizes(2048 * 2048, 6)) == [2, 2, 2]  # never fewer than two samples a batch
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,13 +6,13 @@ The server sends a ``Job`` for every change; ``serve`` renders it in batches
 standard error reaches the default run's target (2 %) or the default run's
 most samples (1024 spp), and drops it as soon as a newer job is waiting:
 the next change cancels it between two batches.  Batches start at
-``FIRST_SPP`` (the first image soon after a change) and double, up to
+``FIRST_SPP`` (the first image soon after a change: 2 spp) and double, up to
 ``BATCH_SAMPLES`` samples (so a change waits at most one short batch); the
 schedule depends on the resolution alone, so the same scene and seed give
 the same numbers.
 
 After every batch it sends the image (``Update``: the pooled total, its
-standard error, the signed error map GL - physical), and at 4, 8, 16, ...
+standard error, the signed error map GL - physical), and at 2, 4, 8, ...
 spp and the last batch the figures: the as-configured and the calibrated
 total bias with their standard errors (``bench.compare``,
 ``bench.calibrated``), the error ladder's largest rungs and its budget bar
@@ -43,7 +43,7 @@ from bench.report.kit import signed_map
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
 
-FIRST_SPP = 4
+FIRST_SPP = 2  # the fewest that give a standard error: the first image soonest
 BATCH_SAMPLES = 1 << 20  # samples per batch at most: 16 spp at 256^2, about 0.2 s on two cores
 LARGEST_RUNGS = 5  # the rungs the page's waterfall shows
 
@@ -101,7 +101,7 @@ def _latest(requests: Connection) -> Job | None:
 
 
 def accumulate(job: Job) -> Iterator[dict[str, Any]]:
-    """The updates of ``job``: after each batch its image, and at 4, 8, 16, ... spp and the last its figures."""
+    """The updates of ``job``: after each batch its image, and at 2, 4, 8, ... spp and the last its figures."""
     scene = job.scene
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
@@ -119,11 +119,11 @@ def accumulate(job: Job) -> Iterator[dict[str, Any]]:
         yield {"event": "physical", "generation": job.generation, "spp": done, "relative_error": error,
                "finished": finished, "phys": pack_floats(total.mean), "stderr": pack_floats(total.stderr),
                "signed": png_data_uri(signed), "signed_top": top}  # fmt: skip
-        if gb.hit.any() and (done >= figures_at or finished):  # 4, 8, 16, ... spp
+        if gb.hit.any() and (done >= figures_at or finished):  # 2, 4, 8, ... spp
             figures_at = 2 * done
             figures = bias_figures(scene, gb, meshes, gl, physical, job.seed)
             yield {"event": "figures", "generation": job.generation, "spp": done, **figures}
-            if done >= ladder_at or finished:  # 4, 16, 64, ... spp: the ladder costs twice the biases
+            if done >= ladder_at or finished:  # 2, 8, 32, ... spp: the ladder costs twice the biases
                 ladder_at = 4 * done
                 calibrated = figures["calibrated_bias"]["value"]
                 ladder = ladder_figures(scene, gb, meshes, physical, job.options, calibrated)

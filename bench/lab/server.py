@@ -100,8 +100,9 @@ class Lab:
             self.gl = shade_image(scene, self.gbuffer, meshes=self.meshes)
             self.generation += 1
             self.updates = {}
-            self._submit()
-            return {"generation": self.generation, "gl": pack_floats(self.gl["total"])}
+            reply = {"generation": self.generation, "gl": pack_floats(self.gl["total"])}
+            self._submit()  # after GL's image is ready to go: the path tracer's batch competes for the cores
+            return reply
 
     def _read(self) -> None:
         while True:
