@@ -11,10 +11,11 @@ from bench.cli import main as run_bench
 # The commands that path-trace take --spp; perf's sample counts are --terms-spp and --e2e-spp.
 SPP_OPTION = {"": "--spp", "shader": "--spp", "compare-image": "--spp", "fit": "--spp", "sweep": "--spp",
               "perf": "--e2e-spp"}  # fmt: skip
-COMMANDS = sorted(SPP_OPTION)
+NO_SPP = ("lab",)  # the lab path-traces until the default run's target: no --spp
+COMMANDS = sorted([*SPP_OPTION, *NO_SPP])
 # Positional arguments that parse (nothing is opened before the options are checked).
 POSITIONALS = {"": (), "shader": ("my.frag",), "compare-image": ("my.exr", "--scene", "point-sphere"),
-               "fit": ("point-sphere",), "sweep": ("grid.toml",), "perf": ()}  # fmt: skip
+               "fit": ("point-sphere",), "sweep": ("grid.toml",), "perf": (), "lab": ("point-sphere",)}  # fmt: skip
 
 
 def refusal(capsys: pytest.CaptureFixture[str], name: str, *argv: str) -> str:
@@ -35,7 +36,7 @@ def test_every_subcommand_is_covered():
 @pytest.mark.parametrize("value", ["1", "0.5", "65537", "many"])
 def test_a_bad_spp_reads_the_same_in_every_command(capsys, value):
     messages = {}
-    for name in COMMANDS:
+    for name in SPP_OPTION:
         prog = f"{PROG} {name}".strip()
         line = refusal(capsys, name, SPP_OPTION[name], value)
         assert line.startswith(f"{prog}: {SPP_OPTION[name]}: "), line
@@ -57,9 +58,9 @@ def test_an_unknown_option_reads_the_same_in_every_command(capsys):
     assert "--bogus" in messages.pop()
 
 
-SEED = ("", "compare-image", "fit", "sweep")  # the commands that take --seed and --resolution
+SEED = ("", "compare-image", "fit", "sweep", "lab")  # the commands that take --seed and --resolution
 RESOLUTION = (("", "--resolution"), ("shader", "--resolution"), ("fit", "--resolution"), ("sweep", "--resolution"),
-              ("perf", "--e2e-resolution"))  # fmt: skip
+              ("perf", "--e2e-resolution"), ("lab", "--resolution"))  # fmt: skip
 
 
 def test_a_bad_seed_reads_the_same_in_every_command(capsys):
