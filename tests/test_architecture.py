@@ -13,7 +13,7 @@ functions count too):
     report    bench.report.*
     run       bench.pipeline, bench.console, bench.resources, bench.command (what every command's main shares)
     tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.importer,
-              bench.pytest_plugin
+              bench.lab.*, bench.pytest_plugin
     cli       bench.cli
 
 The tools are siblings: none imports another (what two of them share belongs in an earlier stage). And a
@@ -60,6 +60,7 @@ STAGES = [
             "bench.sweep",
             "bench.fit",
             "bench.importer",
+            "bench.lab",
             "bench.pytest_plugin",
         ),
     ),
