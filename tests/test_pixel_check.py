@@ -111,8 +111,7 @@ def test_the_opengl_section_with_nothing_compared_says_so():
     from bench.scene import load_scene, with_overrides
     from bench.scene.mitsuba import scene_meshes
 
-    if not mesa_available():
-        pytest.skip("no OSMesa")
+    assert mesa_available(), "OSMesa is missing: run make setup (it installs libosmesa6)"
     scene = with_overrides(load_scene(ROOT / "scenes/point-sphere.toml"), resolution=(2, 2))
     meshes = scene_meshes(scene)
     gb = render_gbuffer(scene, meshes)
