@@ -12,17 +12,15 @@ import base64
 import json
 import math
 import re
-import shutil
 import struct
-import tempfile
 import time
 import zlib
 from pathlib import Path
 from xml.etree import ElementTree
 
-import browser as browser_start
 import numpy as np
 import pytest
+from chromium import chromium
 
 from bench.report import write_report
 from bench.report.charts import Axis
@@ -229,6 +227,7 @@ def synthetic_results() -> dict:
         },
         "summary": "GL is 38.2 % brighter than the path tracer, mostly from the light units.",
         "withheld": None,
+        "emitter_pixels": {"pixels": 12, "metrics": synthetic_term_metrics(5)},
         "seconds": 1.5,
     }
     # Numbers that do not exist are null, NaN or infinite; every text field carries markup that must stay text.
@@ -352,6 +351,11 @@ def test_missing_pieces_show_as_na(report):
     assert "∞" in html  # PSNR of identical images
 
 
+def test_emitter_pixels_have_their_own_table(report):
+    html = (report / "point-sphere" / "index.html").read_text()
+    assert 'id="emitter-metrics-table"' in html and "These 12 pixels see an emitter directly" in html
+
+
 def test_index_has_cards_headline_numbers_and_performance(report):
     html = (report / "index.html").read_text()
     assert html.count('class="card"') == 2
@@ -461,30 +465,8 @@ def test_colour_maps_cover_the_range():
 @pytest.fixture(scope="module")
 def browser():
     """Headless Chromium driven by Selenium, with a fresh profile and no network features."""
-    missing = browser_start.missing()
-    if missing:
-        pytest.fail(f"{', '.join(missing)} not found: run `make setup` (it installs chromium and chromium-driver)")
-    try:
-        import selenium  # noqa: F401
-    except ImportError:
-        pytest.fail("selenium is not installed: run `make setup`")
-    profile = tempfile.mkdtemp(prefix="report-test-chromium-")
-    driver = browser_start.start(
-        profile,
-        ("--disable-gpu", "--window-size=1400,1000", "--force-device-scale-factor=1"),
-        {"goog:loggingPrefs": {"browser": "ALL"}},
-    )
-    # Record any alert, confirm or prompt instead of letting it block the page.
-    driver.execute_cdp_cmd(
-        "Page.addScriptToEvaluateOnNewDocument",
-        {
-            "source": "window.__dialogs = [];"
-            "for (const f of ['alert', 'confirm', 'prompt']) window[f] = (m) => { window.__dialogs.push(String(m)); };"
-        },
-    )
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    with chromium() as driver:
+        yield driver
 
 
 def open_page(driver, path: Path, ready: bool = True) -> None:
@@ -671,3 +653,20 @@ def test_an_exact_physical_total_shows_its_zero_error(tmp_path):
     write_report(with_scenes(scene), {}, tmp_path)
     html = (tmp_path / scene["stem"] / "index.html").read_text()
     assert "<dt>physical total, median relative error</dt><dd>0.00 %</dd>" in html
+
+
+def test_the_index_shows_each_scenes_error_budget(report):
+    # The bar splits the as-configured bias by the ladder's kinds: share_k = -100 sum(contributions of kind k) / P,
+    # with P the last rung's mean (the physical total), so the shares add up to 100 (GL - P) / P.
+    html = (report / "index.html").read_text()
+    cards = html.split('<article class="card"')[1:]
+    assert len(cards) == 2 and "budget-gl" not in cards[1]  # the second scene has no ladder
+    steps = synthetic_results()["scenes"][0]["ladder"]["steps"]
+    physical, start = steps[-1]["value"], steps[0]["value"]
+    expected = {kind: -100 * sum(s["contribution"] for s in steps if s["kind"] == kind) / physical
+                for kind in ("gl", "convention", "physics")}  # fmt: skip
+    shown = {k: float(v) for k, v in re.findall(r'class="budget-(\w+)" data-share="([^"]+)"', cards[0])}
+    assert shown == pytest.approx(expected, rel=1e-5)
+    assert sum(shown.values()) == pytest.approx(100 * (start - physical) / physical, rel=1e-5)
+    calibrated = synthetic_results()["scenes"][0]["calibration"]["metrics"]["total"]["bias_percent"]["value"]
+    assert re.search(r'class="budget-calibrated"[^>]*>[+−]' + re.escape(f"{abs(calibrated):.4g}"), cards[0])

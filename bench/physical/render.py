@@ -1,7 +1,10 @@
 """Rendering the physical terms with rays through exact pixel centres, each with its standard error.
 
 ``render_terms`` renders, with rays through exact pixel centres (the
-G-buffer's rays), each term as a mean image and its per-pixel standard error:
+G-buffer's rays), each term as a mean image and its per-pixel standard error
+(GL lights that stand in for an emissive shape, ``Light.stands_in_for``, are
+left out: the shape's area emitter is their light here, and its direct light
+is part of ``indirect``):
 
 * ``emission``: emitters seen directly (deterministic, one sample);
 * ``diffuse`` / ``specular``: direct light from the GL lights through the
@@ -23,7 +26,10 @@ From the same paths, for the error ladder (not terms: no GL counterpart):
   would reflect it with nothing in the way, A times the first BSDF sample's
   weight (an estimate of the directional albedo at the viewing direction);
 * ``occlusion``: unoccluded - ambient, sample by sample: the environment
-  light the scene blocks at the first vertex, with its exact error.
+  light the scene blocks at the first vertex, with its exact error;
+* ``area_direct``: the part of ``indirect`` that is the area emitters' direct
+  light at the first vertex (shadowed), and ``beyond_first_vertex`` the rest
+  (indirect - area_direct, sample by sample, with its exact error).
 
 Standard errors come from the per-pixel sample variance of independent
 samples (sum and sum of squares, not the ``moment`` integrator), so sums
@@ -42,12 +48,14 @@ from bench.limits import check_seed, check_spp
 from bench.physical.mapping import PhysicalOptions, build_scene
 from bench.physical.paths import trace_terms
 from bench.scene.geometry import TriangleMesh
+from bench.scene.imported import without_stand_ins
 from bench.scene.mitsuba import pixel_rays, scene_meshes
 from bench.scene.model import Scene
 from bench.terms import PHYSICAL_TERMS, Estimate
 
 TERMS = PHYSICAL_TERMS
-LADDER_ESTIMATES = ("unoccluded", "occlusion")  # render_terms' estimates beyond the terms (module docstring)
+# render_terms' estimates beyond the terms (module docstring)
+LADDER_ESTIMATES = ("unoccluded", "occlusion", "area_direct", "beyond_first_vertex")
 # Samples per wavefront.  Each launch and copy costs ~20 ms, but each new size of wavefront first touches its
 # memory (~60 B a sample): 16M-sample wavefronts render 512^2 at 256 spp 20 % faster, 4M ones the default suite
 # (256^2, 64 to 320 spp, scene after scene) 15 % faster.
@@ -233,6 +241,7 @@ def render_terms(
     check_spp(spp)
     check_seed(seed)
     meshes = scene_meshes(scene) if meshes is None else meshes
+    scene = without_stand_ins(scene)  # a GL stand-in's emitter is the light here: counted once
     step = progress or (lambda _name: None)
     ambient_rgb = scene.light_model.ambient[:3]
     out: dict[str, Estimate] = {}
@@ -256,7 +265,7 @@ def render_terms(
     def paths(ray, s, n):
         sampler = mi.load_dict({"type": "independent"})
         sampler.seed(s, n)
-        ambient, indirect, albedo = trace_terms(full_scene, sampler, ray, options.max_depth)
+        ambient, indirect, albedo, area_direct = trace_terms(full_scene, sampler, ray, options.max_depth)
         unoccluded = albedo * mi.Color3f(ambient_rgb)
         return {
             "ambient": mi.Color3f(ambient),
@@ -264,6 +273,8 @@ def render_terms(
             "rest": mi.Color3f(ambient + indirect),
             "unoccluded": mi.Color3f(unoccluded),
             "occlusion": mi.Color3f(unoccluded - ambient),
+            "area_direct": mi.Color3f(area_direct),
+            "beyond_first_vertex": mi.Color3f(indirect - area_direct),
         }
 
     traced = render_samples(scene, {"paths": paths}, spp, seed)

@@ -10,6 +10,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from bench.report.budget import budget_bar
 from bench.report.charts import falloff_charts, ladder_chart
 from bench.report.format import NA, compact, fmt, fmt_pm, number, script_json, shown
 from bench.report.images import (
@@ -303,7 +304,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
 
 
 def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, Any]:
-    """One scene's card on the index page."""
+    """One scene's card on the index page, with its error budget (``bench.report.budget``) when it has a ladder."""
+    calibrated = scene.calibration.metrics.get("total") if scene.calibration else None
     thumbs = {}
     for side in ("gl", "phys"):
         rgb = as_rgb(imgs.get(f"{side}.total"))
@@ -315,6 +317,9 @@ def card(scene: SceneResult, folder: str, imgs: Mapping[str, Any]) -> dict[str, 
         "description": scene.description,
         "thumb_gl": thumbs["gl"],
         "thumb_phys": thumbs["phys"],
+        "budget": budget_bar(scene.ladder, calibrated.bias_percent.value if calibrated else None)
+        if scene.ladder is not None
+        else None,
         **headline(scene),
     }
 
@@ -345,6 +350,7 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         "terms": views,
         "data": script_json(data),
         "metrics": metrics_table(scene.metrics),
+        "emitters": emitters_view(scene),
         "equivalence": equivalence_view(scene.equivalence),
         "falloff": falloff_views(scene.falloff),
         "ladder": {
@@ -360,6 +366,13 @@ def scene_page(scene: SceneResult, results: Results, imgs: Mapping[str, Any]) ->
         "panel_px": PANEL_PX,
         **software_view(results),
     }
+
+
+def emitters_view(scene: SceneResult) -> dict[str, Any] | None:
+    """The pixels that see an emitter, apart from the headline figures: their count and GL's total against physical."""
+    if scene.emitter_pixels is None:
+        return None
+    return {"pixels": scene.emitter_pixels.pixels, "metrics": metrics_table({"total": scene.emitter_pixels.metrics})}
 
 
 def software_view(results: Results) -> dict[str, Any]:
