@@ -75,6 +75,8 @@ nav:
       - compare-image: compare-image.md
       - fit: fit.md
       - sweep: sweep.md
+      - import: import.md
+      - lab: lab.md
       - perf: perf.md
   - Testing:
       - The pytest plugins: plugin.md

@@ -99,3 +99,18 @@ def test_the_pictures_are_committed_small_and_shown():
         assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert picture.stat().st_size < 400_000, picture.name
         assert f"images/{picture.name}" in shown, picture.name
+
+
+def test_the_readme_is_a_short_tour_that_links_every_subcommands_page():
+    from bench.cli import SUBCOMMANDS
+
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 150
+    top = "\n".join(lines[:40])
+    assert "make bench" in top and "make test" in top
+    for name in SUBCOMMANDS:
+        rows = [line for line in lines if re.match(rf"\| \[`run-bench {name}[ `]", line)]
+        assert any(f"](docs/{name}.md)" in row for row in rows), name
+    for target in re.findall(r"\]\(([^)#]+)[^)]*\)", "\n".join(lines)):
+        assert target.startswith("http") or (ROOT / target).is_file(), target
+    assert len(re.findall(r"!\[[^\]]*\]\(docs/images/[^)]+\.png\)", "\n".join(lines))) >= 2

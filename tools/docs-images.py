@@ -11,7 +11,8 @@ the pictures are screenshots of parts of them, taken by the browser at a reduced
 - report-total.png: a scene page's total: GL beside the path-traced render, the A/B viewer, the signed
   and absolute error maps and the FLIP map with their colour bars;
 - report-ladder.png: the scene's error ladder, the waterfall from GL as configured to physical light;
-- report-index.png: the index page's table of scenes.
+- report-index.png: the index page's table of scenes;
+- lab.png: the window of `run-bench lab spot-square` once its path tracer has reached the 2 % target.
 
 Nothing is drawn by hand. Rerun it when the report's pages change.
 """
@@ -63,6 +64,11 @@ def screenshot(driver, selector: str, path: Path, max_height: float = 1e9) -> No
         selector,
         max_height,
     )
+    capture(driver, box, path)
+
+
+def capture(driver, box: list[float], path: Path) -> None:
+    """The page's pixels in ``box`` (x, y, width, height in CSS pixels of the document), at ``SCALE``, as a PNG."""
     clip = dict(zip(("x", "y", "width", "height"), box, strict=True), scale=SCALE)
     shot = driver.execute_cdp_cmd(
         "Page.captureScreenshot", {"format": "png", "clip": clip, "captureBeyondViewport": True}
@@ -71,9 +77,31 @@ def screenshot(driver, selector: str, path: Path, max_height: float = 1e9) -> No
     print(f"docs-images: wrote {path.relative_to(ROOT)} ({path.stat().st_size // 1024} kB)", file=sys.stderr)
 
 
+def lab_screenshot(driver, scene: str, work: Path) -> None:
+    """``run-bench lab SCENE --no-browser`` opened at the address it prints, shown once the physical side is done."""
+    command = [str(RUN_BENCH), "lab", scene, "--no-browser", "--out", str(work / "lab")]
+    lab = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        driver.get(lab.stdout.readline().strip())
+        done = ("const t = document.getElementById('physical-error').textContent;"
+                "return document.body.dataset.ready === '1' && t.endsWith('%') && parseFloat(t) <= 2.0")  # fmt: skip
+        deadline = time.monotonic() + 600
+        while not driver.execute_script(done):
+            if time.monotonic() > deadline:
+                raise RuntimeError("run-bench lab: the physical side did not reach 2 % in 10 minutes")
+            time.sleep(0.5)
+        time.sleep(1)  # the figures of the last batch follow its image
+        window = driver.execute_script("return [window.scrollX, window.scrollY, innerWidth, innerHeight]")
+        capture(driver, window, IMAGES / "lab.png")  # the window, as a person sees it
+    finally:
+        lab.terminate()
+        lab.wait(30)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--report", type=Path, help="a run-bench output folder (default: run one)")
+    parser.add_argument("--no-lab", action="store_true", help="leave out the lab's picture")
     parser.add_argument(
         "--scenes",
         default="teapot-gold,point-sphere",
@@ -102,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             screenshot(driver, "#ladder svg", IMAGES / "report-ladder.png")
             open_page(driver, report / "index.html")
             screenshot(driver, "#scenes", IMAGES / "report-index.png", max_height=720)
+            if not args.no_lab:
+                lab_screenshot(driver, "spot-square", work)
         finally:
             driver.quit()
     finally:

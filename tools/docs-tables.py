@@ -1,13 +1,14 @@
 """Write the manual's measured tables (docs/tables/*.md) from a run of the commands they describe.
 
-    .venv/bin/python tools/docs-tables.py [shader programs fit sweep perf]   # default: all of them
+    .venv/bin/python tools/docs-tables.py [shader programs fit sweep import lab perf]   # default: all
     make docs-tables
 
 Each table is a Markdown file that a page of the manual includes (pymdownx.snippets, mkdocs.yml), so
 that no figure in the manual is typed by hand: the shader examples' verdicts on the default scenes,
 the example programs' verdicts, the fit of every default scene, the example sweep's points per
-second and `run-bench perf`'s targets. Every file starts with the machine, the date and how busy the
-machine was with other work while it ran (timings on a shared machine are slower than on an idle one).
+second, the example model's figures, the lab's latencies and `run-bench perf`'s targets. Every file
+starts with the machine, the date and how busy the machine was with other work while it ran (timings
+on a shared machine are slower than on an idle one).
 The commands run as a user runs them (`run-bench ...` in a subprocess), into a temporary folder.
 """
 
@@ -72,11 +73,12 @@ def signed(x: float, decimals: int = 1) -> str:
 
 
 def verdict(numbers: dict) -> str:
-    """A shader check's verdict on one scene: "matches (max 2.4e-6)" or "differs: max 0.78, 0.8 % within"."""
+    """A shader check's verdict on one scene: "matches (max 2.4e-6)" or "differs: max 0.78, RMSE 0.2, 0.8 % within"."""
     if numbers["passed"]:
         return f"matches (max {two_digits(numbers['max_abs_difference'])})"
     within = 100 * numbers["within_tolerance"]
-    return f"differs: max {two_digits(numbers['max_abs_difference'])}, {within:.1f} % within"
+    rmse = two_digits(numbers["rmse"])
+    return f"differs: max {two_digits(numbers['max_abs_difference'])}, RMSE {rmse}, {within:.1f} % within"
 
 
 def table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -159,6 +161,49 @@ def sweep_tables(work: Path, repeats: int) -> list[str]:
     return table(["mode", "options", f"points/s ({repeats} runs)", "whole command"], rows)
 
 
+def import_tables(work: Path) -> list[str]:
+    """`run-bench examples/models/room.toml` (the example model's import) at its defaults: the headline figures."""
+    from bench.io.exr import read_exr
+
+    status, seconds = run_bench("examples/models/room.toml", "--out", str(work))
+    if status:
+        return [f"`run-bench examples/models/room.toml` failed (exit status {status})."]
+    (scene,) = json.loads((work / "results.json").read_text())["scenes"]
+    layers, _ = read_exr(work / "room" / "render.exr")
+    gl, phys = layers["gl.total"].sum(), layers["phys.total"].sum()  # every pixel: the lamp's too (background 0)
+    rungs = {step["name"]: step["percent_of_physical"] for step in scene["ladder"]["steps"]}
+    scales = ", ".join(f"{light['scale']:.2f}" for light in scene["calibration"]["lights"])
+    emitters = scene["emitter_pixels"]
+    rows = [
+        ["total bias, as configured (lit surfaces)", f"{signed(scene['metrics']['total']['bias_percent']['value'])} %"],
+        ["total bias over every pixel, the lamp's included", f"{signed(100 * (gl - phys) / phys)} %"],
+        [f"total bias, calibrated (GL's stand-in x {scales})",
+         f"{signed(scene['calibration']['metrics']['total']['bias_percent']['value'])} %"],
+        [f"lamp pixels (`emitter_pixels`: {emitters['pixels']} pixels)",
+         f"{signed(emitters['metrics']['bias_percent']['value'])} %"],
+        *([f"ladder, {name}", f"{signed(rungs[name], 2)} % of the physical mean"]
+          for name in ("shadows", "area light against its point stand-in", "indirect light")),
+        ["equivalence self-check, largest relative error",
+         fmt(max(c["max_rel_error"] for c in scene["equivalence"]["checks"]), 2)],
+        ["resolution, spp reached, median relative error",
+         f"{scene['resolution'][0]} x {scene['resolution'][1]}, {scene['spp']} spp, "
+         f"{100 * scene['physical_total_relative_stderr']:.1f} %"],
+        ["whole command", f"{seconds:.0f} s"],
+    ]  # fmt: skip
+    return table(["figure", "value"], rows)
+
+
+def lab_tables(work: Path) -> list[str]:
+    """tools/lab_latency.py on spot-square (its own 256 x 256), 100 changes in a row: the lab's latencies."""
+    run = [sys.executable, "tools/lab_latency.py", "--changes", "100", "--out", str(work)]
+    proc = subprocess.run(run, cwd=ROOT, capture_output=True, text=True, check=False)
+    if proc.returncode:
+        return [f"`tools/lab_latency.py` failed (exit status {proc.returncode}): {proc.stderr.strip()[-300:]}"]
+    head, *lines = proc.stdout.strip().splitlines()
+    rows = [[part.strip() for part in line.split(": ", 1)] for line in lines if ": " in line]
+    return [f"`tools/lab_latency.py --changes 100`: {head}", "", *table(["what", "measured"], rows)]
+
+
 def perf_tables(work: Path) -> list[str]:
     """`run-bench perf` (one end-to-end pair): its targets, as perf.json gives them."""
     status, seconds = run_bench("perf", "--e2e-pairs", "1", "--out", str(work), quiet=False)  # it has no --quiet
@@ -193,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         "programs": program_tables,
         "fit": fit_tables,
         "sweep": lambda work: sweep_tables(work, args.repeats),
+        "import": import_tables,
+        "lab": lab_tables,
         "perf": perf_tables,
     }
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
