@@ -40,7 +40,7 @@ PROG = "run-bench"
 # Each subcommand: its module (whose main takes the arguments after the name), its usage and what it does.
 SUBCOMMANDS = {
     "perf": ("bench.perf", "", "benchmarks of the kernel and renders"),
-    "shader": ("bench.shader", "FRAG", "check a GLSL fragment shader"),
+    "shader": ("bench.shader", "FRAG | --program P", "check a GLSL fragment shader or your own program"),
     "compare-image": ("bench.compare_image", "IMAGE --scene S", "check another renderer's image"),
     "sweep": ("bench.sweep", "GRID", "a parameter sweep and its atlas"),
     "fit": ("bench.fit", "SCENE", "fit GL's settings to physical light"),
