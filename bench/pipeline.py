@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.calibrated import calibrate
-from bench.compare import compare_term, compare_terms, reference_terms
+from bench.compare import TERM_PAIRS, compare_term, compare_terms, reference_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.gl import emitter_pixels, light_images, render_gbuffer, shade_image
@@ -30,7 +30,7 @@ from bench.io.outdir import OutputError
 from bench.io.references import rounding_allowance
 from bench.ladder import error_ladder
 from bench.limits import MAX_SPP, check_seed, check_spp
-from bench.physical import PhysicalOptions, mapping_notes, render_light_images
+from bench.physical import PhysicalOptions, mapping_notes, release_cached_memory, render_light_images
 from bench.physical.adaptive import median_relative_stderr, render_terms_to_target
 from bench.report import write_report
 from bench.report.format import slug
@@ -115,6 +115,7 @@ def run_scene(
     step("equivalence check")
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)  # vacuous if nothing is seen
     sees_surface = bool(gb.hit.any())
+    release_cached_memory()  # before the comparison's arrays
 
     images = exr_layers(gl, physical)
     if mesa_image is not None:
@@ -180,15 +181,19 @@ def compare_scene(
 
     Every figure is over ``lit``, the pixels that see a lit surface (not an emitter: ``compare_emitters``).
     """
+    step("calibration")
+    calibrated = calibrate(scene, gb, meshes, physical, lit)
     step("comparison")
-    references = reference_terms(physical, lit, seed)  # the physical side of both comparisons, once
-    comparison = compare_terms(gl, physical, lit, seed, references=references)
+    comparison, calibrated_comparison = {}, {}
+    for term in TERM_PAIRS:  # a term's replicas at a time, shared by both comparisons (16 x 24 bytes a pixel)
+        references = reference_terms(physical, lit, seed, terms=(term,))
+        comparison |= compare_terms(gl, physical, lit, seed, references=references)
+        calibrated_comparison |= compare_terms(calibrated.gl, physical, lit, seed, references=references)
+        del references
+        release_cached_memory()  # CIEDE2000's and FLIP's Dr.Jit arrays, before the next term's
     for t, c in comparison.items():
         images[f"signed.{t}"] = c.signed
     images["flip.total"] = comparison["total"].flip
-    step("calibration")
-    calibrated = calibrate(scene, gb, meshes, physical, lit)
-    calibrated_comparison = compare_terms(calibrated.gl, physical, lit, seed, references=references)
     images["gl.calibrated"] = calibrated.gl["total"]  # the report's "calibrated" panel: against the physical total
     images["phys.calibrated"] = physical["total"].mean
     images["signed.calibrated"] = calibrated_comparison["total"].signed
@@ -196,6 +201,7 @@ def compare_scene(
     calibration = calibrated.result({t: c.result for t, c in calibrated_comparison.items()})
     step("falloff")
     falloff = falloff_analyses(scene, gb, meshes, options)
+    release_cached_memory()
     step("error ladder")
     ladder = error_ladder(scene, gb, meshes, physical, options, lit)
     summary = what_dominates(

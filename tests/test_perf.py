@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.compare import TERM_PAIRS
 from bench.gl import TERMS, light_vertices
 from bench.perf import CHECK_TOL, compare, ir_flops, main, numpy_light_vertices, unambiguous, workload
 from bench.perf import timing as perf_timing
@@ -171,7 +172,8 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     e2e = report["end_to_end"]
     assert e2e["ratio"]["pairs"] == len(e2e["calls"]) == report["settings"]["e2e_runs"]
     assert 0 < e2e["comparison_share"]["median"] < 1 and 0 < e2e["comparison_stage_share"]["median"] < 1
-    assert all(c["compare_calls"] == 3 and c["report_s"] > 0 for c in e2e["calls"])  # references, 2 comparisons
+    # per term: its references and the two comparisons (as configured, calibrated)
+    assert all(c["compare_calls"] == 3 * len(TERM_PAIRS) and c["report_s"] > 0 for c in e2e["calls"])
     assert e2e["whole"]["run_scene_median_s"] < e2e["whole"]["median_s"]
     names = {t["target"].split(",")[0] for t in report["targets"]}
     assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render"} <= names

@@ -219,13 +219,32 @@ def flip_maps(
     if not references:
         return []
     scale = _reference_scale(references[0]) if scale is None else scale
-    if mask is None or mask.all():
-        return _flip_normalised(test, list(references), scale)
-    out = [np.zeros(test.shape[:2], dtype=np.float32) for _ in references]
-    if mask.any():
-        box = _crop(mask)
-        for o, m in zip(out, _flip_normalised(test[box], [r[box] for r in references], scale)):
-            o[box] = m
+    h, w = test.shape[:2]
+    box = (slice(0, h), slice(0, w)) if mask is None or mask.all() else _crop(mask)
+    out = [np.zeros((h, w), dtype=np.float32) for _ in references]
+    if mask is None or mask.any():
+        for band, core in _bands(box, len(references)):
+            for o, m in zip(out, _flip_normalised(test[band], [r[band] for r in references], scale)):
+                o[core] = m[core[0].start - band[0].start : core[0].stop - band[0].start]
+    return out
+
+
+FLIP_BAND_PIXELS = 1 << 18  # pixels of test and references a FLIP band holds: about 1 kB each in Dr.Jit's layers
+
+
+def _bands(box: tuple[slice, slice], references: int) -> list[tuple[tuple[slice, slice], tuple[slice, slice]]]:
+    """``box`` cut into bands of rows (band evaluated, core kept): each band is its core grown by ``FLIP_RADIUS``
+    rows within the box, so that the core's FLIP values are the whole box's, bit for bit, as ``_crop``'s are the
+    whole image's; a band holds about ``FLIP_BAND_PIXELS`` pixels of all images together (Dr.Jit's layers take
+    about 1 kB a pixel)."""
+    rows, cols = box
+    width = cols.stop - cols.start
+    step = max(FLIP_BAND_PIXELS // max(width * (references + 1), 1) - 2 * FLIP_RADIUS, FLIP_RADIUS)
+    out = []
+    for top in range(rows.start, rows.stop, step):
+        core = slice(top, min(top + step, rows.stop))
+        band = slice(max(core.start - FLIP_RADIUS, rows.start), min(core.stop + FLIP_RADIUS, rows.stop))
+        out.append(((band, cols), (core, cols)))
     return out
 
 
@@ -313,8 +332,10 @@ def reference(phys: Estimate, mask: np.ndarray, seed: int = 0) -> Reference:
     """``Reference`` of ``phys`` over ``mask``; the replicas are drawn from ``seed``."""
     r, s = phys.mean[mask], phys.stderr[mask]
     rng = np.random.default_rng(check_seed(seed))
-    # the same draws as REPLICAS calls of r.shape, one after the other
-    replicas = r + s * rng.standard_normal((REPLICAS if np.any(s > 0) else 0, *r.shape))
+    # the same draws as REPLICAS calls of r.shape, one after the other; r + s z formed in place (the same values)
+    replicas = rng.standard_normal((REPLICAS if np.any(s > 0) else 0, *r.shape))
+    replicas *= s
+    replicas += r
     scale = _reference_scale(r)
     lab = [_lab(np.clip(x, 0, None) / scale) for x in [r, *replicas[:CIEDE_REPLICAS]]] if len(r) else []
     return Reference(phys, mask, r, s, replicas, scale, lab)
@@ -442,9 +463,13 @@ def physical_counterpart(phys: dict[str, Estimate], term: str) -> Estimate:
     return out
 
 
-def reference_terms(phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0) -> dict[str, Reference]:
-    """``reference`` of every GL term's physical counterpart: the physical side of ``compare_terms``, once."""
-    return {term: reference(physical_counterpart(phys, term), mask, seed) for term in TERM_PAIRS}
+def reference_terms(
+    phys: dict[str, Estimate], mask: np.ndarray, seed: int = 0, terms: tuple[str, ...] = tuple(TERM_PAIRS)
+) -> dict[str, Reference]:
+    """``reference`` of the physical counterpart of each GL term of ``terms`` (default: every one): the physical
+    side of ``compare_terms``, once.  A term's bootstrap replicas take 16 x 24 bytes a pixel: a caller comparing
+    term by term holds one term's at a time."""
+    return {term: reference(physical_counterpart(phys, term), mask, seed) for term in terms}
 
 
 def compare_terms(
@@ -462,9 +487,9 @@ def compare_terms(
     the specular alone) is not an image anyone sees, so its FLIP is null.
     ``references``: ``reference_terms(phys, mask, seed)``, to share between
     several GL images compared with the same physical terms (the calibrated
-    comparison); the results are the same.
+    comparison); the results are the same.  Only the terms of ``references``
+    are compared (default: every one).
     """
     references = references if references is not None else reference_terms(phys, mask, seed)
-    return {term: compare_term(gl[term], references[term].estimate, mask, seed, flip and term == "total",
-                               references[term])
-            for term in TERM_PAIRS}  # fmt: skip
+    return {term: compare_term(gl[term], ref.estimate, mask, seed, flip and term == "total", ref)
+            for term, ref in references.items()}  # fmt: skip

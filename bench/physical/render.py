@@ -128,6 +128,18 @@ def render_samples(
     return out
 
 
+def release_cached_memory() -> None:
+    """Hand the blocks Dr.Jit keeps of freed arrays (its allocation cache) back to the system.
+
+    A render's wavefronts, and the comparison's CIEDE2000 and FLIP, leave
+    about 1 kB a pixel of them at 1024 x 1024 (measured peak resident
+    memory); NumPy cannot reuse them, so the next stage's arrays would add
+    to them.  Costs the next Dr.Jit allocations their first touch of fresh pages.
+    """
+    dr.sync_thread()
+    dr.flush_malloc_cache()
+
+
 def _host(colour: mi.Color3f, n: int) -> np.ndarray:
     """(n, 3) float64 of a Dr.Jit colour array (of n entries, or one: a constant), in one transfer."""
     return np.broadcast_to(np.asarray(colour.numpy(), dtype=np.float64).T, (n, 3))
