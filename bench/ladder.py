@@ -49,6 +49,7 @@ rounding allowance, "within noise" otherwise.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -112,26 +113,11 @@ def unit_scales(scene: Scene, gbuffer, meshes) -> np.ndarray:
     return np.asarray(scales)
 
 
-def _rung_images(
-    scene: Scene, gbuffer, meshes, physical: dict[str, Estimate], options: PhysicalOptions
-) -> tuple[list[np.ndarray], np.ndarray]:
-    """Each rung's image, in ``STEPS`` order, and the light units u_i of the light-units rung."""
-    shaded: dict[Scene, dict[str, np.ndarray]] = {}  # a change that changes nothing (Ls = Ld already) is a rung of 0
-
-    def gl(s: Scene) -> dict[str, np.ndarray]:
-        if s not in shaded:
-            shaded[s] = shade_image(s, gbuffer, meshes=meshes)
-        return shaded[s]
-
-    def parts(images: dict[str, np.ndarray]) -> np.ndarray:
-        return images["emission"] + images["ambient"] + images["diffuse"] + images["specular"]
+def _rung_scenes(scene: Scene, gbuffer, meshes) -> tuple[list[Scene], Scene, np.ndarray]:
+    """The GL scenes of the rungs up to light units, the 1/d^2 falloff scene, and the light units u_i."""
 
     def model(s: Scene, **changes) -> Scene:
         return dataclasses.replace(s, light_model=dataclasses.replace(s.light_model, **changes))
-
-    def direct(s: Scene, bsdf: str, shadows: bool) -> np.ndarray:
-        opts = dataclasses.replace(options, bsdf=bsdf)
-        return render_direct_lights(s, meshes, "full", "diffuse", opts, shadows=shadows).mean
 
     scenes = [scene, model(scene, clamp=False)]
     scenes.append(model(scenes[-1], shading="fragment"))
@@ -141,29 +127,46 @@ def _rung_images(
     conventional = scenes[-1]
     units = unit_scales(conventional, gbuffer, meshes)
     scenes.append(with_light_scales(conventional, units))
-    falloff_scene = inverse_square(conventional)
-    gl_images = [gl(s) for s in scenes] + [gl(falloff_scene)]
-    rungs = [gl_images[0]["total"]] + [parts(img) for img in gl_images[1:]]
+    return scenes, inverse_square(conventional), units
 
-    flat = gl_images[-1]["emission"]  # GL's emission: the physical side's emitters seen directly
-    # The conventions change GL's materials only as the mapping does (the energy rescale): the physical BSDFs
-    # of the conventional scene are the scene's own, so render_terms' unoccluded environment is this rung's.
-    unoccluded = physical["unoccluded"]
-    shadowed = flat + unoccluded.mean + direct(falloff_scene, "modphong", True)
-    rungs += [
-        flat + gl_images[-1]["ambient"] + direct(falloff_scene, "glexact", False),  # spot profile
-        flat + unoccluded.mean + direct(falloff_scene, "modphong", False),  # the lobe
-        shadowed,  # shadows
-    ]
-    if any(light.stands_in_for for light in scene.lights):  # the stand-ins' light becomes the emitters'
-        stand_ins = dataclasses.replace(falloff_scene, lights=[x for x in falloff_scene.lights if x.stands_in_for])
-        shadowed = shadowed - direct(stand_ins, "modphong", True) + physical["area_direct"].mean
-        rungs.append(shadowed)
-    rungs += [
-        shadowed - unoccluded.mean + physical["ambient"].mean,  # environment occlusion
-        physical["total"].mean,  # indirect light
-    ]
-    return rungs, units
+
+def _rung_images(
+    scene: Scene, gbuffer, meshes, physical: dict[str, Estimate], options: PhysicalOptions
+) -> tuple[Iterator[np.ndarray], np.ndarray]:
+    """Each rung's image, in ``STEPS`` order, one at a time (a rung's image is measured and let go: 16 of them
+    would hold 0.3 kB a pixel), and the light units u_i of the light-units rung."""
+    scenes, falloff_scene, units = _rung_scenes(scene, gbuffer, meshes)
+
+    def parts(images: dict[str, np.ndarray]) -> np.ndarray:
+        return images["emission"] + images["ambient"] + images["diffuse"] + images["specular"]
+
+    def direct(s: Scene, bsdf: str, shadows: bool) -> np.ndarray:
+        opts = dataclasses.replace(options, bsdf=bsdf)
+        return render_direct_lights(s, meshes, "full", "diffuse", opts, shadows=shadows).mean
+
+    def images() -> Iterator[np.ndarray]:
+        previous: tuple[Scene | None, dict[str, np.ndarray]] = (None, {})  # a change that changes nothing
+        for i, s in enumerate([*scenes, falloff_scene]):  # (Ls = Ld already) is a rung of 0, shaded once
+            shaded = previous[1] if s == previous[0] else shade_image(s, gbuffer, meshes=meshes)
+            previous = (s, shaded)
+            yield shaded["total"] if i == 0 else parts(shaded)
+        gl_falloff = previous[1]
+        flat = gl_falloff["emission"]  # GL's emission: the physical side's emitters seen directly
+        # The conventions change GL's materials only as the mapping does (the energy rescale): the physical BSDFs
+        # of the conventional scene are the scene's own, so render_terms' unoccluded environment is this rung's.
+        unoccluded = physical["unoccluded"]
+        yield flat + gl_falloff["ambient"] + direct(falloff_scene, "glexact", False)  # spot profile
+        yield flat + unoccluded.mean + direct(falloff_scene, "modphong", False)  # the lobe
+        shadowed = flat + unoccluded.mean + direct(falloff_scene, "modphong", True)
+        yield shadowed  # shadows
+        if any(light.stands_in_for for light in scene.lights):  # the stand-ins' light becomes the emitters'
+            stand_ins = dataclasses.replace(falloff_scene, lights=[x for x in falloff_scene.lights if x.stands_in_for])
+            shadowed = shadowed - direct(stand_ins, "modphong", True) + physical["area_direct"].mean
+            yield shadowed
+        yield shadowed - unoccluded.mean + physical["ambient"].mean  # environment occlusion
+        yield physical["total"].mean  # indirect light
+
+    return images(), units
 
 
 def _mean_stderr(est: Estimate, hit: np.ndarray) -> float:
@@ -218,7 +221,7 @@ def error_ladder(
     """
     hit = gbuffer.hit if mask is None else mask
     rungs, units = _rung_images(scene, gbuffer, meshes, physical, options or PhysicalOptions())
-    total = rungs[-1]
+    total = physical["total"].mean  # the last rung
     n = max(int(hit.sum()) * 3, 1)
 
     def mean(img: np.ndarray) -> float:
@@ -227,16 +230,16 @@ def error_ladder(
     names = steps_of(scene)
     errors = _rung_errors(physical, hit, AREA_LIGHT in names)
     physical_mean = mean(total)
-    steps = []
-    for i, (name, img) in enumerate(zip(names, rungs, strict=True)):
-        value = mean(img)
-        previous = mean(rungs[i - 1]) if i else value
+    steps: list[LadderStep] = []
+    values: list[float] = []
+    for name, img in zip(names, rungs, strict=True):
+        values.append(mean(img))
         rmse = float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None
-        steps.append(_step(name, value, previous, errors[name], physical_mean, rmse))
+        steps.append(_step(name, values[-1], values[-2] if steps else values[-1], errors[name], physical_mean, rmse))
     return Ladder(
         metric="mean radiance over the pixels that see a lit surface (not an emitter; all channels); contributions: "
         "rung - previous",
         steps=steps,
-        total_difference=Measured(value=physical_mean - mean(rungs[0]), stderr=_mean_stderr(physical["total"], hit)),
+        total_difference=Measured(value=physical_mean - values[0], stderr=_mean_stderr(physical["total"], hit)),
         light_units=[float(u) for u in units],
     )

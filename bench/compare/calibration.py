@@ -64,14 +64,19 @@ def light_scales(
 
         # Columns of very different magnitude: solve for column-normalised scales, then undo the normalisation.
         norm = np.linalg.norm(a[:, used], axis=0)
-        an, m = a[:, used] / norm, int(used.sum())
+        m = int(used.sum())
+        augmented = np.empty((len(t), m + 1))  # [A / norm, t], formed in place: 9 columns of float64 a pixel
+        augmented[:, :m] = a[:, used]
+        augmented[:, :m] /= norm
+        augmented[:, m] = t
         if len(t) > m + 1:
             # [A t] = Q [[R c], [0 r]]: |A x - t|^2 = |R x - c|^2 + r^2, so the (m, m) problem has the same solution
             # (Householder QR is backward stable), for the cost of one QR instead of NNLS's passes over every pixel.
-            r_aug = np.linalg.qr(np.column_stack([an, t]), mode="r")
+            r_aug = np.linalg.qr(augmented, mode="r")
             an, t_fit = r_aug[:m, :m], r_aug[:m, m]
         else:
-            t_fit = t
+            an, t_fit = augmented[:, :m], t
+        del augmented
         x, _ = nnls(an, t_fit)
         scale[used] = x / norm
         if target_stderr is not None:
