@@ -118,7 +118,7 @@ def render_samples(
         chunk += 1
     out = {}
     for name in sums:
-        mean = sums[name] / spp
+        mean = sums[name] / spp if spp > 1 else sums[name]  # x / 1 is x: no copy of the exact passes' images
         if spp > 1:
             var = np.maximum(squares[name] / spp - mean * mean, 0.0) * spp / (spp - 1)
             stderr = np.sqrt(var / spp)
@@ -269,6 +269,8 @@ def render_terms(
         specular_ld += lobe_s * np.asarray(light.diffuse[:3])
     for name, image in (("emission", exact["emission"][0]), ("diffuse", diffuse), ("specular", specular_ls)):
         out[name] = Estimate(image, np.zeros_like(image))
+    del exact
+    release_cached_memory()  # the direct pass's wavefront, before the paths'
 
     step("paths")
     gl_lights = [(light, light.diffuse) for light in scene.lights]
