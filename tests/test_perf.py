@@ -145,7 +145,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     report = json.loads((tmp_path / "perf.json").read_text())
     assert json.loads(capsys.readouterr().out) == report  # --json: the report alone on stdout
     for key in ("machine", "settings", "checks", "lighting", "flops", "analysis", "image", "cold_start", "physical",
-                "terms", "end_to_end", "targets", "elapsed_s", "cpu_contention"):  # fmt: skip
+                "terms", "end_to_end", "process", "peak_memory", "targets", "elapsed_s", "cpu_contention"):  # fmt: skip
         assert key in report, key
     assert report["machine"]["peak_gflops"] > 0 and report["machine"]["cores"] >= 1
     assert report["checks"]["numpy"]["passed"]
@@ -175,8 +175,15 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     # per term: its references and the two comparisons (as configured, calibrated)
     assert all(c["compare_calls"] == 3 * len(TERM_PAIRS) and c["report_s"] > 0 for c in e2e["calls"])
     assert e2e["whole"]["run_scene_median_s"] < e2e["whole"]["median_s"]
+    proc = report["process"]  # the run-bench command in a child process against the plain render
+    assert proc["ratio"]["pairs"] == report["settings"]["process_runs"] and proc["process"]["median_s"] > 0
+    assert proc["ratio"]["median"] == pytest.approx(proc["process"]["median_s"] / proc["plain_render"]["median_s"])
+    mem = report["peak_memory"]  # run_scene in a child process: its whole resident memory at its peak, per pixel
+    assert mem["peak_rss_bytes"] > mem["rss_before_bytes"] > 0 and mem["withheld"] is None
+    assert mem["bytes_per_pixel"] == mem["peak_rss_bytes"] / (mem["width"] * mem["height"])
     names = {t["target"].split(",")[0] for t in report["targets"]}
-    assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render"} <= names
+    assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render", "run-bench process / plain "
+            "mi.render", "peak resident memory per pixel", "comparison's share of run_scene"} <= names  # fmt: skip
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
     # at smoke-test sizes no goal is judged, either way
     assert all(t["met"] is None and t["goal"].endswith("(not judged at smoke-test sizes)") for t in report["targets"])

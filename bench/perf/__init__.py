@@ -6,8 +6,9 @@ Mesa's fixed-function pipeline on the same vertices; the kernel on a synthetic
 G-buffer; its JIT start-up; Mitsuba path tracing with the testbench's plugins
 against Mitsuba's own; the physical terms (``render_terms``) and a whole scene
 (``run_scene`` and its files) against one plain ``mi.render`` of the same scene,
-and the share of that scene's time spent comparing; and the peak memory each
-call adds.  The two sides of every ratio are timed interleaved (A B A B ...),
+and the share of that scene's time spent comparing; the ``run-bench`` process
+against the plain render; the peak memory each call adds, and a whole run's
+peak resident memory per pixel in a new process.  The two sides of every ratio are timed interleaved (A B A B ...),
 and each ratio is the median of the per-pair ratios, with their spread.  Throughput is in
 M vertex-lights / s (vertices x lights / median wall time), path tracing in
 M samples / s, times in s, memory in MiB.  docs/perf.md says how flops and the
@@ -17,8 +18,9 @@ The modules, in the order a run uses them: ``config`` (what is measured),
 ``machine`` and ``memory`` (the machine, peak memory), ``workloads`` (what is
 lit), ``baseline`` (NumPy, and the comparison with the kernel), ``timing``
 (timers, interleaved pairs and their ratios, flop count), ``renders`` (the
-renders against a plain ``mi.render``), ``measure`` (the other measurements),
-``analysis`` (ratios, peak, targets), ``output`` (perf.json, perf.svg) and ``tables`` (the console).
+renders against a plain ``mi.render``), ``process`` (whole processes: run-bench,
+peak memory), ``measure`` (the other measurements), ``analysis`` (ratios,
+peak, targets), ``output`` (perf.json, perf.svg) and ``tables`` (the console).
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from bench.perf.measure import (
 )
 from bench.perf.output import FILES as OUTPUT_FILES
 from bench.perf.output import report_json, write_outputs
+from bench.perf.process import measure_peak_memory, measure_process, peak_memory_child
 from bench.perf.renders import measure_end_to_end, measure_terms
 from bench.perf.timing import ir_flops
 from bench.perf.workloads import workload
@@ -113,6 +116,10 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     e2e_started = time.perf_counter()
     report["end_to_end"] = measure_end_to_end(cfg, progress)
     report["end_to_end"]["elapsed_s"] = time.perf_counter() - e2e_started
+    for key, measure in (("process", measure_process), ("peak_memory", measure_peak_memory)):
+        measure_started = time.perf_counter()
+        report[key] = measure(cfg, progress)
+        report[key]["elapsed_s"] = time.perf_counter() - measure_started
     report["targets"] = targets(report, cfg)
     report["elapsed_s"] = time.perf_counter() - started
     report["cpu_contention"] = cpu.result()
@@ -168,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--e2e-pairs", type=positive, metavar="N",
                    help=f"interleaved pairs of it and the plain render (default: {d.e2e_runs})")  # fmt: skip
     p.add_argument("--cold-start-child", nargs=2, type=int, metavar=("N", "LIGHTS"), help=argparse.SUPPRESS)
+    p.add_argument("--peak-memory-child", nargs=4, metavar=("SCENE", "W", "H", "SPP"), help=argparse.SUPPRESS)
     return p
 
 
@@ -177,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.cold_start_child:
         print(json.dumps(cold_start_child(*args.cold_start_child)))  # one line: the parent reads the last
+        return 0
+    if args.peak_memory_child:
+        name, *sizes = args.peak_memory_child
+        print(json.dumps(peak_memory_child(name, *map(int, sizes))))  # one line: the parent reads the last
         return 0
     return command.run(PROG, lambda: _measured(args))
 

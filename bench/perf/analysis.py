@@ -10,6 +10,9 @@ from bench.perf.config import Config
 
 TERMS_GOAL = 1.5  # render_terms' time over one plain mi.render of the same scene, at most
 E2E_GOAL = 2.5  # run_scene and its files over the plain render, at most
+PROCESS_GOAL = 2.5  # the run-bench process over the plain render, at most
+COMPARISON_SHARE_GOAL = 0.15  # the comparison's share of run_scene, at most
+BYTES_PER_PIXEL_GOAL = 2048  # a run's peak resident memory per pixel at 1024^2, at most (2048^2 in 8 GiB)
 
 
 def find_record(records: list[dict], impl: str, n: int, lights: int) -> dict | None:
@@ -154,6 +157,18 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
             f"<= {E2E_GOAL:g}x",
             v <= E2E_GOAL,
         )
+    if e2e:
+        v = e2e["comparison_share"]["median"]
+        add(f"comparison's share of run_scene, {e2e['scene']}", v, f"<= {100 * COMPARISON_SHARE_GOAL:g} %",
+            v <= COMPARISON_SHARE_GOAL)  # fmt: skip
+    if proc := report.get("process"):
+        v = proc["ratio"]["median"]
+        add(f"run-bench process / plain mi.render, {proc['scene']} ({proc['width']}x{proc['height']}, "
+            f"{proc['spp']} spp)", v, f"<= {PROCESS_GOAL:g}x", v <= PROCESS_GOAL)  # fmt: skip
+    if mem := report.get("peak_memory"):
+        v = mem["bytes_per_pixel"]
+        add(f"peak resident memory per pixel, {mem['scene']} ({mem['width']}x{mem['height']}, {mem['spp']} spp)",
+            v, f"<= {BYTES_PER_PIXEL_GOAL} B", v <= BYTES_PER_PIXEL_GOAL)  # fmt: skip
     img = report["image"]
     add(
         f"{img['width']}x{img['height']} G-buffer, {img['lights']} lights (median)",

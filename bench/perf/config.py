@@ -38,6 +38,11 @@ class Config:
     e2e_spp: int = 256
     e2e_runs: int = 3  # interleaved pairs; each costs about a minute at 512x512 and 256 spp on 2 cores
     e2e_warmup_resolution: tuple[int, int] | None = (64, 64)  # compiles the kernels cheaply; None: no warm-up
+    process_runs: int = 3  # interleaved pairs of the run-bench process (e2e_scene, _resolution, _spp) and mi.render
+    # peak resident memory of run_scene in a new process, per pixel (bench.perf.process)
+    memory_scene: str = "eight-lights"
+    memory_resolution: tuple[int, int] = (1024, 1024)
+    memory_spp: int = 16
     smoke_test: bool = False  # --quick: the sizes are too small for the goals to mean anything
 
     @classmethod
@@ -69,4 +74,8 @@ class Config:
             e2e_spp=4,
             e2e_runs=1,
             e2e_warmup_resolution=None,
+            process_runs=1,
+            memory_scene="point-sphere",
+            memory_resolution=(32, 32),
+            memory_spp=4,
         )

@@ -8,7 +8,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bench.perf.analysis import E2E_GOAL, TERMS_GOAL, find_record
+from bench.perf.analysis import BYTES_PER_PIXEL_GOAL, E2E_GOAL, PROCESS_GOAL, TERMS_GOAL, find_record
 
 _IMPLS = (("drjit", "Dr.Jit kernel"), ("numpy", "NumPy float32"), ("mesa", "Mesa (whole call)"))
 
@@ -47,6 +47,8 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         console.print(terms_table(report["terms"]))
     if report.get("end_to_end"):
         console.print(end_to_end_table(report["end_to_end"]))
+    if report.get("process") or report.get("peak_memory"):
+        console.print(process_table(report))
     console.print(targets_table(report))
 
 
@@ -252,6 +254,23 @@ def end_to_end_table(e2e: dict[str, Any]) -> Table:
     return t
 
 
+def process_table(report: dict[str, Any]) -> Table:
+    """The run-bench process against the plain render, and a run's peak resident memory per pixel."""
+    t = _table("Whole processes (median, min-max)", ("what", "value", "goal"), justify="left")
+    if proc := report.get("process"):
+        where = f"{proc['scene']}, {proc['width']}x{proc['height']}, {proc['spp']} spp"
+        t.add_row(f"run-bench process, s ({where})", f"{proc['process']['median_s']:.2f}", "")
+        t.add_row("plain mi.render, s", f"{proc['plain_render']['median_s']:.2f}", "")
+        t.add_row(f"ratio (time), {proc['ratio']['pairs']} interleaved pairs", _stats(proc["ratio"]),
+                  f"<= {PROCESS_GOAL:g}x")  # fmt: skip
+    if mem := report.get("peak_memory"):
+        where = f"{mem['scene']}, {mem['width']}x{mem['height']}, {mem['spp']} spp"
+        t.add_row(f"peak resident memory of run_scene's process, MiB ({where})", f"{mem['peak_rss_bytes'] / 2**20:.0f}",
+                  "")  # fmt: skip
+        t.add_row("  per pixel, B", f"{mem['bytes_per_pixel']:.0f}", f"<= {BYTES_PER_PIXEL_GOAL} B")
+    return t
+
+
 def targets_table(report: dict[str, Any]) -> Table:
     """The checks against the kernel, the targets, the run's length and the CPU other processes took."""
     t = _table("Checks and targets", ("what", "value", "goal", "met"), justify="left")
@@ -264,10 +283,12 @@ def targets_table(report: dict[str, Any]) -> Table:
         )
     for tg in report["targets"]:
         v = tg["value"]
-        shown = "-" if v is None else f"{100 * v:.1f} %" if "peak" in tg["target"] else f"{v:.3g}"
+        percent = "arithmetic peak" in tg["target"] or "share" in tg["target"]
+        shown = "-" if v is None else f"{100 * v:.1f} %" if percent else f"{v:.3g}"
         t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
-    e2e_s = report.get("end_to_end", {}).get("elapsed_s", 0.0)
-    rest = report["elapsed_s"] - e2e_s  # the end-to-end run renders at full size: it has no share in this budget
+    # the end-to-end runs, the run-bench processes and the peak-memory run render at full size: no share in this budget
+    e2e_s = sum(report.get(k, {}).get("elapsed_s", 0.0) for k in ("end_to_end", "process", "peak_memory"))
+    rest = report["elapsed_s"] - e2e_s
     if report.get("settings", {}).get("smoke_test"):
         t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s (not judged at smoke-test sizes)", "-")
     else:
