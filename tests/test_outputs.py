@@ -433,7 +433,7 @@ def test_every_output_folder_the_docs_suggest_is_git_ignored():
     root = Path(__file__).parent.parent
     texts = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
     suggested = {m for t in texts for m in re.findall(r"--out ([A-Za-z0-9_][A-Za-z0-9_./-]*)", t.read_text())}
-    suggested -= {"DIR", "here"}  # placeholders
+    suggested -= {"DIR", "here", "SCENE.toml"}  # placeholders (SCENE.toml: the scene file 'run-bench import' writes)
     assert suggested >= {"results/today", "reports/mine"}
     files = [f"{folder}/index.html" for folder in sorted(suggested)] + ["ray-token"]
     proc = subprocess.run(["git", "check-ignore", "--no-index", *files], cwd=root, capture_output=True, text=True)
