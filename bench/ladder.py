@@ -61,6 +61,7 @@ from bench.physical import (
     Estimate,
     PhysicalOptions,
     inverse_square,
+    release_cached_memory,
     render_direct_lights,
     with_light_scales,
 )
@@ -142,7 +143,9 @@ def _rung_images(
 
     def direct(s: Scene, bsdf: str, shadows: bool) -> np.ndarray:
         opts = dataclasses.replace(options, bsdf=bsdf)
-        return render_direct_lights(s, meshes, "full", "diffuse", opts, shadows=shadows).mean
+        image = render_direct_lights(s, meshes, "full", "diffuse", opts, shadows=shadows).mean
+        release_cached_memory()  # the render's Dr.Jit blocks, before the next rung's NumPy arrays
+        return image
 
     def images() -> Iterator[np.ndarray]:
         previous: tuple[Scene | None, dict[str, np.ndarray]] = (None, {})  # a change that changes nothing

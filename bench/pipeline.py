@@ -112,14 +112,13 @@ def run_scene(
     physical, spp = render_terms_to_target(scene, gb.hit, spp=spp, seed=seed, target_error=target_error,
                                            time_budget=time_budget, max_spp=max_spp, options=options, meshes=meshes,
                                            progress=lambda t: step(f"physical {t}"))  # fmt: skip
+    release_cached_memory()  # the path wavefront's blocks, before the self-check's renders
     step("equivalence check")
     equivalence = check_equivalence(scene, seed=seed, meshes=meshes, gbuffer=gb)  # vacuous if nothing is seen
     sees_surface = bool(gb.hit.any())
     release_cached_memory()  # before the comparison's arrays
 
-    images = exr_layers(gl, physical)
-    if mesa_image is not None:
-        images["opengl.mesa"] = mesa_image  # the report's real-OpenGL section
+    images: dict[str, np.ndarray] = {}  # the comparison's; the layers come first, made last (0.3 kB a pixel)
     rounding = rounding_allowance(scene, meshes, gb, physical, gl) if allowance else None
     metrics, calibration, falloff, ladder, summary, withheld = None, None, [], None, None, None
     emitters = emitter_pixels(scene, gb)
@@ -135,6 +134,10 @@ def run_scene(
         emitter_entry = compare_emitters(gl, physical, emitters, seed)
     else:
         withheld = "the equivalence self-check failed: " + equivalence.summary()
+    layers = exr_layers(gl, physical)
+    if mesa_image is not None:
+        layers["opengl.mesa"] = mesa_image  # the report's real-OpenGL section
+    images = layers | images
 
     result = SceneResult(
         stem=stem,
