@@ -6,9 +6,9 @@ the report's images (330 bytes) and, at its peak, one stage's working set:
 one term's bootstrap replicas (384 bytes), a band of FLIP's layers, the
 calibration's design matrix, the ladder's current rung: about
 ``BYTES_PER_PIXEL`` beside the wavefronts below (measured by ``run-bench
-perf``, peak resident memory of the whole process: 2.44 kB a pixel in all for
+perf``, peak resident memory of the whole process: 2.25 kB a pixel in all for
 eight-lights.toml at 1024 x 1024 and 16 spp, 1 GiB of it the 4 M lanes'
-wavefront, the interpreter and libraries 130 MiB; 4.2 kB a pixel at
+wavefront, the interpreter and libraries 130 MiB; 4.2 kB a pixel (before the last change) at
 512 x 512, where the same wavefront is spread over a quarter of the pixels).  The
 path tracer renders wavefronts of ``lanes`` samples (``render_samples``:
 ``max(pixels, min(pixels x spp, MAX_LANES))``), each lane holding a ray, a
@@ -26,7 +26,7 @@ from bench.physical.render import MAX_LANES
 from bench.scene import SceneError
 
 BASE_BYTES = 512 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled kernels
-BYTES_PER_PIXEL = 3 << 9  # 1.5 KiB: the estimate 3.0 GiB at 1024 x 1024, 16 spp, against 2.3 GiB measured
+BYTES_PER_PIXEL = 3 << 9  # 1.5 KiB: the estimate 3.0 GiB at 1024 x 1024, 16 spp, against 2.2 GiB measured
 BYTES_PER_LANE = 256
 BYTES_PER_TRIANGLE = 512
 
