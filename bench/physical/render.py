@@ -118,7 +118,7 @@ def render_samples(
         chunk += 1
     out = {}
     for name in sums:
-        mean = sums[name] / spp
+        mean = sums[name] / spp if spp > 1 else sums[name]  # x / 1 is x: no copy of the exact passes' images
         if spp > 1:
             var = np.maximum(squares[name] / spp - mean * mean, 0.0) * spp / (spp - 1)
             stderr = np.sqrt(var / spp)
@@ -126,6 +126,18 @@ def render_samples(
             stderr = np.zeros_like(mean)
         out[name] = Estimate(mean.reshape(height, width, 3), stderr.reshape(height, width, 3))
     return out
+
+
+def release_cached_memory() -> None:
+    """Hand the blocks Dr.Jit keeps of freed arrays (its allocation cache) back to the system.
+
+    A render's wavefronts, and the comparison's CIEDE2000 and FLIP, leave
+    about 1 kB a pixel of them at 1024 x 1024 (measured peak resident
+    memory); NumPy cannot reuse them, so the next stage's arrays would add
+    to them.  Costs the next Dr.Jit allocations their first touch of fresh pages.
+    """
+    dr.sync_thread()
+    dr.flush_malloc_cache()
 
 
 def _host(colour: mi.Color3f, n: int) -> np.ndarray:
@@ -257,6 +269,8 @@ def render_terms(
         specular_ld += lobe_s * np.asarray(light.diffuse[:3])
     for name, image in (("emission", exact["emission"][0]), ("diffuse", diffuse), ("specular", specular_ls)):
         out[name] = Estimate(image, np.zeros_like(image))
+    del exact
+    release_cached_memory()  # the direct pass's wavefront, before the paths'
 
     step("paths")
     gl_lights = [(light, light.diffuse) for light in scene.lights]
