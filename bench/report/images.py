@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import base64
 import math
+import os
 import struct
 import zlib
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -177,6 +179,15 @@ def flip_error_map(flip: np.ndarray) -> ErrorMap:
         png_data_uri(apply_lut(flip, 0.0, 1.0, MAGMA)),
         colour_bar(MAGMA, 0.0, 1.0, "FLIP error (0: indistinguishable)"),
     )
+
+
+def pack_floats_many(arrays: Sequence[np.ndarray]) -> list[dict[str, Any]]:
+    """``pack_floats`` of each array, compressed on every core at once (zlib lets go of the GIL): the same
+    bytes, in the same order."""
+    if len(arrays) < 2:
+        return [pack_floats(a) for a in arrays]
+    with ThreadPoolExecutor(max_workers=min(len(arrays), os.cpu_count() or 1)) as pool:
+        return list(pool.map(pack_floats, arrays))
 
 
 def pack_floats(arr: np.ndarray) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from bench.report.images import (
     flip_error_map,
     framebuffer_bytes,
     pack_floats,
+    pack_floats_many,
     png_data_uri,
     shrink,
 )
@@ -264,6 +265,7 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
     flip = as_rgb(imgs.get("flip.total"))  # (H, W) data comes back as three equal channels
     flip_arr = None if flip is None else flip[..., 0]
     views, data = [], {"terms": {}, "flip": pack_floats(flip_arr) if flip_arr is not None else None}
+    pending: dict[tuple[str, str], np.ndarray] = {}  # packed together at the end, on every core
     for term in _image_terms(imgs):
         gl, phys = as_rgb(imgs.get(f"gl.{term}")), as_rgb(imgs.get(f"phys.{term}"))
         stderr = as_rgb(imgs.get(f"phys.{term}.stderr"))
@@ -278,12 +280,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
         has_flip = term == "total" and flip_arr is not None and ref is not None and flip_arr.shape == ref.shape[:2]
         if stderr is not None and (ref is None or stderr.shape != ref.shape):
             stderr = None
-        data["terms"][term] = {
-            "gl": pack_floats(gl) if gl is not None else None,
-            "phys": pack_floats(phys) if phys is not None else None,
-            "stderr": pack_floats(stderr) if stderr is not None else None,
-            "flip": has_flip,
-        }
+        data["terms"][term] = {"gl": None, "phys": None, "stderr": None, "flip": has_flip}
+        pending.update({(term, k): a for k, a in (("gl", gl), ("phys", phys), ("stderr", stderr)) if a is not None})
         h, w = ref.shape[:2] if ref is not None else (1, 1)
         views.append(
             {
@@ -300,6 +298,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
                 "physical_only": gl is None and term == "indirect",
             }
         )
+    for (term, kind), packed in zip(pending, pack_floats_many(list(pending.values())), strict=True):
+        data["terms"][term][kind] = packed
     return views, data
 
 
