@@ -279,8 +279,7 @@ def render_program(
         for name, value in contract_values(scene).items():
             if name in plan.contract:
                 GL.glUniform1i(GL.glGetUniformLocation(handle, name), value)
-        textures = list(GL.glGenTextures(len(plan.textures))) if len(plan.textures) > 1 else (
-            [GL.glGenTextures(1)] if plan.textures else [])  # fmt: skip
+        textures = [int(GL.glGenTextures(1)) for _ in plan.textures]  # one per sampler, unit by unit
         _set_shape_state(g, handle, plan, scene, frame, None, textures)
         inputs = {what: GL.glGetAttribLocation(handle, name) for what, name in program.attributes.items()}
         for shape, mesh in zip(scene.shapes, meshes):
@@ -297,8 +296,8 @@ def render_program(
     finally:
         GL.glUseProgram(0)
         GL.glDeleteProgram(handle)
-        if textures:
-            GL.glDeleteTextures(len(textures), textures)
+        for texture in textures:
+            GL.glDeleteTextures(1, [texture])
     return MesaImage(colour, shape_index, prim_index), resolved
 
 
