@@ -159,5 +159,6 @@ def test_every_check_of_a_test_runs_before_it_fails(pytester):
         "def test_my_shading", "from bench.terms import Estimate\n\n\ndef test_my_shading"))  # fmt: skip
     result = pytester.runpytest("-q")
     result.assert_outcomes(failed=1)
-    text = result.stdout.str()
+    # The failures section alone: on CI, pytest repeats whole messages in its short summary.
+    text = result.stdout.str().split("short test summary info")[0]
     assert "gl.total" in text and "phys.total" in text and text.count("difference: ") == 2, text
