@@ -19,6 +19,7 @@ Mitsuba meshes and their BVH cost about ``BYTES_PER_TRIANGLE`` (measured:
 
 from __future__ import annotations
 
+import ctypes
 import os
 from pathlib import Path
 
@@ -29,6 +30,27 @@ BASE_BYTES = 512 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled ke
 BYTES_PER_PIXEL = 3 << 9  # 1.5 KiB: the estimate 3.0 GiB at 1024 x 1024, 16 spp, against 2.2 GiB measured
 BYTES_PER_LANE = 256
 BYTES_PER_TRIANGLE = 512
+
+
+M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter
+MMAP_THRESHOLD = 4 << 20  # above a 256 x 256 image's arrays (1.5 MiB), below a 1024 x 1024 one's (12, 24 MiB)
+
+
+def map_large_blocks() -> bool:
+    """Have glibc's malloc give every block above 4 MiB its own mapping, handed back to the system when freed.
+
+    glibc raises its threshold (128 KiB at first) to the largest block freed so far, up to 32 MiB, so a
+    1024 x 1024 run's 12 and 24 MiB arrays would come from the heap, whose freed blocks stay resident between
+    stages: 0.25 kB a pixel more at the peak (measured, eight-lights.toml at 1024 x 1024, 16 spp: 2.15 against
+    1.90 kB).  Below 4 MiB blocks stay on the heap, where reusing them costs no fresh pages (128 KiB made
+    the default suite 45 % slower).  The arrays and their numbers are the same.  True where applied (glibc).
+    """
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc (macOS, musl without mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
 
 
 class ResourceError(SceneError):

@@ -52,7 +52,11 @@ def light_scales(
     k = len(light_images)
     if k == 0:
         return LightScales(np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), float("nan"))
-    a = np.stack([np.asarray(img, dtype=np.float64)[mask].reshape(-1) for img in light_images], axis=1)
+
+    def design() -> np.ndarray:  # A, one column per light image: 8 bytes a pixel, channel and light, formed twice
+        return np.stack([np.asarray(img, dtype=np.float64)[mask].reshape(-1) for img in light_images], axis=1)
+
+    a = design()
     t = np.asarray(target, dtype=np.float64)[mask].reshape(-1)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(t))):
         raise ValueError("light_scales: images and target must be finite")
@@ -63,12 +67,17 @@ def light_scales(
         from scipy.optimize import nnls
 
         # Columns of very different magnitude: solve for column-normalised scales, then undo the normalisation.
-        norm = np.linalg.norm(a[:, used], axis=0)
         m = int(used.sum())
+        # np.linalg.norm(a[:, used], axis=0) column by column, without its three copies of A: the same sums
+        # (its F-ordered copy makes each column's a pairwise sum over contiguous values, as here)
+        norm = np.array(
+            [np.sqrt(np.add.reduce(np.square(np.ascontiguousarray(a[:, j])))) for j in np.flatnonzero(used)]
+        )
         augmented = np.empty((len(t), m + 1))  # [A / norm, t], formed in place: 9 columns of float64 a pixel
-        augmented[:, :m] = a[:, used]
+        augmented[:, :m] = a if m == k else a[:, used]
         augmented[:, :m] /= norm
         augmented[:, m] = t
+        del a  # not held beside the QR's copy of [A t]: formed again below, the same numbers
         if len(t) > m + 1:
             # [A t] = Q [[R c], [0 r]]: |A x - t|^2 = |R x - c|^2 + r^2, so the (m, m) problem has the same solution
             # (Householder QR is backward stable), for the cost of one QR instead of NNLS's passes over every pixel.
@@ -79,11 +88,12 @@ def light_scales(
         del augmented
         x, _ = nnls(an, t_fit)
         scale[used] = x / norm
+        a = design()
         if target_stderr is not None:
             s = np.asarray(target_stderr, dtype=np.float64)[mask].reshape(-1)
             free = np.flatnonzero(used)[x > 0]
             if free.size:
-                af = a[:, free]
+                af = a if free.size == k else a[:, free]  # every column: A itself, not a copy of it
                 inv = np.linalg.pinv(af.T @ af)
                 cov = inv @ (af.T * s**2) @ af @ inv
                 stderr[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))

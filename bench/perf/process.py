@@ -39,6 +39,9 @@ def peak_memory_child(name: str, width: int, height: int, spp: int) -> dict[str,
     """Run in a fresh process (``python -m bench.perf --peak-memory-child NAME W H SPP``): ``run_scene`` of
     ./scenes/NAME.toml at W x H and ``spp``, and the process's resident memory before it and at its peak."""
     from bench.pipeline import run_scene
+    from bench.resources import map_large_blocks
+
+    map_large_blocks()  # as command.run does for every run-bench command
 
     scene = load_at(scene_files((name,))[0], (width, height))
     before = _status_bytes("VmRSS")

@@ -106,26 +106,47 @@ def render_samples(
             value = fn(ray, chunk_seed, lanes)
             values = value if isinstance(value, dict) else {name: value}
             dr.eval(*values.values())  # one kernel for every output and channel: a block sum each would re-trace
-            if k_now == 1:  # one sample per pixel (the exact passes): the values are the sums
-                blocks = {key: (v, v * v if spp > 1 else None) for key, v in values.items()}
-            else:
-                blocks = {key: (dr.block_sum(v, k_now), dr.block_sum(v * v, k_now)) for key, v in values.items()}
-            dr.eval(*[b for pair in blocks.values() for b in pair if b is not None])
-            for key, (s1, s2) in blocks.items():
-                sums[key] = sums.get(key, 0.0) + _host(s1, n_pix)
-                squares[key] = squares.get(key, 0.0) + (_host(s2, n_pix) if s2 is not None else 0.0)
+            del value  # ``values`` alone holds the outputs now: each is freed after its sums (below)
+            for key in list(values):  # output by output: one output's squares on the device at a time
+                v = values.pop(key)
+                if k_now == 1:  # one sample per pixel (the exact passes): the values are the sums
+                    s1, s2 = v, (v * v if spp > 1 else None)
+                else:
+                    s1, s2 = dr.block_sum(v, k_now), dr.block_sum(v * v, k_now)
+                dr.eval(s1, s2) if s2 is not None else dr.eval(s1)
+                del v
+                _accumulate(sums, key, _host(s1, n_pix))
+                if s2 is not None:
+                    _accumulate(squares, key, _host(s2, n_pix))
+                del s1, s2
         done += k_now
         chunk += 1
+    release_cached_memory()  # the wavefront's blocks, before the NumPy arithmetic below
     out = {}
-    for name in sums:
-        mean = sums[name] / spp if spp > 1 else sums[name]  # x / 1 is x: no copy of the exact passes' images
+    for name in list(sums):
+        mean = sums.pop(name)
         if spp > 1:
-            var = np.maximum(squares[name] / spp - mean * mean, 0.0) * spp / (spp - 1)
-            stderr = np.sqrt(var / spp)
+            mean /= spp
+            var = squares.pop(name)  # var = max(squares / spp - mean^2, 0) spp / (spp - 1), in place
+            var /= spp
+            var -= mean * mean
+            np.maximum(var, 0.0, out=var)
+            var *= spp
+            var /= spp - 1
+            var /= spp
+            stderr = np.sqrt(var, out=var)
         else:
-            stderr = np.zeros_like(mean)
+            stderr = np.zeros(mean.shape)  # zero pages, untouched until read
         out[name] = Estimate(mean.reshape(height, width, 3), stderr.reshape(height, width, 3))
     return out
+
+
+def _accumulate(totals: dict[str, np.ndarray], key: str, value: np.ndarray) -> None:
+    """``totals[key] += value``, in place after the first (``value + 0.0``: a new array, as a sum from 0 would be)."""
+    if key in totals:
+        totals[key] += value
+    else:
+        totals[key] = value + 0.0
 
 
 def release_cached_memory() -> None:
@@ -237,7 +258,7 @@ def render_direct_lights(
     mean = np.zeros((height, width, 3))
     for image in render_light_images(scene, meshes, part, colour, options, shadows):
         mean += image
-    return Estimate(mean, np.zeros_like(mean))
+    return Estimate(mean, np.zeros(mean.shape))  # zero pages: resident only once written
 
 
 def render_terms(
@@ -268,7 +289,7 @@ def render_terms(
         specular_ls += lobe_s * np.asarray(light.specular[:3])
         specular_ld += lobe_s * np.asarray(light.diffuse[:3])
     for name, image in (("emission", exact["emission"][0]), ("diffuse", diffuse), ("specular", specular_ls)):
-        out[name] = Estimate(image, np.zeros_like(image))
+        out[name] = Estimate(image, np.zeros(image.shape))  # exact; zero pages, resident only once written
     del exact
     release_cached_memory()  # the direct pass's wavefront, before the paths'
 
