@@ -35,6 +35,7 @@ def _result(checks: list[TermCheck]) -> EquivalenceResult:
 
 
 REL_TOL = 1e-4
+SHADOW_OFFSETS = (1e-7, 1e-5, 1e-3)  # shadow-ray offsets relative to the scene's size, over which visibility is kept
 # The ambient check's samples in all (256 spp at 128 x 128): its image-mean z-test, the powerful one, then has the
 # same power at any resolution, and a 256 x 256 check costs what a 128 x 128 one did.
 AMBIENT_SAMPLES = 256 * 128 * 128
@@ -45,7 +46,8 @@ def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
 
     Left out: pixels near a light's terminator (geometric and shading normal
     disagree about facing the light, or either is within 1e-3 of grazing),
-    near a shadow edge (visibility changes with the shadow-ray offset), and
+    near a shadow edge (visibility changes with the shadow-ray offset, over
+    ``SHADOW_OFFSETS``), and
     near a spot cone's edge (each side rounds -VP . s in float32 its own way,
     eye space against world space).
     """
@@ -59,9 +61,11 @@ def _unambiguous(scene: Scene, gb: GBuffer, mi_geometry) -> np.ndarray:
         if light.is_spot:
             ok &= np.abs(spot_cosine(l_dir, light.spot_direction) - spot_cutoff_cosine(light.spot_cutoff)) > 1e-5
     if scene.lights:
-        near = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-5)
-        far = light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=1e-3)
-        ok &= np.all(near == far, axis=1)
+        # From about Mitsuba's own offset (spawn_ray: 2^-21 (1 + |p|)) to 1e-3 of the scene: a ray that grazes an
+        # occluder flips within it (measured: 3 of 1.3 million pixels of eight-lights.toml at 1448 x 1448, light
+        # from under the sphere's facets, blocked at 1e-5 and 1e-3 and not at Mitsuba's offset).
+        offsets = [light_visibility(mi_geometry, p, ns, list(scene.lights), epsilon=e) for e in SHADOW_OFFSETS]
+        ok &= np.all([np.all(v == offsets[0], axis=1) for v in offsets[1:]], axis=0)
     mask = np.zeros(hit.shape, dtype=bool)
     mask[hit] = ok
     return mask

@@ -56,6 +56,22 @@ def test_mitsuba_equals_the_gl_kernel(lights, specular):
         assert check.max_rel_error < 1e-4
 
 
+def test_equivalence_holds_where_shadow_rays_graze_an_occluder():
+    """eight-lights.toml at 1200 x 1200: a low directional light grazes the faceted sphere from floor pixels near
+    its foot, where GL's shadow ray (offset 1e-5 of the scene) is blocked and Mitsuba's (its own, smaller offset)
+    is not.  Such pixels are left out as ambiguous (SHADOW_OFFSETS); without it the check failed there."""
+    from pathlib import Path
+
+    from bench.scene import load_scene
+
+    scene = load_scene(Path(__file__).parents[1] / "scenes" / "eight-lights.toml")
+    scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, resolution=(1200, 1200)))
+    result = check_equivalence(scene)
+    assert result.passed, result.summary()
+    for check in result.checks:
+        assert check.excluded < 0.05 * check.compared  # the ambiguous pixels are few
+
+
 def test_equivalence_check_catches_a_wrong_spot_profile():
     # Mitsuba's own spot (a linear ramp) is not GL's cos^exponent spot: the check must say so.
     result = check_equivalence(scene([SPOT]), options=PhysicalOptions(bsdf="glexact", spot="mitsuba"))

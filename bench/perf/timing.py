@@ -120,6 +120,19 @@ def ratio_stats(ratios: Sequence[float]) -> dict[str, Any]:
 
 
 _FLOP_WEIGHTS = {"fadd": 1, "fsub": 1, "fmul": 1, "fdiv": 1, "llvm.fma": 2, "llvm.sqrt": 1, "llvm.x86.avx.rsqrt": 1}
+# Vector instructions that move no data but take an execution slot as an arithmetic one does (compares, selects,
+# min / max, mask logic, rounding, conversions, integer arithmetic); loads, broadcasts and bitcasts are apart.
+_SLOT_OPERATIONS = (
+    "fcmp", "select", "fneg", "and", "or", "xor", "icmp", "add", "sub", "shl", "ashr", "lshr", "sext", "zext",
+    "sitofp", "fptosi", "uitofp", "fptoui", "llvm.maximum", "llvm.minimum", "llvm.maxnum", "llvm.minnum",
+    "llvm.floor", "llvm.ceil", "llvm.trunc", "llvm.x86.avx.blendv",
+)  # fmt: skip
+_INSTRUCTION = re.compile(r"=\s+(?:call [^@]*@([\w.]+?)(?:\.v\d+\w+|\.ps\.\d+)?\(|([a-z]+)\b)")
+
+
+def _body(ir: str) -> list[str]:
+    """The loop body of a Dr.Jit LLVM kernel's IR, line by line (the prefix and suffix run once per block)."""
+    return ir.split("\nbody:", 1)[-1].split("\nsuffix:", 1)[0].splitlines()
 
 
 def ir_flops(ir: str) -> int:
@@ -128,13 +141,32 @@ def ir_flops(ir: str) -> int:
     Counted in the compiled kernel rather than by hand, so that the fraction of
     the arithmetic peak follows whatever the kernel really computes.
     """
-    body = ir.split("\nbody:", 1)[-1].split("\nsuffix:", 1)[0]
-    total = 0
-    for line in body.splitlines():
-        m = re.search(r"=\s+(?:(fadd|fsub|fmul|fdiv)\b|call [^@]*@(llvm\.fma|llvm\.sqrt|llvm\.x86\.avx\.rsqrt))", line)
-        if m and "float" in line:
-            total += _FLOP_WEIGHTS[m.group(1) or m.group(2)]
-    return total
+    return sum(_FLOP_WEIGHTS[op] * n for op, n in ir_instructions(ir)["counts"].items() if op in _FLOP_WEIGHTS)
+
+
+def ir_instructions(ir: str) -> dict[str, Any]:
+    """The vector instructions per lane in a Dr.Jit LLVM kernel's loop body, by kind.
+
+    ``flop``: those that compute flops (``_FLOP_WEIGHTS``; an FMA is one
+    instruction of two flops); ``other``: the rest that take an execution
+    slot (``_SLOT_OPERATIONS``); ``counts``: every operation's count (float
+    ones only for the flop kinds).  A flop rate measured with FMAs alone,
+    2 flops an instruction, bounds a kernel of this mix at
+    flops / (2 (flop + other)) of it: what the kernel's instructions, not
+    its flops, allow.
+    """
+    counts: dict[str, int] = {}
+    for line in _body(ir):
+        m = _INSTRUCTION.search(line)
+        if not m or not re.search(r"<\d+ x ", line):  # scalar code: the uniforms' loads and addresses
+            continue
+        op = m.group(1) or m.group(2)
+        if op in _FLOP_WEIGHTS and "float" not in line:
+            continue
+        counts[op] = counts.get(op, 0) + 1
+    flop = sum(n for op, n in counts.items() if op in _FLOP_WEIGHTS)
+    other = sum(n for op, n in counts.items() if op in _SLOT_OPERATIONS)
+    return {"flop": flop, "other": other, "counts": counts}
 
 
 def mesa_in_gl(fn: Callable[[], Any]) -> tuple[Callable[[], Any], list[float]]:
