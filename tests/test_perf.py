@@ -16,7 +16,7 @@ import pytest
 
 from bench.compare import TERM_PAIRS
 from bench.gl import TERMS, light_vertices
-from bench.perf import CHECK_TOL, compare, ir_flops, main, numpy_light_vertices, unambiguous, workload
+from bench.perf import CHECK_TOL, compare, ir_flops, ir_instructions, main, numpy_light_vertices, unambiguous, workload
 from bench.perf import timing as perf_timing
 from bench.perf.renders import _stage_seconds
 from bench.perf.timing import pair_ratios, ratio_stats, time_pair, time_rounds
@@ -69,6 +69,26 @@ suffix:
     %f9 = fadd <8 x float> %a, %b
 }"""
     assert ir_flops(ir) == 3  # fmul 1 + fma 2; compare, select, integer add and code outside the body: 0
+    mix = ir_instructions(ir + "\n    %f0 = load float, ptr %p")  # a scalar load, outside the body anyway
+    assert (mix["flop"], mix["other"]) == (2, 3)  # fmul, fma; fcmp, select, add (fadd is in the suffix)
+    assert mix["counts"] == {"fmul": 1, "llvm.fma": 1, "fcmp": 1, "select": 1, "add": 1}
+
+
+def test_instruction_kinds_count_vector_code_only():
+    ir = """body:
+    %f1 = load float, ptr %p
+    %f2 = insertelement <8 x float> undef, float %f1, i32 0
+    %f3 = shufflevector <8 x float> %f2, <8 x float> undef, <8 x i32> zeroinitializer
+    %f4 = fadd float %f1, %f1
+    %f5 = call <8 x float> @llvm.maximum.v8f32(<8 x float> %f3, <8 x float> %f3)
+    %f6 = call <8 x float> @llvm.x86.avx.rsqrt.ps.256(<8 x float> %f5)
+    %f7 = call <8 x float> @llvm.x86.avx.blendv.ps.256(<8 x float> %f5, <8 x float> %f6, <8 x float> %f3)
+suffix:
+"""
+    mix = ir_instructions(ir)
+    # the scalar load and fadd are not vector work; the broadcast moves data, takes no arithmetic slot
+    assert (mix["flop"], mix["other"]) == (1, 2)  # rsqrt; maximum, blendv
+    assert ir_flops(ir) == 1
 
 
 class FakeClock:
@@ -202,6 +222,17 @@ def test_roofline_is_the_larger_of_memory_and_arithmetic_time():
     assert roof["arithmetic_ns"] == pytest.approx(40.0 / 80.0)
     assert roof["bound"] == "memory" and roof["bound_mvl_per_s"] == pytest.approx(1e3 / 0.525)
     assert roofline(400.0, 8, 20.0, 80.0)["bound"] == "arithmetic"
+
+
+def test_issue_bound_counts_every_vector_instruction_as_one_fma_slot():
+    from bench.perf.bound import roofline
+
+    # per vertex at 8 lights: 400 flops in 240 flop instructions (160 FMAs: 320 + 80 singles) and 160 others
+    roof = roofline(400.0 / 8, 8, 20.0, 80.0, {"flop": 240, "other": 160, "fma": 160})
+    assert roof["instructions_per_vertex_light"] == {"flop": 30.0, "other": 20.0, "fma": 20.0}
+    assert roof["issue_ns"] == pytest.approx(50.0 / 40.0)  # 50 slots at 80 GFLOP/s / 2 flops a slot
+    assert roof["flop_share_of_slots"] == pytest.approx(50.0 / (2 * 50.0))  # 0.5: at best half the flop bound
+    assert roof["issue_mvl_per_s"] == pytest.approx(roof["bound_mvl_per_s"] * roof["flop_share_of_slots"])
 
 
 def test_zero_copy_path_computes_what_the_numpy_contract_does():

@@ -54,7 +54,7 @@ from bench.perf.output import FILES as OUTPUT_FILES
 from bench.perf.output import report_json, write_outputs
 from bench.perf.process import measure_peak_memory, measure_process, peak_memory_child
 from bench.perf.renders import measure_end_to_end, measure_terms
-from bench.perf.timing import ir_flops
+from bench.perf.timing import ir_flops, ir_instructions
 from bench.perf.workloads import workload
 
 PROG = "run-bench perf"
@@ -66,6 +66,7 @@ __all__ = [
     "build_parser",
     "compare",
     "ir_flops",
+    "ir_instructions",
     "main",
     "numpy_light_vertices",
     "run",

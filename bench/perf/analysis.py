@@ -123,7 +123,14 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
         add(f"Dr.Jit zero-copy / numpy ({b['n']:.0e} vertices, {b['lights']} lights)", v, ">= 50x", v >= 50.0)
         if roof := b.get("roofline"):
             v = roof["zero_copy_fraction_of_bound"]
-            add(f"zero-copy kernel / its roofline bound ({roof['bound']}-bound)", v, "(the bound)", None)
+            add(f"zero-copy kernel / its roofline bound ({roof['bound']}-bound)", v, ">= 70 %", v >= 0.7)
+            if "flop_share_of_slots" in roof:  # the measured reason where it falls short: the instruction mix
+                v = roof["flop_share_of_slots"]
+                add("largest fraction of the arithmetic bound the kernel's instructions allow (flops / 2 per slot)",
+                    v, ">= 70 % possible", v >= 0.7)  # fmt: skip
+                v = roof["zero_copy_fraction_of_issue_bound"]
+                add("zero-copy kernel / its issue bound (each vector instruction one FMA slot)", v, ">= 70 %",
+                    v >= 0.7)  # fmt: skip
             v = roof["largest_over_numpy"]
             add("largest Dr.Jit / numpy the bound allows", v, ">= 50x possible", v >= 50.0)
     big = [p for p in ana["peak"] if p["n"] >= min(cfg.headline_size, max(cfg.sizes)) and p["lights"] == lights]

@@ -14,6 +14,12 @@ counts FMA units and a clock a VM may not deliver):
 * ``fma_throughput``: a kernel of independent FMA chains on an array that
   fits in the caches, 2 flops per FMA.
 
+The arithmetic bound counts flops at that rate; the kernel's instructions are
+not all FMAs (single-flop multiplies and adds, and compares, selects, min /
+max and mask logic: GL's clamps, spot cutoffs and per-light branches), so the
+issue bound counts its vector instructions, one FMA slot each, and says how
+much of the arithmetic bound its mix allows at all.
+
 ``zero_copy_calls`` gives the kernel two ways to be called on the same
 vertices: through ``light_vertices``' NumPy contract ((N, 3) arrays in, the
 five interleaved (N, 3) terms out, copied to NumPy), and through
@@ -85,13 +91,26 @@ def fma_throughput(runs: int = 7) -> dict[str, Any]:
             "note": "the fastest call, launch and tracing included: a lower bound of the FMA rate"}  # fmt: skip
 
 
-def roofline(flops_per_vl: float, lights: int, bandwidth_gb_s: float, fma_gflops: float) -> dict[str, Any]:
-    """The kernel's bound per vertex-light at ``lights`` lights: memory time, arithmetic time, the larger rules."""
+def roofline(
+    flops_per_vl: float,
+    lights: int,
+    bandwidth_gb_s: float,
+    fma_gflops: float,
+    instructions: dict[str, int] | None = None,
+) -> dict[str, Any]:
+    """The kernel's bound per vertex-light at ``lights`` lights: memory time, arithmetic time, the larger rules.
+
+    With ``instructions`` (the kernel's vector instructions per vertex by kind, ``ir_instructions``) also the
+    issue bound: the FMA rate measured is 2 flops an instruction slot, so the kernel's ``flop`` + ``other``
+    instructions, one slot each, take ``issue_ns``; ``flop_share_of_slots`` = flops / (2 slots) is the largest
+    fraction of the arithmetic bound a kernel of this mix can reach.  (A core with more vector ports than FMA
+    ones issues some of the others beside the FMAs, so a kernel can run a little above its issue bound.)
+    """
     bytes_per_vl = (BYTES_PER_VERTEX["in"] + BYTES_PER_VERTEX["out"]) / lights
     memory_ns = bytes_per_vl / bandwidth_gb_s
     arithmetic_ns = flops_per_vl / fma_gflops
     bound_ns = max(memory_ns, arithmetic_ns)
-    return {
+    out = {
         "lights": lights,
         "bytes_per_vertex_light": bytes_per_vl,
         "flops_per_vertex_light": flops_per_vl,
@@ -100,6 +119,13 @@ def roofline(flops_per_vl: float, lights: int, bandwidth_gb_s: float, fma_gflops
         "bound": "memory" if memory_ns >= arithmetic_ns else "arithmetic",
         "bound_mvl_per_s": 1e3 / bound_ns,
     }
+    if instructions:
+        slots_per_vl = (instructions["flop"] + instructions["other"]) / lights
+        out["instructions_per_vertex_light"] = {kind: n / lights for kind, n in instructions.items()}
+        out["issue_ns"] = slots_per_vl / (fma_gflops / 2)
+        out["issue_mvl_per_s"] = 1e3 / out["issue_ns"]
+        out["flop_share_of_slots"] = flops_per_vl / (2 * slots_per_vl)
+    return out
 
 
 def zero_copy_calls(args: tuple) -> tuple[Callable[[], Any], Callable[[], Any]]:
@@ -143,6 +169,7 @@ def measure_bound(cfg, flops: dict[int, dict], progress: Callable[[str], None]) 
     bandwidth, fma = stream_bandwidth(), fma_throughput()
     lights, size = cfg.headline_lights, cfg.headline_size
     per_vl = flops.get(lights, {}).get("per_vertex_light")
+    instructions = flops.get(lights, {}).get("instructions")
     progress(f"zero-copy kernel: {size:.0e} vertices x {lights} lights")
     w = workload(size, lights, seed=size + lights)
     contract, zero_copy = zero_copy_calls(w.args)
@@ -160,9 +187,11 @@ def measure_bound(cfg, flops: dict[int, dict], progress: Callable[[str], None]) 
         "numpy_over_contract": ratio_stats(pair_ratios(t_numpy.runs_s, t_contract.runs_s)),
     }
     if per_vl is not None:
-        roof = roofline(per_vl, lights, bandwidth["gb_per_s"], fma["gflops"])
+        roof = roofline(per_vl, lights, bandwidth["gb_per_s"], fma["gflops"], instructions)
         roof["zero_copy_fraction_of_bound"] = out["zero_copy"]["mvl_per_s"] / roof["bound_mvl_per_s"]
         roof["contract_fraction_of_bound"] = out["numpy_contract"]["mvl_per_s"] / roof["bound_mvl_per_s"]
+        if "issue_mvl_per_s" in roof:
+            roof["zero_copy_fraction_of_issue_bound"] = out["zero_copy"]["mvl_per_s"] / roof["issue_mvl_per_s"]
         numpy_mvl = size * lights / t_numpy.median_s / 1e6
         roof["numpy_mvl_per_s"] = numpy_mvl
         roof["largest_over_numpy"] = roof["bound_mvl_per_s"] / numpy_mvl  # the speed-up the bound allows

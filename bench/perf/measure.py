@@ -23,7 +23,16 @@ from bench.perf.baseline import compare, numpy_light_vertices
 from bench.perf.config import Config
 from bench.perf.memory import peak_memory_mib
 from bench.perf.renders import load_at, scene_files
-from bench.perf.timing import ir_flops, mesa_in_gl, pair_ratios, ratio_stats, time_calls, time_pair, time_rounds
+from bench.perf.timing import (
+    ir_flops,
+    ir_instructions,
+    mesa_in_gl,
+    pair_ratios,
+    ratio_stats,
+    time_calls,
+    time_pair,
+    time_rounds,
+)
 from bench.perf.workloads import benchmark_lights, synthetic_gbuffer, workload
 from bench.terms import GL_TERMS
 
@@ -49,8 +58,11 @@ def _compile_record(k: dict) -> dict[str, Any]:
 
 def _kernel_flops(k: dict, n_lights: int) -> dict[str, Any]:
     """Flops per vertex in kernel record ``k``'s IR, and per vertex-light (per-vertex work spread over the lights)."""
-    per_lane = ir_flops(k["ir"].getvalue())
-    return {"per_vertex": per_lane, "per_vertex_light": per_lane / n_lights, "ir_operations": k.get("operation_count")}
+    ir = k["ir"].getvalue()
+    per_lane, mix = ir_flops(ir), ir_instructions(ir)
+    return {"per_vertex": per_lane, "per_vertex_light": per_lane / n_lights, "ir_operations": k.get("operation_count"),
+            "instructions": {"flop": mix["flop"], "other": mix["other"],
+                             "fma": mix["counts"].get("llvm.fma", 0)}}  # fmt: skip
 
 
 def measure_lighting(cfg: Config, progress: Progress) -> tuple[list[dict], dict[int, dict]]:

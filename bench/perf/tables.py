@@ -159,6 +159,13 @@ def _bound_lines(b: dict[str, Any] | None) -> list[str]:
             f"vertex-lights/s; reached: zero-copy {100 * roof['zero_copy_fraction_of_bound']:.0f} %, contract "
             f"{100 * roof['contract_fraction_of_bound']:.0f} %"
         )
+        if mix := roof.get("instructions_per_vertex_light"):
+            lines.append(
+                f"Issue bound: {mix['flop']:.1f} flop and {mix['other']:.1f} other vector instructions per "
+                f"vertex-light ({mix['fma']:.1f} of them FMAs), one FMA slot each: {roof['issue_ns']:.2f} ns; "
+                f"the mix allows {100 * roof['flop_share_of_slots']:.0f} % of the arithmetic bound; reached: "
+                f"zero-copy {100 * roof['zero_copy_fraction_of_issue_bound']:.0f} % of the issue bound"
+            )
     return lines
 
 
