@@ -18,7 +18,7 @@ from bench.compare import TERM_PAIRS
 from bench.gl import TERMS, light_vertices
 from bench.perf import CHECK_TOL, compare, ir_flops, ir_instructions, main, numpy_light_vertices, unambiguous, workload
 from bench.perf import timing as perf_timing
-from bench.perf.renders import _stage_seconds
+from bench.perf.renders import stage_seconds
 from bench.perf.timing import pair_ratios, ratio_stats, time_pair, time_rounds
 
 ROOT = Path(__file__).parent.parent
@@ -148,9 +148,9 @@ def test_ratio_arithmetic():
         ratio_stats([])
 
 
-def test_stage_seconds_from_progress_marks():
+def teststage_seconds_from_progress_marks():
     marks = [("G-buffer", 1.0), ("comparison", 3.0), ("falloff", 7.0), ("comparison", 8.0)]
-    assert _stage_seconds(marks, 0.5, 10.0) == {"setup": 0.5, "G-buffer": 2.0, "comparison": 6.0, "falloff": 1.0}
+    assert stage_seconds(marks, 0.5, 10.0) == {"setup": 0.5, "G-buffer": 2.0, "comparison": 6.0, "falloff": 1.0}
 
 
 def test_unknown_scene_is_refused_before_measuring(tmp_path, monkeypatch, capsys):
@@ -201,9 +201,17 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     mem = report["peak_memory"]  # run_scene in a child process: its whole resident memory at its peak, per pixel
     assert mem["peak_rss_bytes"] > mem["rss_before_bytes"] > 0 and mem["withheld"] is None
     assert mem["bytes_per_pixel"] == mem["peak_rss_bytes"] / (mem["width"] * mem["height"])
+    fixed = report["fixed_costs"]  # new interpreters' start-up, and run_scene's steps and write_outputs' seconds
+    runs = report["settings"]["fixed_runs"]
+    assert all(len(fixed[k]["runs_s"]) == runs for k in ("startup", "equivalence", "report"))
+    assert fixed["startup"]["median_s"] > fixed["libraries"]["median_s"] > 0 and fixed["report"]["median_s"] > 0
+    assert fixed["equivalence"]["median_s"] > 0 and fixed["mesa_check"]["median_s"] > 0
     names = {t["target"].split(",")[0] for t in report["targets"]}
-    assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render", "run-bench process / plain "
-            "mi.render", "peak resident memory per pixel", "comparison's share of run_scene"} <= names  # fmt: skip
+    assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render",
+            "run-bench process / plain mi.render", "peak resident memory per pixel",
+            "comparison's share of run_scene", "start-up: a new interpreter importing bench.pipeline",
+            "the equivalence check", "the real-OpenGL (Mesa) image check", "the report (write_outputs)",
+            "start-up the testbench adds to its libraries'"} <= names  # fmt: skip
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
     # at smoke-test sizes no goal is judged, either way
     assert all(t["met"] is None and t["goal"].endswith("(not judged at smoke-test sizes)") for t in report["targets"])

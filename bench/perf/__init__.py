@@ -41,6 +41,7 @@ from bench.perf.analysis import analyse, targets
 from bench.perf.baseline import CHECK_TOL, compare, numpy_light_vertices, unambiguous
 from bench.perf.bound import measure_bound
 from bench.perf.config import Config
+from bench.perf.fixed import measure_fixed_costs
 from bench.perf.machine import CpuShare, machine_info
 from bench.perf.measure import (
     check_implementations,
@@ -117,7 +118,8 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     e2e_started = time.perf_counter()
     report["end_to_end"] = measure_end_to_end(cfg, progress)
     report["end_to_end"]["elapsed_s"] = time.perf_counter() - e2e_started
-    for key, measure in (("process", measure_process), ("peak_memory", measure_peak_memory)):
+    for key, measure in (("process", measure_process), ("peak_memory", measure_peak_memory),
+                         ("fixed_costs", measure_fixed_costs)):  # fmt: skip
         measure_started = time.perf_counter()
         report[key] = measure(cfg, progress)
         report[key]["elapsed_s"] = time.perf_counter() - measure_started

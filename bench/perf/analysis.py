@@ -13,6 +13,13 @@ E2E_GOAL = 2.5  # run_scene and its files over the plain render, at most
 PROCESS_GOAL = 2.5  # the run-bench process over the plain render, at most
 COMPARISON_SHARE_GOAL = 0.15  # the comparison's share of run_scene, at most
 BYTES_PER_PIXEL_GOAL = 2048  # a run's peak resident memory per pixel at 1024^2, at most (2048^2 in 8 GiB)
+FIXED_COST_GOAL_S = 0.3  # each of a run's fixed costs at 256^2, at most
+FIXED_COSTS = {  # bench.perf.fixed's measurements, as the targets name them
+    "startup": "start-up: a new interpreter importing bench.pipeline",
+    "equivalence": "the equivalence check",
+    "mesa_check": "the real-OpenGL (Mesa) image check",
+    "report": "the report (write_outputs)",
+}
 
 
 def find_record(records: list[dict], impl: str, n: int, lights: int) -> dict | None:
@@ -176,6 +183,15 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
         v = mem["bytes_per_pixel"]
         add(f"peak resident memory per pixel, {mem['scene']} ({mem['width']}x{mem['height']}, {mem['spp']} spp)",
             v, f"<= {BYTES_PER_PIXEL_GOAL} B", v <= BYTES_PER_PIXEL_GOAL)  # fmt: skip
+    if fixed := report.get("fixed_costs"):
+        where = f"{fixed['scene']}, {fixed['width']}x{fixed['height']}, {fixed['spp']} spp"
+        for key, what in FIXED_COSTS.items():
+            v = fixed[key]["median_s"]
+            name = f"{what}, s" if key == "startup" else f"{what}, s ({where})"
+            add(name, v, f"<= {FIXED_COST_GOAL_S:g} s", v <= FIXED_COST_GOAL_S)
+        v = fixed["testbench_startup_s"]
+        add("start-up the testbench adds to its libraries', s", v, f"<= {FIXED_COST_GOAL_S:g} s",
+            v <= FIXED_COST_GOAL_S)  # fmt: skip
     img = report["image"]
     add(
         f"{img['width']}x{img['height']} G-buffer, {img['lights']} lights (median)",

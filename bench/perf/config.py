@@ -43,6 +43,11 @@ class Config:
     memory_scene: str = "eight-lights"
     memory_resolution: tuple[int, int] = (1024, 1024)
     memory_spp: int = 16
+    # a run's fixed costs at a small size (bench.perf.fixed)
+    fixed_scene: str = "teapot-gold"
+    fixed_resolution: tuple[int, int] = (256, 256)
+    fixed_spp: int = 64
+    fixed_runs: int = 3
     smoke_test: bool = False  # --quick: the sizes are too small for the goals to mean anything
 
     @classmethod
@@ -78,4 +83,8 @@ class Config:
             memory_scene="point-sphere",
             memory_resolution=(32, 32),
             memory_spp=4,
+            fixed_scene="point-sphere",
+            fixed_resolution=(32, 32),
+            fixed_spp=4,
+            fixed_runs=1,
         )

@@ -159,7 +159,7 @@ def _time_compare_terms(seconds: list[float]) -> Iterator[None]:
             setattr(pipeline, name, original)
 
 
-def _stage_seconds(marks: list[tuple[str, float]], start: float, end: float) -> dict[str, float]:
+def stage_seconds(marks: list[tuple[str, float]], start: float, end: float) -> dict[str, float]:
     """Seconds from each progress step of ``run_scene`` to the next (the first from ``start``, the last to ``end``)."""
     times = [("setup", start), *marks, ("end", end)]
     out: dict[str, float] = {}
@@ -206,7 +206,7 @@ def measure_end_to_end(cfg: Config, progress: Progress) -> dict[str, Any]:
                     "compare_s": sum(compare_s),
                     "compare_calls": len(compare_s),
                     "withheld": run.result.withheld,
-                    "stages_s": _stage_seconds(marks, start, rendered),
+                    "stages_s": stage_seconds(marks, start, rendered),
                 }
             )
 

@@ -47,7 +47,7 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         console.print(terms_table(report["terms"]))
     if report.get("end_to_end"):
         console.print(end_to_end_table(report["end_to_end"]))
-    if report.get("process") or report.get("peak_memory"):
+    if report.get("process") or report.get("peak_memory") or report.get("fixed_costs"):
         console.print(process_table(report))
     console.print(targets_table(report))
 
@@ -275,6 +275,10 @@ def process_table(report: dict[str, Any]) -> Table:
         t.add_row(f"peak resident memory of run_scene's process, MiB ({where})", f"{mem['peak_rss_bytes'] / 2**20:.0f}",
                   "")  # fmt: skip
         t.add_row("  per pixel, B", f"{mem['bytes_per_pixel']:.0f}", f"<= {BYTES_PER_PIXEL_GOAL} B")
+    if fixed := report.get("fixed_costs"):
+        alone = f"{fixed['startup']['median_s']:.2f} / {fixed['libraries']['median_s']:.2f}"
+        t.add_row(f"start-up, s: bench.pipeline / its libraries alone ({alone})",
+                  f"{fixed['testbench_startup_s']:.2f} added", "")  # fmt: skip
     return t
 
 
@@ -294,7 +298,9 @@ def targets_table(report: dict[str, Any]) -> Table:
         shown = "-" if v is None else f"{100 * v:.1f} %" if percent else f"{v:.3g}"
         t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
     # the end-to-end runs, the run-bench processes and the peak-memory run render at full size: no share in this budget
-    e2e_s = sum(report.get(k, {}).get("elapsed_s", 0.0) for k in ("end_to_end", "process", "peak_memory"))
+    e2e_s = sum(
+        report.get(k, {}).get("elapsed_s", 0.0) for k in ("end_to_end", "process", "peak_memory", "fixed_costs")
+    )
     rest = report["elapsed_s"] - e2e_s
     if report.get("settings", {}).get("smoke_test"):
         t.add_row("whole run, end to end left out", f"{rest:.0f} s", "< 180 s (not judged at smoke-test sizes)", "-")
