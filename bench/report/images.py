@@ -7,7 +7,7 @@ import math
 import os
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -181,13 +181,13 @@ def flip_error_map(flip: np.ndarray) -> ErrorMap:
     )
 
 
-def pack_floats_many(arrays: Sequence[np.ndarray]) -> list[dict[str, Any]]:
-    """``pack_floats`` of each array, compressed on every core at once (zlib lets go of the GIL): the same
-    bytes, in the same order."""
-    if len(arrays) < 2:
-        return [pack_floats(a) for a in arrays]
-    with ThreadPoolExecutor(max_workers=min(len(arrays), os.cpu_count() or 1)) as pool:
-        return list(pool.map(pack_floats, arrays))
+def in_parallel(calls: Sequence[Callable[[], Any]]) -> list[Any]:
+    """Each call's result, in order, the calls run on every core at once: zlib and NumPy let go of the GIL, so
+    the PNG and float compression of a page overlap.  The same values as calling them one after another."""
+    if len(calls) < 2:
+        return [call() for call in calls]
+    with ThreadPoolExecutor(max_workers=min(len(calls), os.cpu_count() or 1)) as pool:
+        return [f.result() for f in [pool.submit(call) for call in calls]]
 
 
 def pack_floats(arr: np.ndarray) -> dict[str, Any]:

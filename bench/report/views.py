@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import functools
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,8 +19,8 @@ from bench.report.images import (
     error_maps,
     flip_error_map,
     framebuffer_bytes,
+    in_parallel,
     pack_floats,
-    pack_floats_many,
     png_data_uri,
     shrink,
 )
@@ -265,7 +266,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
     flip = as_rgb(imgs.get("flip.total"))  # (H, W) data comes back as three equal channels
     flip_arr = None if flip is None else flip[..., 0]
     views, data = [], {"terms": {}, "flip": pack_floats(flip_arr) if flip_arr is not None else None}
-    pending: dict[tuple[str, str], np.ndarray] = {}  # packed together at the end, on every core
+    pending: dict[tuple[str, str], np.ndarray] = {}  # packed at the end with the error maps, on every core
+    signed_maps: dict[str, np.ndarray] = {}
     for term in _image_terms(imgs):
         gl, phys = as_rgb(imgs.get(f"gl.{term}")), as_rgb(imgs.get(f"phys.{term}"))
         stderr = as_rgb(imgs.get(f"phys.{term}.stderr"))
@@ -273,9 +275,8 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
         signed = as_rgb(imgs.get(f"signed.{term}"))
         if signed is None and same:
             signed = gl - phys
-        maps = list(error_maps(signed)) if signed is not None else []
-        if term == "total" and flip_arr is not None:
-            maps.append(flip_error_map(flip_arr))
+        if signed is not None:
+            signed_maps[term] = signed
         ref = phys if phys is not None else gl
         has_flip = term == "total" and flip_arr is not None and ref is not None and flip_arr.shape == ref.shape[:2]
         if stderr is not None and (ref is None or stderr.shape != ref.shape):
@@ -294,11 +295,17 @@ def image_views(imgs: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str
                 "has_phys": phys is not None,
                 "compare": same,
                 "has_flip": has_flip,
-                "maps": maps,
+                "maps": [flip_error_map(flip_arr)] if term == "total" and flip_arr is not None else [],
                 "physical_only": gl is None and term == "indirect",
             }
         )
-    for (term, kind), packed in zip(pending, pack_floats_many(list(pending.values())), strict=True):
+    calls = [functools.partial(error_maps, a) for a in signed_maps.values()]
+    calls += [functools.partial(pack_floats, a) for a in pending.values()]
+    done = in_parallel(calls)
+    by_term = {view["term"]: view for view in views}
+    for term, maps in zip(signed_maps, done[: len(signed_maps)], strict=True):
+        by_term[term]["maps"][:0] = maps  # the signed and absolute maps first, then FLIP's
+    for (term, kind), packed in zip(pending, done[len(signed_maps) :], strict=True):
         data["terms"][term][kind] = packed
     return views, data
 
