@@ -5,16 +5,17 @@ terms, the physical terms with their standard errors (float64, 480 bytes),
 the report's images (330 bytes) and, at its peak, one stage's working set:
 one term's bootstrap replicas (384 bytes), a band of FLIP's layers, the
 calibration's design matrix, the ladder's current rung: about
-``BYTES_PER_PIXEL`` beside the wavefronts below (measured by ``run-bench
-perf``, peak resident memory of the whole process: 2.25 kB a pixel in all for
-eight-lights.toml at 1024 x 1024 and 16 spp, 1 GiB of it the 4 M lanes'
-wavefront, the interpreter and libraries 130 MiB; 4.2 kB a pixel (before the last change) at
-512 x 512, where the same wavefront is spread over a quarter of the pixels).  The
+``BYTES_PER_PIXEL`` beside the wavefronts below.  Measured by ``run-bench
+perf`` (peak resident memory of the whole process, eight-lights.toml at 16
+spp, 4 M lanes at each size): 0.90 GB at 512 x 512, 1.99 GB at 1024 x 1024,
+6.61 GB at 2048 x 2048, so 1.4 to 1.5 kB a pixel and 0.45 GB beside them (the
+interpreter and libraries 130 MiB, the wavefront about 75 B a lane).  The
 path tracer renders wavefronts of ``lanes`` samples (``render_samples``:
 ``max(pixels, min(pixels x spp, MAX_LANES))``), each lane holding a ray, a
 sampler and the integrator's state in Dr.Jit's arrays; tessellation, the
 Mitsuba meshes and their BVH cost about ``BYTES_PER_TRIANGLE`` (measured:
-250 B for a 2-million-triangle sphere).  The estimate rounds each up.
+250 B for a 2-million-triangle sphere).  The estimate rounds each up: 1.1
+to 1.4 times the measured peaks (``run-bench perf`` checks it each run).
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ from pathlib import Path
 from bench.physical.render import MAX_LANES
 from bench.scene import SceneError
 
-BASE_BYTES = 512 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled kernels
-BYTES_PER_PIXEL = 3 << 9  # 1.5 KiB: the estimate 3.0 GiB at 1024 x 1024, 16 spp, against 2.2 GiB measured
-BYTES_PER_LANE = 256
+BASE_BYTES = 256 << 20  # the interpreter, Dr.Jit, Mitsuba and their compiled kernels
+BYTES_PER_PIXEL = 3 << 9  # 1.5 KiB: the estimate 2.4 GB at 1024 x 1024, 16 spp, against 2.0 GB measured
+BYTES_PER_LANE = 128
 BYTES_PER_TRIANGLE = 512
 
 

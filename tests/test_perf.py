@@ -201,6 +201,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     mem = report["peak_memory"]  # run_scene in a child process: its whole resident memory at its peak, per pixel
     assert mem["peak_rss_bytes"] > mem["rss_before_bytes"] > 0 and mem["withheld"] is None
     assert mem["bytes_per_pixel"] == mem["peak_rss_bytes"] / (mem["width"] * mem["height"])
+    assert mem["estimate_over_measured"] == mem["estimate_bytes"] / mem["peak_rss_bytes"] > 0
     fixed = report["fixed_costs"]  # new interpreters' start-up, and run_scene's steps and write_outputs' seconds
     runs = report["settings"]["fixed_runs"]
     assert all(len(fixed[k]["runs_s"]) == runs for k in ("startup", "equivalence", "report"))

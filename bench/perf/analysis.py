@@ -183,6 +183,8 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
         v = mem["bytes_per_pixel"]
         add(f"peak resident memory per pixel, {mem['scene']} ({mem['width']}x{mem['height']}, {mem['spp']} spp)",
             v, f"<= {BYTES_PER_PIXEL_GOAL} B", v <= BYTES_PER_PIXEL_GOAL)  # fmt: skip
+        v = mem["estimate_over_measured"]  # the check before a run (bench.resources) against what the run took
+        add("memory estimate / measured peak", v, "1 .. 1.5", 1.0 <= v <= 1.5)
     if fixed := report.get("fixed_costs"):
         where = f"{fixed['scene']}, {fixed['width']}x{fixed['height']}, {fixed['spp']} spp"
         for key, what in FIXED_COSTS.items():

@@ -39,14 +39,18 @@ def peak_memory_child(name: str, width: int, height: int, spp: int) -> dict[str,
     """Run in a fresh process (``python -m bench.perf --peak-memory-child NAME W H SPP``): ``run_scene`` of
     ./scenes/NAME.toml at W x H and ``spp``, and the process's resident memory before it and at its peak."""
     from bench.pipeline import run_scene
-    from bench.resources import map_large_blocks
+    from bench.resources import estimate_bytes, map_large_blocks
+    from bench.scene.mitsuba import scene_meshes
 
     map_large_blocks()  # as command.run does for every run-bench command
 
     scene = load_at(scene_files((name,))[0], (width, height))
     before = _status_bytes("VmRSS")
+    meshes = scene_meshes(scene)
+    estimate = estimate_bytes(scene.camera.resolution, spp, sum(len(m.faces) for m in meshes))
     run = run_scene(scene, name, spp=spp, seed=0)
-    return {"rss_before_bytes": before, "peak_rss_bytes": _status_bytes("VmHWM"), "withheld": run.result.withheld}
+    return {"rss_before_bytes": before, "peak_rss_bytes": _status_bytes("VmHWM"), "withheld": run.result.withheld,
+            "estimate_bytes": estimate}  # fmt: skip
 
 
 def measure_peak_memory(cfg: Config, progress: Progress) -> dict[str, Any]:
@@ -62,7 +66,8 @@ def measure_peak_memory(cfg: Config, progress: Progress) -> dict[str, Any]:
     pixels = width * height
     return {"scene": cfg.memory_scene, "width": width, "height": height, "spp": cfg.memory_spp, **child,
             "bytes_per_pixel": child["peak_rss_bytes"] / pixels,
-            "added_bytes_per_pixel": (child["peak_rss_bytes"] - child["rss_before_bytes"]) / pixels}  # fmt: skip
+            "added_bytes_per_pixel": (child["peak_rss_bytes"] - child["rss_before_bytes"]) / pixels,
+            "estimate_over_measured": child["estimate_bytes"] / child["peak_rss_bytes"]}  # fmt: skip
 
 
 def measure_process(cfg: Config, progress: Progress) -> dict[str, Any]:
