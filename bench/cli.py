@@ -259,7 +259,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
 
 def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     import bench
-    from bench import console, pipeline
+    from bench import console, pipeline, resources
     from bench.physical import PhysicalOptions
     from bench.results import build_results, dumps
 
@@ -273,6 +273,8 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
         runs = []
         with console.scene_progress(out, len(scenes)) as step:
             for path, scene in zip(paths, scenes):
+                width, height = scene.camera.resolution
+                resources.map_large_blocks(width * height)  # how freed arrays leave the process, for its size
                 runs.append(pipeline.run_scene(scene, path.stem, spp=spp, seed=args.seed, options=options,
                                                progress=lambda what, stem=path.stem: step(stem, what),
                                                allowance=args.compare_references, target_error=target_error,

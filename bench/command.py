@@ -196,9 +196,6 @@ def run(
     """
     try:
         import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
-        from bench.resources import map_large_blocks
-
-        map_large_blocks()  # freed arrays leave the process between stages (its docstring)
 
         if variant:
             bench.use_variant(variant)  # before anything renders (plugins register per variant)

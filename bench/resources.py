@@ -34,24 +34,28 @@ BYTES_PER_TRIANGLE = 512
 
 
 M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter
-MMAP_THRESHOLD = 4 << 20  # above a 256 x 256 image's arrays (1.5 MiB), below a 1024 x 1024 one's (12, 24 MiB)
+LARGE_PIXELS = 1 << 20  # from 1024 x 1024 on, memory is what limits a run
+MMAP_THRESHOLDS = (32 << 20, 4 << 20)  # below LARGE_PIXELS (glibc's own highest), and from it on
 
 
-def map_large_blocks() -> bool:
-    """Have glibc's malloc give every block above 4 MiB its own mapping, handed back to the system when freed.
+def map_large_blocks(pixels: int) -> bool:
+    """Set glibc's mmap threshold for a scene of ``pixels``: the size above which a block gets its own mapping,
+    handed back to the system when freed.
 
     glibc raises its threshold (128 KiB at first) to the largest block freed so far, up to 32 MiB, so a
-    1024 x 1024 run's 12 and 24 MiB arrays would come from the heap, whose freed blocks stay resident between
-    stages: 0.25 kB a pixel more at the peak (measured, eight-lights.toml at 1024 x 1024, 16 spp: 2.15 against
-    1.90 kB).  Below 4 MiB blocks stay on the heap, where reusing them costs no fresh pages (128 KiB made
-    the default suite 45 % slower).  The arrays and their numbers are the same.  True where applied (glibc).
+    1024 x 1024 run's 12 and 24 MiB arrays come from the heap, whose freed blocks stay resident between
+    stages: 0.25 kB a pixel more at the peak (measured, eight-lights.toml at 1024 x 1024, 16 spp: 2.15
+    against 1.90 kB with 4 MiB).  Fresh mappings cost page faults, though: at 512 x 512 a 4 MiB threshold
+    made the comparison a third slower, so below ``LARGE_PIXELS`` the threshold is glibc's highest, where
+    its own would settle.  The arrays and their numbers are the same either way.  True where applied
+    (glibc); elsewhere nothing changes.
     """
     try:
         mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):  # not glibc (macOS, musl without mallopt)
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
+    return mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLDS[pixels >= LARGE_PIXELS]) == 1
 
 
 class ResourceError(SceneError):

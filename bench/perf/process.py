@@ -42,8 +42,7 @@ def peak_memory_child(name: str, width: int, height: int, spp: int) -> dict[str,
     from bench.resources import estimate_bytes, map_large_blocks
     from bench.scene.mitsuba import scene_meshes
 
-    map_large_blocks()  # as command.run does for every run-bench command
-
+    map_large_blocks(width * height)  # as run-bench does before each scene
     scene = load_at(scene_files((name,))[0], (width, height))
     before = _status_bytes("VmRSS")
     meshes = scene_meshes(scene)
