@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.calibrated import calibrate
-from bench.compare import TERM_PAIRS, compare_term, compare_terms, reference_terms
+from bench.compare import TERM_PAIRS, compare_term, compare_terms, flip_metrics, reference_terms
 from bench.compare.falloff import analyse_light, measured_falloff
 from bench.equivalence import check_equivalence
 from bench.gl import emitter_pixels, light_images, render_gbuffer, shade_image
@@ -190,8 +190,11 @@ def compare_scene(
     comparison, calibrated_comparison = {}, {}
     for term in TERM_PAIRS:  # a term's replicas at a time, shared by both comparisons (16 x 24 bytes a pixel)
         references = reference_terms(physical, lit, seed, terms=(term,))
-        comparison |= compare_terms(gl, physical, lit, seed, references=references)
-        calibrated_comparison |= compare_terms(calibrated.gl, physical, lit, seed, references=references)
+        # the total's FLIP of both GL images in one evaluation: the reference's layers computed once
+        flips = flip_metrics([gl[term], calibrated.gl[term]], references[term]) if term == "total" else [None] * 2
+        comparison |= compare_terms(gl, physical, lit, seed, references=references, flipped=flips[0])
+        calibrated_comparison |= compare_terms(calibrated.gl, physical, lit, seed, references=references,
+                                               flipped=flips[1])  # fmt: skip
         del references
         release_cached_memory()  # CIEDE2000's and FLIP's Dr.Jit arrays, before the next term's
     for t, c in comparison.items():

@@ -197,7 +197,7 @@ def test_flip_is_local_and_the_cropped_map_is_the_whole_images():
     """What flip_stderr and the cropping rest on: a FLIP value depends on the inputs within FLIP_RADIUS pixels
     (a one-pixel change moves no value farther away), so the map over the mask's box grown by FLIP_RADIUS is,
     on the mask, the whole image's map bit for bit."""
-    from bench.compare.metrics import FLIP_RADIUS
+    from bench.compare.uncertainty import FLIP_RADIUS
 
     gl, ref, _, _ = _flip_scene(96)
     base = flip_map(gl, ref)
@@ -216,13 +216,13 @@ def test_flip_in_bands_of_rows_is_the_whole_boxs_map(monkeypatch):
     """flip_maps evaluates the box in bands of rows, each grown by FLIP_RADIUS (bounded memory at 2048^2): with
     bands of a few rows (the cores 10 rows, the last shorter) the maps are the single band's, bit for bit,
     on and off the mask, with and without one."""
-    from bench.compare import metrics
+    from bench.compare import flipmaps, metrics
 
     gl, ref, _, mask = _flip_scene(96)
     noisy = ref * (1 + 0.05 * np.sin(np.arange(96 * 96 * 3).reshape(96, 96, 3)))
     whole = [metrics.flip_maps(gl, [ref, noisy], m) for m in (None, mask)]
-    monkeypatch.setattr(metrics, "FLIP_BAND_PIXELS", 96 * 3 * (10 + 2 * metrics.FLIP_RADIUS))
-    assert len(metrics._bands((slice(0, 96), slice(0, 96)), 2)) == 10
+    monkeypatch.setattr(flipmaps, "FLIP_BAND_PIXELS", 96 * 3 * (10 + 2 * flipmaps.FLIP_RADIUS))
+    assert len(flipmaps._bands((slice(0, 96), slice(0, 96)), 2)) == 10
     for m, maps in zip((None, mask), whole):
         assert all(np.array_equal(a, b) for a, b in zip(metrics.flip_maps(gl, [ref, noisy], m), maps, strict=True))
 
@@ -231,7 +231,8 @@ def test_the_local_variance_estimate_is_unbiased_for_any_local_map():
     """flip_stderr on a cheap local map of radius FLIP_RADIUS (a box filter of the squared noise): over 400 pairs
     its variance estimate averages to the spread of the mean measured over 4000 draws, within 3 standard errors
     of both (about 3 % and 2 %)."""
-    from bench.compare.metrics import FLIP_RADIUS, flip_stderr
+    from bench.compare.metrics import flip_stderr
+    from bench.compare.uncertainty import FLIP_RADIUS
 
     rng = np.random.default_rng(5)
     n, k = 96, 2 * FLIP_RADIUS + 1

@@ -23,7 +23,8 @@ import pytest
 
 import bench  # noqa: F401  (selects the Dr.Jit variant)
 from bench.compare.flip import exposures, filters, hdr_flip_maps
-from bench.compare.metrics import FLIP_PARAMETERS, FLIP_RADIUS, _reference_scale
+from bench.compare.metrics import FLIP_PARAMETERS, _reference_scale
+from bench.compare.uncertainty import FLIP_RADIUS
 
 TOLERANCE = 2e-5  # per pixel, absolute (module docstring)
 ROOT = Path(__file__).parent.parent
@@ -136,6 +137,23 @@ def test_several_references_in_one_call_equal_separate_calls():
     for r, m in zip(references, together):
         assert np.array_equal(m, ours(test, r))
     assert hdr_flip_maps(test, []) == []
+
+
+def test_several_tests_in_one_call_equal_separate_calls(monkeypatch):
+    import bench.compare.flip as flip
+
+    rng = np.random.default_rng(7)
+    first, reference = noisy(rng, (40, 52, 3))
+    second = np.clip(first * 1.2 + rng.normal(0, 0.05, first.shape), 0, None)
+    references = [reference, np.clip(reference + rng.normal(0, 0.1, reference.shape), 0, None)]
+    first, second, *references = (a.astype(np.float32) for a in (first, second, *references))
+    together = flip.hdr_flip_maps_of([first, second], references)
+    for test, maps in zip((first, second), together, strict=True):
+        separate = hdr_flip_maps(test, references)
+        assert all(np.array_equal(a, b) for a, b in zip(maps, separate, strict=True))  # bit for bit
+    monkeypatch.setattr(flip, "_INDEX_LIMIT", 8 * 40 * 52 * 5 * 3)  # room for one test and two references
+    assert all(np.array_equal(a, b) for x, y in zip(together, flip.hdr_flip_maps_of([first, second], references))
+               for a, b in zip(x, y))  # fmt: skip
 
 
 def test_references_too_many_for_one_evaluation_go_in_groups(monkeypatch):

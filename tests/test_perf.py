@@ -192,8 +192,8 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     e2e = report["end_to_end"]
     assert e2e["ratio"]["pairs"] == len(e2e["calls"]) == report["settings"]["e2e_runs"]
     assert 0 < e2e["comparison_share"]["median"] < 1 and 0 < e2e["comparison_stage_share"]["median"] < 1
-    # per term: its references and the two comparisons (as configured, calibrated)
-    assert all(c["compare_calls"] == 3 * len(TERM_PAIRS) and c["report_s"] > 0 for c in e2e["calls"])
+    # per term: its references and the two comparisons (as configured, calibrated); the total's FLIP of both
+    assert all(c["compare_calls"] == 3 * len(TERM_PAIRS) + 1 and c["report_s"] > 0 for c in e2e["calls"])
     assert e2e["whole"]["run_scene_median_s"] < e2e["whole"]["median_s"]
     proc = report["process"]  # the run-bench command in a child process against the plain render
     assert proc["ratio"]["pairs"] == report["settings"]["process_runs"] and proc["process"]["median_s"] > 0

@@ -321,22 +321,25 @@ def _vertical(rows, f: Filters, width: int, height: int, n: int):
     return dr.ravel(t.ArrayXf([*lab, edge, point]))
 
 
-def _difference(cols, count: int, references: int, hw: int, cmax: float):
-    """HDR-FLIP of the test's layers against each reference's: max over exposures of d_c^(1 - d_f)."""
+def _difference(cols, count: int, tests: int, references: int, hw: int, cmax: float):
+    """HDR-FLIP of each test's layers against each reference's (test-major): max over exposures of
+    d_c^(1 - d_f).  ``cols`` holds the tests' layers, then the references'."""
     t = _jit()
-    n = references * hw
+    n = tests * references * hw
     i = dr.arange(t.UInt32, n)
     pixels = _opaque(hw, "UInt32")
-    j = _quotient(i, hw)
-    p = i - j * pixels
+    q = _quotient(i, hw)  # the (test, reference) pair
+    p = i - q * pixels
+    k = _quotient(q, references)
+    j = q - k * _opaque(references, "UInt32") + _opaque(tests, "UInt32")  # the reference's image
     cmax32 = _F(cmax)
     knee = _PC * cmax32
     below, above, top = float(_PT / knee), float(cmax32 - knee), float(_F(1.0) - _PT)
     inv_sqrt2 = float(_F(1.0) / _r(math.sqrt(2.0)))
     best = dr.zeros(t.Float, n)
     for e in range(count):
-        a = dr.gather(t.ArrayXf, cols, e * pixels + p, shape=(5, n))
-        b = dr.gather(t.ArrayXf, cols, ((j + 1) * count + e) * pixels + p, shape=(5, n))
+        a = dr.gather(t.ArrayXf, cols, (k * count + e) * pixels + p, shape=(5, n))
+        b = dr.gather(t.ArrayXf, cols, (j * count + e) * pixels + p, shape=(5, n))
         colour = _powf(_hyab([a[0], a[1], a[2]], [b[0], b[1], b[2]]), float(_QC))
         colour = dr.select(colour < float(knee), colour * below, float(_PT) + _div(colour - float(knee), above) * top)
         feature = dr.sqrt(inv_sqrt2 * dr.maximum(dr.abs(a[3] - b[3]), dr.abs(a[4] - b[4])))
@@ -362,29 +365,49 @@ def hdr_flip_maps(
     mismatched shapes, non-finite values, fewer than 2 exposures (flip-evaluator's step would be 0/0),
     start > stop or ppd <= 0.
     """
-    test = np.asarray(test)
-    if test.ndim != 3 or test.shape[-1] != 3:
+    kw = dict(start_exposure=start_exposure, stop_exposure=stop_exposure, num_exposures=num_exposures, ppd=ppd)
+    return hdr_flip_maps_of([test], references, **kw)[0]
+
+
+def hdr_flip_maps_of(
+    tests: list[np.ndarray],
+    references: list[np.ndarray],
+    *,
+    start_exposure: float = -2.0,
+    stop_exposure: float = 2.0,
+    num_exposures: int = 5,
+    ppd: float = 67.0,
+) -> list[list[np.ndarray]]:
+    """``hdr_flip_maps`` of each of ``tests`` against the same ``references``, each image's layers computed once:
+    the same maps as one call per test, for the layers of len(tests) + len(references) images instead of
+    len(tests) (1 + len(references))."""
+    tests = [np.asarray(x) for x in tests]
+    if not tests:
+        return []
+    test = tests[0]
+    if any(x.ndim != 3 or x.shape[-1] != 3 for x in tests):
         raise ValueError(f"hdr_flip_maps: expected an (H, W, 3) test image, got shape {test.shape}")
-    if any(np.shape(r) != test.shape for r in references):
+    if any(np.shape(r) != test.shape for r in [*tests, *references]):
         raise ValueError(f"hdr_flip_maps: references must have the test's shape {test.shape}")
     if num_exposures < 2 or not start_exposure <= stop_exposure or not ppd > 0:
         raise ValueError("hdr_flip_maps: needs num_exposures >= 2, start_exposure <= stop_exposure and ppd > 0")
-    stack = np.ascontiguousarray(np.stack([test, *references]), dtype=np.float32)
+    stack = np.ascontiguousarray(np.stack([*tests, *references]), dtype=np.float32)
     if not np.all(np.isfinite(stack)):
         raise ValueError("hdr_flip_maps: images must be finite")
     height, width = test.shape[:2]
     hw = height * width
     if not references or hw == 0:
-        return [np.zeros((height, width), dtype=np.float32) for _ in references]
+        return [[np.zeros((height, width), dtype=np.float32) for _ in references] for _ in tests]
     images = _INDEX_LIMIT // (8 * hw * num_exposures)  # the widest buffer (8 floats a layer pixel) stays indexable
     if images < 2:
         raise ValueError(f"hdr_flip_maps: {height} x {width} pixels at {num_exposures} exposures are too many")
+    kw = dict(start_exposure=start_exposure, stop_exposure=stop_exposure, num_exposures=num_exposures, ppd=ppd)
+    if len(stack) > images and len(tests) > 1:  # one test at a time
+        return [hdr_flip_maps_of([x], references, **kw)[0] for x in tests]
     if len(stack) > images:  # in groups of references, each with the test's layers
         group = images - 1
-        kw = dict(start_exposure=start_exposure, stop_exposure=stop_exposure, num_exposures=num_exposures, ppd=ppd)
-        return [
-            m for s in range(0, len(references), group) for m in hdr_flip_maps(test, references[s : s + group], **kw)
-        ]
+        return [[m for s in range(0, len(references), group)
+                 for m in hdr_flip_maps_of(tests, references[s : s + group], **kw)[0]]]  # fmt: skip
     t, f = _jit(), filters(ppd)
     n = len(stack) * num_exposures * hw
     layers = _tone_map(t.Float(stack.ravel()), exposures(start_exposure, stop_exposure, num_exposures), len(stack), hw)
@@ -395,5 +418,6 @@ def hdr_flip_maps(
     cols = _vertical(rows, f, width, height, n)
     del rows
     dr.eval(cols)
-    maps = _difference(cols, num_exposures, len(references), hw, _cmax(bench.variant()))
-    return list(maps.numpy().reshape(len(references), height, width))
+    maps = _difference(cols, num_exposures, len(tests), len(references), hw, _cmax(bench.variant()))
+    out = maps.numpy().reshape(len(tests), len(references), height, width)
+    return [list(per_test) for per_test in out]

@@ -63,8 +63,8 @@ from bench.compare import stats
 # CIE Lab (D65) of linear sRGB and CIEDE2000 of two Lab arrays, (N, 3) each, in Dr.Jit as colour-science's
 from bench.compare.ciede import delta_e_2000 as _delta_e_lab
 from bench.compare.ciede import lab as _lab
-from bench.compare.flip import hdr_flip_maps
-from bench.compare.uncertainty import FLIP_RADIUS, ciede_stderrs, flip_stderr, measured, noise_corrected_mse
+from bench.compare.flipmaps import FLIP_PARAMETERS, flip_maps_of
+from bench.compare.uncertainty import ciede_stderrs, flip_stderr, measured, noise_corrected_mse
 from bench.jsonsafe import finite
 from bench.limits import check_seed
 from bench.results_model import MeanTestResult, Measured, PerChannel, PixelTestResult, Significance, TermMetrics
@@ -72,7 +72,6 @@ from bench.terms import Estimate
 
 REPLICAS = 16
 FLIP_REPLICAS = 2  # one pair of replicas: FLIP's standard error from their local differences (flip_stderr)
-FLIP_PARAMETERS = {"startExposure": -2.0, "stopExposure": 2.0, "numExposures": 5, "tonemapper": "ACES", "ppd": 67.0}
 CONVENTIONS = {
     "test": "GL (bench.gl); reference: path traced (bench.physical)",
     "pixels": "pixels where the camera sees a lit surface (not an emitter: those are apart, emitter_pixels); "
@@ -182,29 +181,11 @@ def ciede2000_p95(t: np.ndarray, r: np.ndarray) -> float:
     return float(np.percentile(ciede2000(t, r), 95)) if len(t) else math.nan
 
 
-def _flip_normalised(test: np.ndarray, references: list[np.ndarray], scale: float) -> list[np.ndarray]:
-    """HDR-FLIP error maps (H, W) of the (H, W, 3) ``test`` against each of ``references``, all divided by
-    ``scale``, in one evaluation (``bench.compare.flip``: the test's layers are computed once)."""
-    t = np.clip(test, 0, None) / scale
-    rs = [np.clip(r, 0, None) / scale for r in references]
-    p = FLIP_PARAMETERS  # hdr_flip_maps takes float32 copies and refuses shapes that differ or non-finite values
-    return hdr_flip_maps(t, rs, start_exposure=p["startExposure"], stop_exposure=p["stopExposure"],
-                         num_exposures=p["numExposures"], ppd=p["ppd"])  # fmt: skip
-
-
 def _reference_scale(reference: np.ndarray) -> float:
     """``_normalised``'s divisor: the reference's 99th-percentile luminance (1 where that is 0)."""
     y = np.clip(reference.reshape(-1, 3), 0, None) @ LUMINANCE
     scale = float(np.percentile(y, 99)) if y.size else 0.0
     return scale if scale > 0 else 1.0
-
-
-def _crop(mask: np.ndarray) -> tuple[slice, slice]:
-    """The bounding box of ``mask`` grown by ``FLIP_RADIUS``: FLIP inside it sees every pixel it depends on."""
-    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
-    h, w = mask.shape
-    return (slice(max(rows[0] - FLIP_RADIUS, 0), min(rows[-1] + FLIP_RADIUS + 1, h)),
-            slice(max(cols[0] - FLIP_RADIUS, 0), min(cols[-1] + FLIP_RADIUS + 1, w)))  # fmt: skip
 
 
 def flip_maps(
@@ -216,36 +197,7 @@ def flip_maps(
     ``mask`` only the mask's bounding box grown by ``FLIP_RADIUS`` is evaluated (the values on the mask are
     those of the whole image's map, bit for bit; the maps are 0 outside the box).
     """
-    if not references:
-        return []
-    scale = _reference_scale(references[0]) if scale is None else scale
-    h, w = test.shape[:2]
-    box = (slice(0, h), slice(0, w)) if mask is None or mask.all() else _crop(mask)
-    out = [np.zeros((h, w), dtype=np.float32) for _ in references]
-    if mask is None or mask.any():
-        for band, core in _bands(box, len(references)):
-            for o, m in zip(out, _flip_normalised(test[band], [r[band] for r in references], scale)):
-                o[core] = m[core[0].start - band[0].start : core[0].stop - band[0].start]
-    return out
-
-
-FLIP_BAND_PIXELS = 1 << 18  # pixels of test and references a FLIP band holds: about 1 kB each in Dr.Jit's layers
-
-
-def _bands(box: tuple[slice, slice], references: int) -> list[tuple[tuple[slice, slice], tuple[slice, slice]]]:
-    """``box`` cut into bands of rows (band evaluated, core kept): each band is its core grown by ``FLIP_RADIUS``
-    rows within the box, so that the core's FLIP values are the whole box's, bit for bit, as ``_crop``'s are the
-    whole image's; a band holds about ``FLIP_BAND_PIXELS`` pixels of all images together (Dr.Jit's layers take
-    about 1 kB a pixel)."""
-    rows, cols = box
-    width = cols.stop - cols.start
-    step = max(FLIP_BAND_PIXELS // max(width * (references + 1), 1) - 2 * FLIP_RADIUS, FLIP_RADIUS)
-    out = []
-    for top in range(rows.start, rows.stop, step):
-        core = slice(top, min(top + step, rows.stop))
-        band = slice(max(core.start - FLIP_RADIUS, rows.start), min(core.stop + FLIP_RADIUS, rows.stop))
-        out.append(((band, cols), (core, cols)))
-    return out
+    return flip_maps_of([test], references, mask, _reference_scale(references[0]) if scale is None else scale)[0]
 
 
 def flip_map(
@@ -369,25 +321,27 @@ def _bootstrap_metrics(t: np.ndarray, ref: Reference) -> dict[str, Measured]:
     return out
 
 
-def _flip_metric(
-    gl: np.ndarray, mean: np.ndarray, mask: np.ndarray, replicas: np.ndarray, flip: bool, black: bool
-) -> tuple[Measured, np.ndarray]:
-    """The mean HDR-FLIP of ``gl`` against the reference ``mean`` over ``mask`` and its standard error from the
-    first ``FLIP_REPLICAS`` of ``replicas`` (null without ``flip``), and the map."""
-    fmap = np.zeros(mask.shape)
-    flip_spread = math.nan if not flip else 0.0
-    if flip and not black:
+def flip_metrics(gls: list[np.ndarray], ref: Reference) -> list[tuple[Measured, np.ndarray]]:
+    """The mean HDR-FLIP of each GL image against the reference ``ref`` over its mask, with its standard error
+    from the first ``FLIP_REPLICAS`` replicas, and the map: ``compare_term``'s FLIP, for several GL images of one
+    term at once (each image's FLIP layers computed once).  A GL image that is zero where the reference is too
+    has FLIP 0 (``compare_term``'s "black")."""
+    mean, mask = ref.estimate.mean, ref.mask
+    zero = not (np.any(ref.r) or np.any(ref.s))
+    lit = [i for i, gl in enumerate(gls) if not (zero and not np.any(np.asarray(gl)[mask]))]
+    out = [(measured(0.0 if mask.any() else math.nan, 0.0), np.zeros(mask.shape)) for _ in gls]
+    if lit:
         references = [np.clip(mean, 0, None).astype(np.float32)]
-        for rr in replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
+        for rr in ref.replicas[:FLIP_REPLICAS]:  # FLIP is the costly metric (module docstring)
             full = mean.copy()
             full[mask] = rr
             references.append(np.clip(full, 0, None).astype(np.float32))
         # the value and the replicas in one evaluation; the replicas keep the reference's scale
-        fmap, *maps = flip_maps(gl.astype(np.float32), references, mask, _reference_scale(references[0]))
-        if maps:
-            flip_spread = flip_stderr([(maps[0], maps[1])], mask)
-    flip_value = (float(fmap[mask].mean()) if mask.any() else math.nan) if flip else math.nan
-    return measured(flip_value, flip_spread), fmap
+        tests = [np.asarray(gls[i], dtype=np.float64).astype(np.float32) for i in lit]
+        for i, (fmap, *maps) in zip(lit, flip_maps_of(tests, references, mask, _reference_scale(references[0]))):
+            spread = flip_stderr([(maps[0], maps[1])], mask) if maps else 0.0
+            out[i] = (measured(float(fmap[mask].mean()) if mask.any() else math.nan, spread), fmap)
+    return out
 
 
 def _significance(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> Significance:
@@ -421,12 +375,14 @@ def compare_term(
     seed: int = 0,
     flip: bool = True,
     prepared: Reference | None = None,
+    flipped: tuple[Measured, np.ndarray] | None = None,
 ) -> TermComparison:
     """Compare one GL term image with its physical estimate (see the module docstring).
 
     ``flip`` False skips HDR-FLIP, the costly metric (its value is then null).
     ``prepared``: ``reference(phys, mask, seed)`` if already at hand (it is
-    the same for every GL image compared with ``phys``).
+    the same for every GL image compared with ``phys``).  ``flipped``: this
+    image's ``flip_metrics`` if already at hand.
     """
     gl = np.asarray(gl, dtype=np.float64)
     ref = prepared if prepared is not None else reference(phys, mask, seed)
@@ -436,7 +392,10 @@ def compare_term(
         ciede = {name: Measured(value=0.0, stderr=0.0) for name in CIEDE_METRICS}
     else:
         ciede = _ciede_metrics(t, ref)
-    flip_mean, fmap = _flip_metric(gl, phys.mean, mask, ref.replicas, flip, black)
+    if not flip:
+        flip_mean, fmap = measured(math.nan, math.nan), np.zeros(mask.shape)
+    else:
+        flip_mean, fmap = flipped if flipped is not None else flip_metrics([gl], ref)[0]
     result = TermMetrics(
         **_bootstrap_metrics(t, ref),
         **ciede,
@@ -479,6 +438,7 @@ def compare_terms(
     seed: int = 0,
     flip: bool = True,
     references: dict[str, Reference] | None = None,
+    flipped: tuple[Measured, np.ndarray] | None = None,
 ) -> dict:
     """``compare_term`` for every GL term and its physical counterpart.
 
@@ -488,8 +448,10 @@ def compare_terms(
     ``references``: ``reference_terms(phys, mask, seed)``, to share between
     several GL images compared with the same physical terms (the calibrated
     comparison); the results are the same.  Only the terms of ``references``
-    are compared (default: every one).
+    are compared (default: every one).  ``flipped``: the total's
+    ``flip_metrics``, if already at hand.
     """
     references = references if references is not None else reference_terms(phys, mask, seed)
-    return {term: compare_term(gl[term], ref.estimate, mask, seed, flip and term == "total", ref)
+    return {term: compare_term(gl[term], ref.estimate, mask, seed, flip and term == "total", ref,
+                               flipped if term == "total" else None)
             for term, ref in references.items()}  # fmt: skip

@@ -130,7 +130,8 @@ def measure_terms(cfg: Config, progress: Progress) -> list[dict]:
     return out
 
 
-COMPARISON_CALLS = ("reference_terms", "compare_terms")  # bench.pipeline's functions of the comparison stage
+# bench.pipeline's functions of the comparison stage (flip_metrics: the total's FLIP, for both comparisons at once)
+COMPARISON_CALLS = ("reference_terms", "compare_terms", "flip_metrics")
 
 
 @contextlib.contextmanager
