@@ -337,7 +337,7 @@ def flip_metrics(gls: list[np.ndarray], ref: Reference) -> list[tuple[Measured, 
             full[mask] = rr
             references.append(np.clip(full, 0, None).astype(np.float32))
         # the value and the replicas in one evaluation; the replicas keep the reference's scale
-        tests = [np.asarray(gls[i], dtype=np.float64).astype(np.float32) for i in lit]
+        tests = [np.asarray(gls[i], dtype=np.float32) for i in lit]
         for i, (fmap, *maps) in zip(lit, flip_maps_of(tests, references, mask, _reference_scale(references[0]))):
             spread = flip_stderr([(maps[0], maps[1])], mask) if maps else 0.0
             out[i] = (measured(float(fmap[mask].mean()) if mask.any() else math.nan, spread), fmap)

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.perf.config import Config
-from bench.perf.renders import Progress, load_at, scene_files, stage_seconds
+from bench.perf.renders import Progress, load_at, scene_files, timed_run
 
 STARTUP = "import time; t = time.perf_counter(); import {modules}; print(time.perf_counter() - t)"
 LIBRARIES = "drjit, mitsuba, numpy; mitsuba.set_variant('llvm_ad_rgb')"
@@ -41,35 +41,22 @@ def _startup_s(modules: str) -> float:
 
 def measure_fixed_costs(cfg: Config, progress: Progress) -> dict[str, Any]:
     """The fixed costs of the module docstring, each the median of ``cfg.fixed_runs`` calls, with every call's."""
-    import bench
     from bench import pipeline
-    from bench.physical import PhysicalOptions
-    from bench.results import build_results
 
     path = scene_files((cfg.fixed_scene,))[0]
     scene = load_at(path, cfg.fixed_resolution)
     width, height = scene.camera.resolution
     progress(f"fixed costs: start-up, and {path.stem} at {width}x{height}, {cfg.fixed_spp} spp")
     runs: dict[str, list[float]] = {"startup": [], "libraries": [], "equivalence": [], "mesa_check": [], "report": []}
-    settings = {"spp": cfg.fixed_spp, "seed": 0, "resolution": (width, height), "shading": None, "specular": None,
-                "spot": PhysicalOptions().spot, "variant": bench.variant(), "target_error": None,
-                "time_budget": None}  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="perf-fixed-") as tmp:
         pipeline.run_scene(scene, path.stem, spp=cfg.fixed_spp, seed=0)  # compiles (or loads) its kernels
         for i in range(cfg.fixed_runs):
             runs["startup"].append(_startup_s("bench.pipeline"))
             runs["libraries"].append(_startup_s(LIBRARIES))
-            marks: list[tuple[str, float]] = []
-            mark = marks.append
-            start = time.perf_counter()
-            run = pipeline.run_scene(scene, path.stem, spp=cfg.fixed_spp, seed=0,
-                                     progress=lambda what, mark=mark: mark((what, time.perf_counter())))  # fmt: skip
-            rendered = time.perf_counter()
-            stages = stage_seconds(marks, start, rendered)
+            timed = timed_run(scene, path.stem, cfg.fixed_spp, Path(tmp) / str(i))
             for key, step in STAGES.items():
-                runs[key].append(stages.get(step, 0.0))
-            pipeline.write_outputs([run], build_results([run.result], settings), Path(tmp) / str(i))
-            runs["report"].append(time.perf_counter() - rendered)
+                runs[key].append(timed["stages_s"].get(step, 0.0))
+            runs["report"].append(timed["report_s"])
     out: dict[str, Any] = {"scene": path.stem, "width": width, "height": height, "spp": cfg.fixed_spp}
     for key, values in runs.items():
         out[key] = {"median_s": statistics.median(values), "runs_s": values}

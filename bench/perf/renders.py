@@ -169,16 +169,34 @@ def stage_seconds(marks: list[tuple[str, float]], start: float, end: float) -> d
     return out
 
 
+def timed_run(scene: Scene, stem: str, spp: int, out: Path) -> dict[str, Any]:
+    """``run_scene`` of ``scene`` (seed 0) and ``write_outputs`` of it into the new folder ``out``, as run-bench
+    runs one scene: the seconds of each, those of each of ``run_scene``'s progress steps, and what it withheld."""
+    import bench
+    from bench import pipeline
+    from bench.physical import PhysicalOptions
+    from bench.results import build_results
+
+    settings = {"spp": spp, "seed": 0, "resolution": scene.camera.resolution, "shading": None, "specular": None,
+                "spot": PhysicalOptions().spot, "variant": bench.variant(), "target_error": None,
+                "time_budget": None}  # fmt: skip
+    marks: list[tuple[str, float]] = []
+    start = time.perf_counter()
+    run = pipeline.run_scene(
+        scene, stem, spp=spp, seed=0, progress=lambda what: marks.append((what, time.perf_counter()))
+    )
+    rendered = time.perf_counter()
+    pipeline.write_outputs([run], build_results([run.result], settings), out)
+    return {"run_scene_s": rendered - start, "report_s": time.perf_counter() - rendered,
+            "stages_s": stage_seconds(marks, start, rendered), "withheld": run.result.withheld}  # fmt: skip
+
+
 def measure_end_to_end(cfg: Config, progress: Progress) -> dict[str, Any]:
     """``run_scene`` plus its files and report, against one plain ``mi.render``, interleaved; the comparison share.
 
     A first pass at ``cfg.e2e_warmup_resolution`` compiles (or loads from the
     kernel cache) the kernels both sides use, for a fraction of a full call.
     """
-    import bench
-    from bench import pipeline
-    from bench.physical import PhysicalOptions
-    from bench.results import build_results
     from bench.scene.mitsuba import scene_meshes
 
     path = scene_files((cfg.e2e_scene,))[0]
@@ -186,30 +204,13 @@ def measure_end_to_end(cfg: Config, progress: Progress) -> dict[str, Any]:
     calls: list[dict[str, Any]] = []
 
     def whole(scene: Scene, folder: Path) -> Callable[[], None]:
-        settings = {"spp": spp, "seed": seed, "resolution": scene.camera.resolution, "shading": None,
-                    "specular": None, "spot": PhysicalOptions().spot, "variant": bench.variant(),
-                    "target_error": None, "time_budget": None}  # fmt: skip
-
         def call() -> None:
-            marks: list[tuple[str, float]] = []
             compare_s: list[float] = []
-            start = time.perf_counter()
             with _time_compare_terms(compare_s):
-                run = pipeline.run_scene(scene, path.stem, spp=spp, seed=seed,
-                                         progress=lambda what: marks.append((what, time.perf_counter())))  # fmt: skip
-            rendered = time.perf_counter()
-            out = folder / str(len(calls))  # a new folder each call: nothing to replace
-            pipeline.write_outputs([run], build_results([run.result], settings), out)
-            calls.append(
-                {
-                    "run_scene_s": rendered - start,
-                    "report_s": time.perf_counter() - rendered,
-                    "compare_s": sum(compare_s),
-                    "compare_calls": len(compare_s),
-                    "withheld": run.result.withheld,
-                    "stages_s": stage_seconds(marks, start, rendered),
-                }
-            )
+                timed = timed_run(scene, path.stem, spp, folder / str(len(calls)))  # a new folder each call
+            calls.append({"run_scene_s": timed["run_scene_s"], "report_s": timed["report_s"],
+                          "compare_s": sum(compare_s), "compare_calls": len(compare_s),
+                          "withheld": timed["withheld"], "stages_s": timed["stages_s"]})  # fmt: skip
 
         return call
 

@@ -121,7 +121,6 @@ def render_samples(
                 del s1, s2
         done += k_now
         chunk += 1
-    release_cached_memory()  # the wavefront's blocks, before the NumPy arithmetic below
     out = {}
     for name in list(sums):
         mean = sums.pop(name)
