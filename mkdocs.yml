@@ -89,6 +89,6 @@ nav:
           - bench.gl: api/gl.md
           - bench.physical: api/physical.md
           - bench.compare: api/compare.md
-          - bench.terms: api/terms.md
+          - bench.base.terms: api/terms.md
           - bench.pytest_plugin: api/pytest-plugin.md
-          - bench.shader.grading: api/grading.md
+          - bench.tools.shader.grading: api/grading.md

@@ -1,13 +1,13 @@
 """A testbench comparing OpenGL's fixed-function lighting with physically based light.
 
 Importing ``bench`` selects the Dr.Jit / Mitsuba variant once (see
-``bench.backend``): ``llvm_ad_rgb`` unless the environment variable
+``bench.base.backend``): ``llvm_ad_rgb`` unless the environment variable
 ``BENCH_VARIANT`` names another.
 """
 
 import os as _os
 
-from bench.backend import use_variant, variant
+from bench.base.backend import use_variant, variant
 
 __version__ = "0.1.0"
 

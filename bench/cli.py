@@ -1,4 +1,4 @@
-"""``run-bench``: the testbench's command line. It parses, calls ``bench.pipeline`` and maps errors to exit codes.
+"""``run-bench``: the testbench's command line. It parses, calls ``bench.run.scene`` and maps errors to exit codes.
 
 Exit status: 0 success; 1 a check failed (a render differs significantly from
 its reference, or the equivalence self-check failed); 2 bad input (a
@@ -13,7 +13,7 @@ on ``--out/.run-bench.lock``): another exits 2 at once, or waits with
 ``--wait``.  An interrupt removes the run's temporary files and leaves
 ``--out`` as it was, or, once the outputs are moving into place, with all of
 them in (``bench.io.outdir``).  ``run-bench perf`` runs the benchmarks
-(``bench.perf``).
+(``bench.tools.perf``).
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from bench import command
-from bench.messages import one_line
+from bench.base.messages import one_line
+from bench.run import command
 
 REFERENCE_DIR = Path("reference")
 REFERENCE_SPP = 512
@@ -39,13 +39,13 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, com
 PROG = "run-bench"
 # Each subcommand: its module (whose main takes the arguments after the name), its usage and what it does.
 SUBCOMMANDS = {
-    "perf": ("bench.perf", "", "benchmarks of the kernel and renders"),
-    "shader": ("bench.shader", "FRAG | --program P", "check a GLSL fragment shader or your own program"),
-    "compare-image": ("bench.compare_image", "IMAGE --scene S", "check another renderer's image"),
-    "sweep": ("bench.sweep", "GRID", "a parameter sweep and its atlas"),
-    "fit": ("bench.fit", "SCENE", "fit GL's settings to physical light"),
-    "import": ("bench.importer", "MODEL.obj", "an OBJ + MTL model as a scene file"),
-    "lab": ("bench.lab", "[SCENE]", "change lights and materials in the browser, live"),
+    "perf": ("bench.tools.perf", "", "benchmarks of the kernel and renders"),
+    "shader": ("bench.tools.shader", "FRAG | --program P", "check a GLSL fragment shader or your own program"),
+    "compare-image": ("bench.tools.compare_image", "IMAGE --scene S", "check another renderer's image"),
+    "sweep": ("bench.tools.sweep", "GRID", "a parameter sweep and its atlas"),
+    "fit": ("bench.tools.fit", "SCENE", "fit GL's settings to physical light"),
+    "import": ("bench.tools.importer", "MODEL.obj", "an OBJ + MTL model as a scene file"),
+    "lab": ("bench.tools.lab", "[SCENE]", "change lights and materials in the browser, live"),
 }
 
 
@@ -155,12 +155,12 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
     rendered is refused: references are rendered at each scene's own
     resolution and settings.  Every scene is tessellated once (mesh files
     read, world-space ranges checked) and its memory estimated
-    (``bench.resources``).
+    (``bench.run.resources``).
     """
-    from bench import resources
+    from bench.base.messages import shown, shown_path
     from bench.io import references
-    from bench.messages import shown, shown_path
     from bench.report.format import slug
+    from bench.run import resources
     from bench.scene import SceneError, scene_hash
     from bench.scene.imported import load_scene_or_model as load_scene
     from bench.scene.mitsuba import scene_meshes
@@ -212,7 +212,7 @@ def referenced_stems() -> set[str]:
 def sampling(args: argparse.Namespace) -> tuple[int, float | None, int]:
     """(spp, target error, most spp) of a run: fixed for references and wherever --spp, --target-error or
     --time-budget is given; otherwise ``DEFAULT_SPP`` up to ``DEFAULT_TARGET_ERROR`` or ``DEFAULT_MAX_SPP``."""
-    from bench.limits import MAX_SPP
+    from bench.base.limits import MAX_SPP
 
     if args.update_references:
         return args.spp or REFERENCE_SPP, None, MAX_SPP
@@ -222,8 +222,8 @@ def sampling(args: argparse.Namespace) -> tuple[int, float | None, int]:
 
 
 def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
-    from bench import console
-    from bench.equivalence import check_equivalence
+    from bench.analysis.equivalence import check_equivalence
+    from bench.run import console
 
     out = console.console(args.quiet)
     checked = []
@@ -240,7 +240,7 @@ def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list
 
 def _warn_no_surface(out, path: Path) -> None:
     """The one warning line of a scene whose camera sees no surface (the run goes on; not with --quiet)."""
-    from bench.pipeline import NO_SURFACE
+    from bench.run.scene import NO_SURFACE
 
     out.print(f"run-bench: warning: {one_line(path)}: camera: {NO_SURFACE}", markup=False, highlight=False,
               soft_wrap=True)  # fmt: skip
@@ -251,7 +251,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     last reference written, so that two updates never run at once (another exits 2 naming it, or waits)."""
     if not args.update_references:
         return _run_scenes(args, paths, scenes)
-    from bench import console
+    from bench.run import console
 
     with command.locked(REFERENCE_DIR, args.wait, console.console(args.quiet).print):
         return _run_scenes(args, paths, scenes)
@@ -259,9 +259,10 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
 
 def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
     import bench
-    from bench import console, pipeline, resources
     from bench.physical import PhysicalOptions
-    from bench.results import build_results, dumps
+    from bench.results.document import build_results, dumps
+    from bench.run import console, resources
+    from bench.run import scene as pipeline
 
     out = console.console(args.quiet)
     spp, target_error, max_spp = sampling(args)

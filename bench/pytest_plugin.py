@@ -83,8 +83,8 @@ def file_name(text: str) -> str:
 def as_layers(image: Any) -> dict[str, np.ndarray]:
     """The EXR layers of ``image``: an array is ``gl.total``, an ``Estimate`` ``phys.total`` with its ``.stderr``;
     a mapping's values may be either (an Estimate adds ``<name>.stderr``).  TypeError / ValueError otherwise."""
+    from bench.base.terms import Estimate
     from bench.io.references import MONTE_CARLO
-    from bench.terms import Estimate
 
     items = (
         image.items()
@@ -240,7 +240,7 @@ class ImageRegression:
     def _gather(self, ref_dir: Path, name: str, layers: dict[str, np.ndarray], spp: int | None,
                 scene_hash: str | None, attributes: Mapping[str, str | int | float] | None) -> None:  # fmt: skip
         """Keep ``layers`` for the reference ``name``: checks of one name (the test's, by default) share a file."""
-        from bench.results import version_attributes
+        from bench.results.document import version_attributes
 
         if _monte_carlo(layers) and spp is None:
             raise ValueError(f"image_regression: Monte Carlo layer(s) {', '.join(_monte_carlo(layers))}: give spp")
@@ -336,7 +336,7 @@ def write_failure(
     test: str,
 ) -> tuple[Path, Path]:
     """Write ``<name>.diff.exr`` and ``<name>.html`` for a failed ``check`` into ``folder``; returns their paths."""
-    from bench.files import write_text
+    from bench.base.files import write_text
     from bench.io.exr import write_exr
     from bench.io.references import load_reference
     from bench.report import kit

@@ -2,7 +2,7 @@
 
 Written from the OpenGL 2.1 specification's lighting equation (section 2.14.1) and the mapping to physical
 lights as the docstrings of ``bench.physical`` derive it, not from
-``bench.gl``, ``bench.glmath`` or ``bench.physical``'s code: an independent re-derivation, so that a mistake
+``bench.gl``, ``bench.laws.gl`` or ``bench.physical``'s code: an independent re-derivation, so that a mistake
 in the pipeline's lighting shows up as a disagreement instead of being shared.  The only things taken from
 the pipeline are geometry: the G-buffer (what each pixel centre sees), the tessellated meshes (for per-vertex
 shading) and, for shadows, ``bench.gl.gbuffer.light_visibility``.

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.base.terms import Estimate
 from bench.cli import main
 from bench.gl import render_gbuffer
 from bench.physical.adaptive import PREDICTION_MARGIN, median_relative_stderr, pool, render_terms_to_target
 from bench.scene import load_scene, with_overrides
 from bench.scene.mitsuba import scene_meshes
-from bench.terms import Estimate
 
 ROOT = Path(__file__).parent.parent
 

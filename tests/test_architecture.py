@@ -1,23 +1,23 @@
 """The package is shaped like its data flow: each stage imports only the stages before it, and no import cycles.
 
-Stages, in the order the data flows (a module may import its own stage and earlier ones; imports inside
-functions count too):
+The stages are bench/'s folders, in the order the data flows (``FOLDERS``); a module may import its own
+stage and earlier ones (imports inside functions count too):
 
-    base      bench (the variant), backend, files, terms, glmath, limits, messages, jsonsafe
-    scene     bench.scene.*
-    model     bench.results_model (the typed results, which the later stages produce)
-    sides     bench.gl.* | bench.physical.*   (siblings: neither imports the other)
-    compare   bench.compare.*, bench.falloff  (no Mitsuba, Dr.Jit only as FLIP's and CIEDE2000's array library)
-    proofs    bench.equivalence, bench.ladder (both sides at once)
+    base      bench (the variant), bench.base.*  (files, messages, limits, term names)
+    laws      bench.laws.*      the light laws: GL's attenuation and spot, the registry
+    scene     bench.scene.*     the scene model, its files and model formats
+    model     bench.results.model (the typed results, which the later stages produce)
+    sides     bench.gl.* + bench.opengl.* | bench.physical.*  (GL's side, the physical side: neither imports the other)
+    compare   bench.compare.*   (no Mitsuba, Dr.Jit only as FLIP's and CIEDE2000's array library)
+    analysis  bench.analysis.*  (both sides at once)
     outputs   bench.io.*, bench.results.* (results.json: the model's document and its files)
     report    bench.report.*
-    run       bench.pipeline, bench.console, bench.resources, bench.command (what every command's main shares)
-    tools     bench.perf.*, bench.shader.*, bench.compare_image.*, bench.fit.*, bench.sweep.*, bench.importer,
-              bench.lab.*, bench.pytest_plugin
-    cli       bench.cli
+    run       bench.run.*       a run computed and written, and what every command's main shares
+    tools     bench.tools.*     each tool its own room: none imports another
+    entry     bench.cli, bench.pytest_plugin  (the only modules at bench/'s top, with bench itself)
 
-The tools are siblings: none imports another (what two of them share belongs in an earlier stage). And a
-module's private names (``_name``) are its own package's: no module imports one from another package.
+A folder of bench/ that is not in ``FOLDERS`` fails ``test_every_folder_is_a_stage``. A module's private names
+(``_name``) are its own package's: no module imports one from another package.
 """
 
 from __future__ import annotations
@@ -28,46 +28,37 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parent.parent / "bench"
-STAGES = [
-    (
-        "base",
-        (
-            "bench",
-            "bench.backend",
-            "bench.files",
-            "bench.terms",
-            "bench.glmath",
-            "bench.limits",
-            "bench.messages",
-            "bench.jsonsafe",
-            "bench.options",
-        ),
-    ),
-    ("scene", ("bench.scene",)),
-    ("model", ("bench.results_model",)),
-    ("sides", ("bench.gl", "bench.physical")),
-    ("compare", ("bench.compare", "bench.falloff")),
-    ("proofs", ("bench.equivalence", "bench.ladder", "bench.calibrated", "bench.story")),
-    ("outputs", ("bench.io", "bench.results")),
-    ("report", ("bench.report",)),
-    ("run", ("bench.pipeline", "bench.console", "bench.resources", "bench.command")),
-    (
-        "tools",
-        (
-            "bench.perf",
-            "bench.shader",
-            "bench.compare_image",
-            "bench.sweep",
-            "bench.fit",
-            "bench.importer",
-            "bench.lab",
-            "bench.pytest_plugin",
-        ),
-    ),
-    ("cli", ("bench.cli",)),
+# bench/'s folders in the order the data flows; a stage is one folder, or folders that share a rank.
+FOLDERS = [
+    ("base", ("base",)),
+    ("laws", ("laws",)),
+    ("scene", ("scene",)),
+    ("model", ("results.model",)),
+    ("sides", ("gl", "opengl", "physical")),
+    ("compare", ("compare",)),
+    ("analysis", ("analysis",)),
+    ("outputs", ("io", "results")),
+    ("report", ("report",)),
+    ("run", ("run",)),
+    ("tools", ("tools",)),
 ]
-SIBLINGS = {"bench.gl": "bench.physical", "bench.physical": "bench.gl"}
-NO_RENDERING = ("bench.compare", "bench.falloff")  # may not import these third-party packages:
+ENTRY_POINTS = ("bench.cli", "bench.pytest_plugin")  # with bench itself, the only modules at bench/'s top
+TOOL_ROOMS = tuple(
+    sorted(
+        f"bench.tools.{p.stem}"
+        for p in (ROOT / "tools").iterdir()
+        if p.name != "__init__.py" and (p.suffix == ".py" or (p / "__init__.py").exists())
+    )
+)
+STAGES = [
+    ("base", ("bench", "bench.base")),
+    *[(name, tuple(f"bench.{f}" for f in folders)) for name, folders in FOLDERS[1:] if name != "tools"],
+    ("tools", ("bench.tools", *TOOL_ROOMS)),
+    ("entry", ENTRY_POINTS),
+]
+SIBLINGS = {"bench.gl": ("bench.physical",), "bench.opengl": ("bench.physical",),
+            "bench.physical": ("bench.gl", "bench.opengl")}  # fmt: skip
+NO_RENDERING = ("bench.compare",)  # may not import these third-party packages:
 RENDERERS = ("mitsuba", "drjit")
 # bench.compare.flip evaluates HDR-FLIP and bench.compare.ciede CIEDE2000 with Dr.Jit as an array library: their
 # kernels compute on images and colours the caller passes in and render nothing, so they may import drjit (never
@@ -75,7 +66,7 @@ RENDERERS = ("mitsuba", "drjit")
 ARRAY_LIBRARY = {"bench.compare.flip": {"drjit"}, "bench.compare.ciede": {"drjit"}}
 
 
-TOOLS = dict(STAGES)["tools"]
+TOOLS = TOOL_ROOMS
 
 
 def module_name(path: Path) -> str:
@@ -116,7 +107,7 @@ def test_imports_only_earlier_stages(name):
     for target in sorted(t for t in imports(name) if t.split(".")[0] == "bench"):
         target = target if target in MODULES else target.rsplit(".", 1)[0]  # bench.x.y where y is a name
         assert rank(target) <= rank(name), f"{name} ({STAGES[rank(name)][0]}) imports {target} (later stage)"
-        assert SIBLINGS.get(group(name)) != group(target), f"{name} imports its sibling {target}"
+        assert group(target) not in SIBLINGS.get(group(name), ()), f"{name} imports its sibling {target}"
 
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in TOOLS))
@@ -150,7 +141,7 @@ def test_no_module_imports_another_packages_private_names(name):
         assert owner == package(name), f"{name} imports {module}'s private name {private}"
 
 
-@pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in NO_RENDERING))  # not bench.compare_image
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if group(n) in NO_RENDERING))
 def test_the_comparison_renders_nothing(name):
     forbidden = set(RENDERERS) - ARRAY_LIBRARY.get(name, set())
     assert not {t.split(".")[0] for t in imports(name)} & forbidden, f"{name} imports a renderer"
@@ -177,6 +168,17 @@ def test_no_import_cycles():
     for n in sorted(graph):
         if n not in state:
             visit(n, [n])
+
+
+def test_every_folder_is_a_stage():
+    listed = {f.split(".")[0] for _, folders in FOLDERS for f in folders}
+    folders = {p.name for p in ROOT.iterdir() if (p / "__init__.py").exists()}
+    assert folders - listed == set(), "a folder of bench/ in no stage: add it to FOLDERS in " + Path(__file__).name
+
+
+def test_only_entry_points_at_the_top():
+    top = {f"bench.{p.stem}" for p in ROOT.glob("*.py") if p.name != "__init__.py"}
+    assert top <= set(ENTRY_POINTS), f"modules at bench/'s top, no entry point: {sorted(top - set(ENTRY_POINTS))}"
 
 
 def test_modules_stay_small():

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import bench
-from bench.backend import BackendError, find_libllvm, llvm_major, use_variant
+from bench.base.backend import BackendError, find_libllvm, llvm_major, use_variant
 
 
 def touch(path):

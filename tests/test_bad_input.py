@@ -17,18 +17,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import resources
+from bench.analysis.equivalence import check_equivalence
+from bench.base.limits import MAX_TRIANGLES, SEED_BOUND
+from bench.base.messages import LINE_LIMIT, key, one_line, shown, shown_path
+from bench.base.terms import Estimate
 from bench.cli import SUBCOMMANDS, main
-from bench.compare.metrics import compare_term
-from bench.equivalence import check_equivalence
+from bench.compare.comparison import compare_term
 from bench.gl.kernel import light_vertices
 from bench.io.references import ReferencesError, check_reference, read_manifest
-from bench.limits import MAX_TRIANGLES, SEED_BOUND
-from bench.messages import LINE_LIMIT, key, one_line, shown, shown_path
 from bench.physical import render_terms
-from bench.pipeline import NO_SURFACE, run_scene
+from bench.run import resources
+from bench.run.scene import NO_SURFACE, run_scene
 from bench.scene import Light, LightModel, Material, SceneError, load_scene, scene_hash
-from bench.terms import Estimate
 
 ROOT = Path(__file__).parent.parent
 CORPUS = Path(__file__).parent / "bad_inputs"
@@ -189,7 +189,7 @@ def test_a_scene_built_in_code_is_held_to_the_same_ranges():
     """run_scene checks what the loader checks: a light at 1e30 gave NaN images and a full report."""
     import dataclasses
 
-    from bench.pipeline import run_scene
+    from bench.run.scene import run_scene
     from bench.scene import SceneError, load_scene, with_overrides
 
     scene = with_overrides(load_scene(ROOT / "scenes" / "point-sphere.toml"), resolution=(8, 8))

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.analysis.dominant import what_dominates
+from bench.analysis.ladder import KINDS
 from bench.compare.calibration import light_scales
-from bench.ladder import KINDS
 from bench.physical import mapping_notes
-from bench.results_model import Ladder, LadderStep, Measured
+from bench.results.model import Ladder, LadderStep, Measured
 from bench.scene import load_scene
-from bench.story import what_dominates
 
 ROOT = Path(__file__).parent.parent
 RNG = np.random.default_rng(7)

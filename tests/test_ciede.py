@@ -23,16 +23,10 @@ import numpy as np
 import pytest
 
 import bench  # noqa: F401  (selects the Dr.Jit variant)
+from bench.base.terms import Estimate
 from bench.compare.ciede import delta_e_2000, lab
-from bench.compare.metrics import (
-    PIXEL_METRICS,
-    REPLICAS,
-    ciede2000,
-    compare_term,
-    reference,
-    replica_means,
-)
-from bench.terms import Estimate
+from bench.compare.comparison import compare_term, reference
+from bench.compare.metrics import PIXEL_METRICS, REPLICAS, ciede2000, replica_means
 
 TOLERANCE = 1e-12  # x max(dE00, 1) (module docstring)
 

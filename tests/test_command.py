@@ -1,4 +1,4 @@
-"""Every run-bench command refuses a bad option the same way (``bench.command``): one line on standard error,
+"""Every run-bench command refuses a bad option the same way (``bench.run.command``): one line on standard error,
 the same words in every command apart from its name, and exit status 2, before anything is imported or run."""
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from bench.base.terms import Estimate
 from bench.compare import (
     PIXEL_METRICS,
     bias_percent,
@@ -20,7 +21,6 @@ from bench.compare import (
     smape,
     stats,
 )
-from bench.terms import Estimate
 
 H, W = 32, 40
 MASK = np.ones((H, W), dtype=bool)
@@ -165,7 +165,7 @@ def test_the_noise_corrected_mse_is_unbiased_and_its_error_is_right():
     """E (t - r)^2 = (t - mu)^2 + s^2 for r ~ N(mu, s^2): the raw MSE is inflated by mean s^2, the corrected one
     is not; over 300 noisy references its mean is the true MSE within 4 standard errors of that mean, and its
     stated error bounds its spread (5 x the 4 % relative error of a 300-draw spread allowed)."""
-    from bench.compare.metrics import noise_corrected_mse
+    from bench.compare.uncertainty import noise_corrected_mse
 
     rng = np.random.default_rng(3)
     mu = rng.uniform(0.2, 0.8, (2000, 3))
@@ -216,13 +216,13 @@ def test_flip_in_bands_of_rows_is_the_whole_boxs_map(monkeypatch):
     """flip_maps evaluates the box in bands of rows, each grown by FLIP_RADIUS (bounded memory at 2048^2): with
     bands of a few rows (the cores 10 rows, the last shorter) the maps are the single band's, bit for bit,
     on and off the mask, with and without one."""
-    from bench.compare import flipmaps, metrics
+    from bench.compare import metrics
 
     gl, ref, _, mask = _flip_scene(96)
     noisy = ref * (1 + 0.05 * np.sin(np.arange(96 * 96 * 3).reshape(96, 96, 3)))
     whole = [metrics.flip_maps(gl, [ref, noisy], m) for m in (None, mask)]
-    monkeypatch.setattr(flipmaps, "FLIP_BAND_PIXELS", 96 * 3 * (10 + 2 * flipmaps.FLIP_RADIUS))
-    assert len(flipmaps._bands((slice(0, 96), slice(0, 96)), 2)) == 10
+    monkeypatch.setattr(metrics, "FLIP_BAND_PIXELS", 96 * 3 * (10 + 2 * metrics.FLIP_RADIUS))
+    assert len(metrics._bands((slice(0, 96), slice(0, 96)), 2)) == 10
     for m, maps in zip((None, mask), whole):
         assert all(np.array_equal(a, b) for a, b in zip(metrics.flip_maps(gl, [ref, noisy], m), maps, strict=True))
 
@@ -231,8 +231,7 @@ def test_the_local_variance_estimate_is_unbiased_for_any_local_map():
     """flip_stderr on a cheap local map of radius FLIP_RADIUS (a box filter of the squared noise): over 400 pairs
     its variance estimate averages to the spread of the mean measured over 4000 draws, within 3 standard errors
     of both (about 3 % and 2 %)."""
-    from bench.compare.metrics import flip_stderr
-    from bench.compare.uncertainty import FLIP_RADIUS
+    from bench.compare.uncertainty import FLIP_RADIUS, flip_stderr
 
     rng = np.random.default_rng(5)
     n, k = 96, 2 * FLIP_RADIUS + 1
@@ -260,7 +259,8 @@ def test_flips_standard_error_agrees_with_the_full_bootstrap():
     image one pair's estimate is uncertain by 30 %, as the module states: the 24 disjoint pairs of those replicas
     must show that spread (within 3 x the 15 % error of a 24-draw spread) and average to the truth within 3
     standard errors; compare_term's own estimate must lie within 3 x 30 % of it."""
-    from bench.compare.metrics import FLIP_REPLICAS, _reference_scale, flip_stderr
+    from bench.compare.metrics import FLIP_REPLICAS, _reference_scale
+    from bench.compare.uncertainty import flip_stderr
 
     assert FLIP_REPLICAS == 2
     gl, ref, se, mask = _flip_scene()
@@ -287,7 +287,8 @@ def test_ciede2000s_standard_errors_agree_with_the_full_bootstrap():
     independent; Bahadur's delta method for the percentile) against their spread over 200 full replicas (relative
     error 1/sqrt(2 x 199) = 5 %), the estimates averaged over 4 seeds (one pair uncertain by about 1 % for the
     mean, 4 % for the percentile, on this 128^2 image): within 3 combined standard errors."""
-    from bench.compare.metrics import CIEDE_REPLICAS, LUMINANCE, _delta_e_lab, _lab
+    from bench.compare.comparison import CIEDE_REPLICAS
+    from bench.compare.metrics import LUMINANCE, _delta_e_lab, _lab
 
     assert CIEDE_REPLICAS == 2
     n = 128
@@ -340,7 +341,7 @@ def test_one_prepared_physical_side_serves_every_comparison_with_it():
 
 
 def test_a_difference_at_float32_rounding_of_an_exact_reference_is_equal():
-    from bench.compare.metrics import compare_term
+    from bench.compare.comparison import compare_term
 
     rng = np.random.default_rng(5)
     mask = np.ones((16, 16), dtype=bool)

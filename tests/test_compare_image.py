@@ -18,16 +18,16 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.compare_image.load import linear_to_srgb, srgb_to_linear
-from bench.compare_image.pixels import SUBPIXEL
 from bench.gl import render_gbuffer, shade_image
 from bench.gl.glsl import FRAGMENT_SHADER
-from bench.gl.mesa_render import render_scene
 from bench.io.exr import exr_layers, write_exr
+from bench.opengl.mesa_render import render_scene
 from bench.physical import render_terms
 from bench.report.images import png_bytes
 from bench.scene import load_scene
 from bench.scene.mitsuba import scene_meshes
+from bench.tools.compare_image.load import linear_to_srgb, srgb_to_linear
+from bench.tools.compare_image.pixels import SUBPIXEL
 
 ROOT = Path(__file__).parent.parent
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
@@ -95,8 +95,8 @@ def test_the_kernels_own_image_as_exr_matches_and_is_set_beside_the_path_tracer(
 
 
 def test_the_physical_means_standard_error_takes_the_channels_as_correlated(tmp_path):
-    from bench.compare_image.check import check_image
-    from bench.compare_image.load import read_image
+    from bench.tools.compare_image.check import check_image
+    from bench.tools.compare_image.load import read_image
 
     scene = load_scene(ROOT / "scenes" / "point-sphere.toml")
     image = read_image(write_rgb(tmp_path / "k.exr", kernel("point-sphere")))
@@ -167,7 +167,7 @@ def test_a_png_of_the_clamped_kernel_image_matches_within_half_a_code(tmp_path, 
 
 
 def gb_compared(stem: str) -> np.ndarray:
-    from bench.compare_image.pixels import compared_pixels
+    from bench.tools.compare_image.pixels import compared_pixels
 
     scene = load_scene(ROOT / "scenes" / f"{stem}.toml")
     meshes = scene_meshes(scene)
@@ -202,7 +202,7 @@ def test_mesa_renders_of_every_default_scene_match(tmp_path, path):
 def test_the_compared_pixels_leave_out_silhouettes_and_creases_only():
     # directional-cube: the cube's edges are creases (face normals); a pixel centre within SUBPIXEL of one is left out,
     # and so is every pixel beside the background.  Most of the visible pixels are compared.
-    from bench.compare_image.pixels import near_discontinuity, same_shape_neighbourhood
+    from bench.tools.compare_image.pixels import near_discontinuity, same_shape_neighbourhood
 
     scene = load_scene(ROOT / "scenes" / "directional-cube.toml")
     meshes = scene_meshes(scene)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.falloff import (
+from bench.compare.falloff import (
     analyse_light,
     crossings,
     fit_intensity,
@@ -105,7 +105,7 @@ def test_measured_exponent_is_two_for_the_path_tracer_and_the_formula_for_gl():
 
 
 def test_the_shared_formulas_need_neither_drjit_nor_mitsuba():
-    # bench.compare takes GL's attenuation and spot factor from bench.glmath; loaded on its own (without the
+    # bench.compare takes GL's attenuation and spot factor from bench.laws.gl; loaded on its own (without the
     # package, whose import selects a Mitsuba variant) that module must import neither renderer.
     script = (
         "import importlib.util, sys\n"
@@ -125,7 +125,7 @@ def test_every_positional_light_of_the_default_scenes_falls_off_as_1_over_d2(ste
     and GL's equals the same regression of ln q(d) over the same pixels (GL's image is Kd Ld cos spot / q in
     float32: the tolerance is a few float32 rounding bounds over the log range)."""
     from bench.physical import PhysicalOptions
-    from bench.pipeline import falloff_analyses
+    from bench.run.scene import falloff_analyses
     from bench.scene import with_overrides
     from bench.scene.mitsuba import scene_meshes
 

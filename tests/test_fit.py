@@ -30,18 +30,18 @@ import numpy as np
 import pytest
 
 import bench  # noqa: F401  (selects the variant)
+from bench.base.terms import Estimate
 from bench.compare.falloff import fit_keep_constant
-from bench.fit import main as fit_main
-from bench.fit.objective import Objective
-from bench.fit.outputs import scene_toml
-from bench.fit.parameters import default_parameters, make_parameter, parse_parameters
-from bench.fit.solve import fit_parameters
 from bench.gl import render_gbuffer, shade_image
 from bench.physical import render_terms
 from bench.scene import SceneError, load_scene, scene_hash, with_overrides
 from bench.scene.loader import scene_from_dict
 from bench.scene.mitsuba import scene_meshes
-from bench.terms import Estimate
+from bench.scene.writer import scene_toml
+from bench.tools.fit import main as fit_main
+from bench.tools.fit.objective import Objective
+from bench.tools.fit.parameters import default_parameters, make_parameter, parse_parameters
+from bench.tools.fit.solve import fit_parameters
 
 GRADIENT_RTOL = 1e-4
 RECOVERY_RTOL = 1e-3
@@ -278,7 +278,7 @@ def test_configured_loss_is_the_closed_form_on_falloff_plane(falloff_plane):
 def test_the_fitted_falloff_plane_is_equal_not_significant(tmp_path):
     """The fit makes GL's falloff-plane the physical one (kq = 1, kc = kl = 0); the path tracer is exact there
     (standard error 0), so a difference at float32 rounding is equality, not a significant bias."""
-    from bench.pipeline import run_scene
+    from bench.run.scene import run_scene
 
     out = tmp_path / "fit"
     assert fit_main(["falloff-plane", "--resolution", "32x32", "--spp", "4", "--out", str(out), "--quiet"]) == 0

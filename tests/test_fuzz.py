@@ -16,8 +16,8 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from bench.messages import LINE_LIMIT
-from bench.pipeline import NO_SURFACE, run_scene
+from bench.base.messages import LINE_LIMIT
+from bench.run.scene import NO_SURFACE, run_scene
 from bench.scene import NORMAL_MODES, SHAPE_TYPES, Scene, SceneError, load_scene, scene_from_dict, scene_hash
 from bench.scene.mitsuba import scene_meshes
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from glref import light_vertices_ref
 
-from bench import glmath
 from bench.gl import TERMS, light_vertices
+from bench.laws import gl as glmath
 from bench.scene import Light, LightModel, Material
 
 TOL = {"rtol": 1e-6, "atol": 1e-6}
@@ -283,7 +283,7 @@ def test_monotone_in_spot_angle():
 
 
 def test_equation_pieces_agree_on_floats_numpy_and_drjit():
-    # bench.glmath serves the kernel (Dr.Jit), the mapping (Python floats) and the analyses (NumPy) alike.
+    # bench.laws.gl serves the kernel (Dr.Jit), the mapping (Python floats) and the analyses (NumPy) alike.
     import drjit as dr
     import mitsuba as mi
 

@@ -1,4 +1,4 @@
-"""The pytest plugin ``bench-glsl`` (``bench.shader.grading``): a course grades shader programs with pytest.
+"""The pytest plugin ``bench-glsl`` (``bench.tools.shader.grading``): a course grades shader programs with pytest.
 
 Run on test files of its own with ``pytester``: a program that matches passes
 and returns its results; one that differs fails naming the scene, its share

@@ -1,4 +1,4 @@
-"""OBJ + MTL models: the reader (bench.scene.obj), the import (bench.scene.imported) and ``run-bench import``."""
+"""OBJ + MTL models: the reader (bench.scene.formats.obj), the import (bench.scene.imported), ``run-bench import``."""
 
 from __future__ import annotations
 
@@ -15,11 +15,12 @@ import pytest
 
 from bench.gl import render_gbuffer, shade_image
 from bench.physical import render_terms
-from bench.pipeline import run_scene
+from bench.run.scene import run_scene
 from bench.scene import load_scene, scene_hash, with_overrides
+from bench.scene.formats.obj import read_mtl, read_obj
 from bench.scene.geometry import tessellate
-from bench.scene.imported import STAND_IN_OFFSET, import_model, import_notes, scene_text
-from bench.scene.obj import read_mtl, read_obj
+from bench.scene.imported import import_model, import_notes, scene_text
+from bench.scene.standins import STAND_IN_OFFSET
 
 # A floor quad (v//vn, a comment at a line's end), a tilted triangle (v/vt/vn), a lamp quad given by negative
 # indices under an o and a g, and one face before any usemtl.
@@ -283,7 +284,7 @@ def test_the_rooms_physical_total_is_mitsubas_own_render_of_the_model(tmp_path):
 
     from bench.compare.stats import image_mean_stderr
     from bench.gl import emitter_pixels
-    from bench.gl.pixel_check import same_shape_neighbourhood
+    from bench.opengl.pixel_check import same_shape_neighbourhood
     from bench.physical import PhysicalOptions
     from bench.scene.camera import sensor_dict
     from bench.scene.mitsuba import scene_meshes

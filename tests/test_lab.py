@@ -25,9 +25,9 @@ from pathlib import Path
 import pytest
 from chromium import chromium
 
-from bench.lab.accumulate import FIRST_SPP, batch_sizes
-from bench.lab.edits import EditedScene, EditError, controls
 from bench.scene import SceneError, scene_from_dict
+from bench.tools.lab.accumulate import FIRST_SPP, batch_sizes
+from bench.tools.lab.edits import EditedScene, EditError, controls
 
 ROOT = Path(__file__).parent.parent
 SCENES = ROOT / "scenes"

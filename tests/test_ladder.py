@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from bench.analysis.ladder import KINDS, STEPS, error_ladder
 from bench.gl import render_gbuffer
-from bench.ladder import KINDS, STEPS, error_ladder
 from bench.physical import PhysicalOptions, render_terms
 from bench.scene import Camera, Light, LightModel, Material, Scene, Shape
 from bench.scene.mitsuba import scene_meshes

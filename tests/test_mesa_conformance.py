@@ -1,6 +1,6 @@
 """Conformance of the Dr.Jit kernel with real OpenGL: Mesa's fixed-function pipeline (OSMesa, llvmpipe).
 
-Per-vertex lit colours come back from Mesa through feedback mode (``bench.gl.mesa``)
+Per-vertex lit colours come back from Mesa through feedback mode (``bench.opengl.mesa``)
 and are compared with ``bench.gl.light_vertices`` on thousands of random
 vertices per configuration.
 
@@ -12,7 +12,7 @@ shininess 128, where the power amplifies float32 rounding of n . h (about
 
 Avoided corner: Mesa 22.3.6 computes the specular factor for shininess 0 as
 (n . VP)^(n . VP) instead of 1 for attenuated and spot lights (errors up to
-0.31; see ``bench.gl.mesa``), so random materials here have shininess >= 1; a
+0.31; see ``bench.opengl.mesa``), so random materials here have shininess >= 1; a
 separate test pins the bug down so a fixed Mesa is noticed.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from bench.gl import light_vertices
-from bench.gl.mesa import mesa_info, mesa_light_vertices
+from bench.opengl.mesa import mesa_info, mesa_light_vertices
 from bench.scene import Light, LightModel, Material
 
 RTOL, ATOL = 2e-5, 1e-5
@@ -156,7 +156,7 @@ def test_mesa_shininess_zero_bug_is_still_there():
 def test_a_90_degree_spot_lights_the_half_space_in_front_as_mesa_does():
     # cos(90 degrees) is -4.4e-8 in float32: compared with the clamped cosine, a spot of exponent 0 would light
     # what lies behind it too. GL implementations store the cutoff cosine clamped to >= 0 and compare the unclamped
-    # cosine; the kernel, the physical glspot and the falloff analysis share that one spot factor (bench.glmath).
+    # cosine; the kernel, the physical glspot and the falloff analysis share that one spot factor (bench.laws.gl).
     rng = np.random.default_rng(90)
     p, n = random_vertices(rng, COUNT)
     light = Light(position=(0.0, 0.0, -6.0, 1.0), spot_direction=(0.0, 1.0, 0.0), spot_cutoff=90.0)

@@ -1,6 +1,6 @@
 """Whole images from real OpenGL (Mesa, OSMesa float framebuffer) against the kernel's images of the same scenes.
 
-Every default scene is rendered by Mesa (``bench.gl.mesa_render``) through the
+Every default scene is rendered by Mesa (``bench.opengl.mesa_render``) through the
 scene camera, with the meshes both other renderers use, in each shading mode:
 
 * vertex: GL's fixed-function pipeline (smooth shading, lights set with glLight
@@ -14,7 +14,7 @@ Pixels compared: the interior (``interior_pixels``: GL and the rays see the same
 triangle there and at all eight neighbours; rasterisation edge rules and the
 rays' exact pixel centres differ beside edges).
 
-Tolerance, per pixel and channel (``bench.gl.mesa_render.image_tolerance``):
+Tolerance, per pixel and channel (``bench.opengl.pixel_check.image_tolerance``):
 1e-5 + 2e-5 |c| for the float32 evaluation of the same equation by two
 implementations (the conformance test's bound), plus 1e-4 pixel times the
 colour's gradient for the interpolation: llvmpipe's plane equations against
@@ -23,7 +23,7 @@ pixel (``test_gl_interpolates_like_the_rays`` holds that).  Measured at 96
 pixels: max |difference| 1.3e-5 (teapot, gold, shininess 51.2), 2e-6 or less
 elsewhere.
 
-The Mesa 22.3.6 shininess-0 bug (``bench.gl.mesa``) reaches whole images too
+The Mesa 22.3.6 shininess-0 bug (``bench.opengl.mesa``) reaches whole images too
 (``test_mesa_shininess_zero_bug_reaches_whole_images``); no default scene meets
 it, since their shininess-0 materials have no specular colour
 (``test_no_default_scene_meets_the_shininess_zero_bug``), so nothing is excluded.
@@ -41,16 +41,9 @@ import pytest
 import bench  # noqa: F401  (selects the Dr.Jit variant)
 from bench.gl import render_gbuffer, shade_image
 from bench.gl.glsl import FRAGMENT_SHADER
-from bench.gl.mesa_render import (
-    INTERPOLATION_SHIFT,
-    ShaderError,
-    gradient_bound,
-    image_tolerance,
-    interior_pixels,
-    perspective_matrix,
-    pixel_centre_directions,
-    render_scene,
-)
+from bench.opengl.contract import ShaderError
+from bench.opengl.mesa_render import interior_pixels, perspective_matrix, pixel_centre_directions, render_scene
+from bench.opengl.pixel_check import INTERPOLATION_SHIFT, gradient_bound, image_tolerance
 from bench.scene import load_scene, scene_from_dict, with_overrides
 from bench.scene.camera import eye_from_world, transform_points, transform_vectors
 from bench.scene.mitsuba import pixel_rays, scene_meshes
@@ -237,8 +230,8 @@ def test_a_shader_that_does_not_compile_raises_with_the_compilers_first_line():
 
 
 def test_every_run_compares_the_kernel_with_real_opengl():
-    """The pipeline's own check (bench.gl.opengl_check), as configured: per fragment through the GLSL shader."""
-    from bench.pipeline import run_scene
+    """The pipeline's own check (bench.opengl.opengl_check), as configured: per fragment through the GLSL shader."""
+    from bench.run.scene import run_scene
 
     scene, _, gb = small("point-sphere")
     result = run_scene(scene, "point-sphere", spp=2).result

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from bench import pipeline
+from bench.base.files import Interrupted, interrupts_raise, uninterrupted
 from bench.cli import main
-from bench.files import Interrupted, interrupts_raise, uninterrupted
 from bench.io import outdir
 from bench.io.outdir import MANIFEST, MARKER, OutputError, OutputsBusy, check_replaceable, lock_outputs
-from bench.perf import main as perf_main
+from bench.run import scene as pipeline
+from bench.tools.perf import main as perf_main
 
 ROOT = Path(__file__).parent.parent
 TINY = ["--resolution", "16x16", "--spp", "2", "--quiet"]
@@ -183,9 +183,9 @@ def test_check_replaceable_accepts_only_what_run_bench_wrote(tmp_path):
 
 
 def test_perf_refuses_a_perf_json_it_did_not_write(tmp_path, capsys, monkeypatch):
-    import bench.perf
+    import bench.tools.perf
 
-    monkeypatch.setattr(bench.perf, "run", lambda *_a, **_k: pytest.fail("measured before refusing"))
+    monkeypatch.setattr(bench.tools.perf, "run", lambda *_a, **_k: pytest.fail("measured before refusing"))
     (tmp_path / "perf.json").write_text("{}")
     assert perf_main(["--quick", "--out", str(tmp_path)]) == 2
     assert one_line(capsys.readouterr().err) == (
@@ -360,8 +360,8 @@ def test_an_interrupt_while_moving_outputs_into_place_waits_until_all_are_in(tin
 # A real run-bench whose write phase pauses where the test says, so that a signal sent from outside lands there.
 PAUSED = """
 import sys, time
-import bench.pipeline, bench.io.outdir
-where = {"write": (bench.pipeline, "write_png", 60), "move": (bench.io.outdir, "_swap_in", 1)}
+import bench.run.scene, bench.io.outdir
+where = {"write": (bench.run.scene, "write_png", 60), "move": (bench.io.outdir, "_swap_in", 1)}
 module, name, seconds = where[sys.argv[1]]
 real = getattr(module, name)
 def paused(*args, **kwargs):

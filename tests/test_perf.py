@@ -16,10 +16,19 @@ import pytest
 
 from bench.compare import TERM_PAIRS
 from bench.gl import TERMS, light_vertices
-from bench.perf import CHECK_TOL, compare, ir_flops, ir_instructions, main, numpy_light_vertices, unambiguous, workload
-from bench.perf import timing as perf_timing
-from bench.perf.renders import stage_seconds
-from bench.perf.timing import pair_ratios, ratio_stats, time_pair, time_rounds
+from bench.tools.perf import (
+    CHECK_TOL,
+    compare,
+    ir_flops,
+    ir_instructions,
+    main,
+    numpy_light_vertices,
+    unambiguous,
+    workload,
+)
+from bench.tools.perf import timing as perf_timing
+from bench.tools.perf.renders import stage_seconds
+from bench.tools.perf.timing import pair_ratios, ratio_stats, time_pair, time_rounds
 
 ROOT = Path(__file__).parent.parent
 
@@ -210,7 +219,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     names = {t["target"].split(",")[0] for t in report["targets"]}
     assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render",
             "run-bench process / plain mi.render", "peak resident memory per pixel",
-            "comparison's share of run_scene", "start-up: a new interpreter importing bench.pipeline",
+            "comparison's share of run_scene", "start-up: a new interpreter importing bench.run.scene",
             "the equivalence check", "the real-OpenGL (Mesa) image check", "the report (write_outputs)",
             "start-up the testbench adds to its libraries'"} <= names  # fmt: skip
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
@@ -222,7 +231,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
 
 
 def test_roofline_is_the_larger_of_memory_and_arithmetic_time():
-    from bench.perf.bound import BYTES_PER_VERTEX, roofline
+    from bench.tools.perf.bound import BYTES_PER_VERTEX, roofline
 
     roof = roofline(flops_per_vl=40.0, lights=8, bandwidth_gb_s=20.0, fma_gflops=80.0)
     bytes_per_vl = (BYTES_PER_VERTEX["in"] + BYTES_PER_VERTEX["out"]) / 8  # 84 bytes per vertex over 8 lights
@@ -234,7 +243,7 @@ def test_roofline_is_the_larger_of_memory_and_arithmetic_time():
 
 
 def test_issue_bound_counts_every_vector_instruction_as_one_fma_slot():
-    from bench.perf.bound import roofline
+    from bench.tools.perf.bound import roofline
 
     # per vertex at 8 lights: 400 flops in 240 flop instructions (160 FMAs: 320 + 80 singles) and 160 others
     roof = roofline(400.0 / 8, 8, 20.0, 80.0, {"flop": 240, "other": 160, "fma": 160})
@@ -249,8 +258,8 @@ def test_zero_copy_path_computes_what_the_numpy_contract_does():
     import drjit as dr
 
     from bench.gl import TERMS
-    from bench.perf.bound import zero_copy_calls
-    from bench.perf.workloads import workload
+    from bench.tools.perf.bound import zero_copy_calls
+    from bench.tools.perf.workloads import workload
 
     contract, zero_copy = zero_copy_calls(workload(2_000, 8, seed=3).args)
     want, got = contract(), zero_copy()

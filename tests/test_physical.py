@@ -12,8 +12,8 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+from bench.analysis.equivalence import check_equivalence
 from bench.compare import stats
-from bench.equivalence import check_equivalence
 from bench.physical import (
     LADDER_ESTIMATES,
     TERMS,

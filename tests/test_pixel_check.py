@@ -1,4 +1,4 @@
-"""The one pixel check (``bench.gl.pixel_check``) that run-bench shader, compare-image and the run's OpenGL section use.
+"""The one pixel check (``bench.opengl.pixel_check``) of run-bench shader, compare-image and the run's OpenGL section.
 
 Figures recomputed by hand on small images; "nothing compared" gives None for every figure over the compared
 pixels in all three users.
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.gl.pixel_check import ATOL, RTOL, WORST, PixelCheck, same_shape_neighbourhood, tolerance
+from bench.opengl.pixel_check import ATOL, RTOL, WORST, PixelCheck, same_shape_neighbourhood, tolerance
 
 ROOT = Path(__file__).parent.parent
 
@@ -92,7 +92,7 @@ def in_project(monkeypatch):
 
 
 def test_the_shader_check_with_nothing_compared_says_so(in_project, tmp_path, capsys):
-    from bench.shader import main
+    from bench.tools.shader import main
 
     out = tmp_path / "out"
     argv = [str(ROOT / "examples/shaders/gl21-blinn.frag"), "point-sphere", "--resolution", "2x2"]
@@ -106,8 +106,8 @@ def test_the_shader_check_with_nothing_compared_says_so(in_project, tmp_path, ca
 
 def test_the_opengl_section_with_nothing_compared_says_so():
     from bench.gl import render_gbuffer, shade_image
-    from bench.gl.mesa import mesa_available
-    from bench.gl.opengl_check import check_against_mesa
+    from bench.opengl.mesa import mesa_available
+    from bench.opengl.opengl_check import check_against_mesa
     from bench.scene import load_scene, with_overrides
     from bench.scene.mitsuba import scene_meshes
 
@@ -127,7 +127,7 @@ def test_the_opengl_section_with_nothing_compared_says_so():
 
 
 def test_the_highp_and_mediump_bounds_are_the_docstrings_formula():
-    from bench.gl.pixel_check import SNAP_SHIFT, ULP
+    from bench.opengl.pixel_check import SNAP_SHIFT, ULP
 
     assert SNAP_SHIFT == 1 / 32 and ULP == {"highp": 2.0**-23, "mediump": 2.0**-10}
     k = np.zeros((3, 4, 3))
@@ -160,7 +160,7 @@ def test_an_unknown_precision_is_refused():
 
 def test_the_cosine_budget_holds_for_normalize_and_dot_at_the_rules_worst():
     """n . VP and n . h with each inversesqrt 2 ULP off (either way) and float32 rounding: within 12 ULP."""
-    from bench.gl.pixel_check import COSINE_ULPS
+    from bench.opengl.pixel_check import COSINE_ULPS
 
     u = 2.0**-23
     rng = np.random.default_rng(7)
@@ -187,7 +187,7 @@ def test_the_cosine_budget_holds_for_normalize_and_dot_at_the_rules_worst():
 def test_the_power_bound_holds_at_the_rules_worst():
     """pow(x, e) = exp2(e log2 x), x within 12 ULP, log2 within 2^-21, the product rounded, exp2 within
     (3 + 2 |y|) ULP, every error at its extreme either way: within (29.5 e + 3) ULP of x^e on [0.5, 1]."""
-    from bench.gl.pixel_check import POWER_ULPS, POWER_ULPS_PER_EXPONENT
+    from bench.opengl.pixel_check import POWER_ULPS, POWER_ULPS_PER_EXPONENT
 
     u = 2.0**-23
     x = np.linspace(0.5, 1.0, 2001)

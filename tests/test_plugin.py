@@ -36,7 +36,7 @@ def test_kernel(image_regression):
 MONTE_CARLO = f"""
 from bench.physical import render_terms
 from bench.scene import load_scene
-from bench.terms import Estimate
+from bench.base.terms import Estimate
 
 SCENE = load_scene({str(ROOT / "scenes" / "point-sphere.toml")!r})
 
@@ -156,7 +156,7 @@ def test_every_check_of_a_test_runs_before_it_fails(pytester):
     pytester.makepyfile(test_readme=EXAMPLE_SETUP.replace("FACTOR", "1.01") + manual_example().replace(
         "image_regression.check({", "image_regression.check({k: Estimate(v.mean * 1.1, v.stderr) for k, v in {"
     ).replace('"phys.total": estimate}', '"phys.total": estimate}.items()}').replace(
-        "def test_my_shading", "from bench.terms import Estimate\n\n\ndef test_my_shading"))  # fmt: skip
+        "def test_my_shading", "from bench.base.terms import Estimate\n\n\ndef test_my_shading"))  # fmt: skip
     result = pytester.runpytest("-q")
     result.assert_outcomes(failed=1)
     # The failures section alone: on CI, pytest repeats whole messages in its short summary.

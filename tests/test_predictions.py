@@ -1,7 +1,7 @@
 """Predictions by hand: each default scene's headline figures from its parameters, in NumPy closed forms.
 
 What is predicted (``tests/handcalc.py`` holds the hand calculation, written from the GL 2.1 specification
-(section 2.14.1) and the mapping's derivation, not from ``bench.gl`` / ``bench.glmath`` / ``bench.physical``):
+(section 2.14.1) and the mapping's derivation, not from ``bench.gl`` / ``bench.laws.gl`` / ``bench.physical``):
 
 * GL's images: OpenGL 2.1's lighting equation (section 2.14.1) evaluated in float64 and world space at the
   G-buffer's hit points (per fragment) or at the mesh vertices and interpolated with the hit's barycentrics
@@ -38,7 +38,7 @@ Tolerances:
   3e-6 at shininess 10 to 2.4e-5 at 128; the relative error of x^s grows with s).  Measured here: <= 1.1e-5
   relative (the gold teapot's highlight, shininess 51.2).
 * Means of deterministic images (the ladder's rungs, the GL mean): 1e-5 relative + 1e-7 absolute, the
-  ladder's own float32 allowance (``bench.ladder.ROUNDING``): a rung within it cannot change its verdict by
+  ladder's own float32 allowance (``bench.analysis.ladder.ROUNDING``): a rung within it cannot change its verdict by
   rounding.  Measured: <= 3e-7 relative.
 * Closed-form physical passes against Mitsuba's exact (one sample, delta light) renders, per pixel:
   1e-6 + 2e-5 |value| (Mitsuba's float32, the same argument as for GL), except at pixels where one shadow
@@ -69,15 +69,15 @@ import handcalc as hc
 import numpy as np
 import pytest
 
+from bench.analysis.ladder import AREA_LIGHT, STEPS, error_ladder
 from bench.gl import emitter_pixels, light_visibility, render_gbuffer, shade_image
 from bench.gl.gbuffer import GBuffer
-from bench.ladder import AREA_LIGHT, STEPS, error_ladder
 from bench.physical import render_terms
-from bench.pipeline import SceneRun, run_scene
+from bench.run.scene import SceneRun, run_scene
 from bench.scene import Camera, LightModel, Material, Scene, Shape, load_scene, scene_from_dict, with_overrides
 from bench.scene.geometry import TriangleMesh
-from bench.scene.imported import STAND_IN_OFFSET, stand_in_light
 from bench.scene.mitsuba import geometry_scene, scene_meshes
+from bench.scene.standins import STAND_IN_OFFSET, stand_in_light
 
 SCENE_DIR = Path(__file__).resolve().parents[1] / "scenes"
 STEMS = sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
@@ -86,7 +86,7 @@ SPP = 32
 SEED = 1
 
 GL_RTOL, GL_ATOL = 2e-5, 1e-5  # float32 kernel vs float64 hand calculation, per pixel (docs, section 2)
-MEAN_RTOL, MEAN_ATOL = 1e-5, 1e-7  # a deterministic image mean (bench.ladder.ROUNDING)
+MEAN_RTOL, MEAN_ATOL = 1e-5, 1e-7  # a deterministic image mean (bench.analysis.ladder.ROUNDING)
 PASS_RTOL, PASS_ATOL = 2e-5, 1e-6  # Mitsuba's exact direct-light passes vs the closed form, per pixel
 SHADOW_EDGE_SHARE = 0.01  # at most this share of hit pixels may see one shadow ray decide differently
 Z = 5.0  # standard errors allowed for a Monte Carlo difference

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.shader import main
+from bench.tools.shader import main
 
 ROOT = Path(__file__).parent.parent
 PROGRAMS = ROOT / "examples" / "programs"

@@ -9,12 +9,12 @@ import jsonschema
 import numpy as np
 import pytest
 
+from bench.base.terms import Estimate
 from bench.compare import PIXEL_METRICS, compare_term
-from bench.pipeline import run_scene
 from bench.results import ResultsError, build_results, dumps, json_schema, read_json, write_json
 from bench.results.model import TermMetrics
+from bench.run.scene import run_scene
 from bench.scene import load_scene, with_overrides
-from bench.terms import Estimate
 
 ROOT = Path(__file__).parent.parent
 SCHEMA_FILE = ROOT / "docs" / "results.schema.json"

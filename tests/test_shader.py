@@ -7,7 +7,7 @@ pixels; ``lecture.frag`` differs, and on colour-products only through its spot
 test (with GL's direction it matches).  A shader that does not compile or link
 exits 2 with one line.  All scenes render at their own resolution (128 x 128,
 colour-products 192 x 96): each takes well under a second.  The tolerance is
-``bench.gl.mesa_render.image_tolerance`` (see ``tests/test_mesa_images.py``).
+``bench.opengl.pixel_check.image_tolerance`` (see ``tests/test_mesa_images.py``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from bench.gl.glsl import SWITCHES
-from bench.shader import main
+from bench.tools.shader import main
 
 ROOT = Path(__file__).parent.parent
 EXAMPLES = ROOT / "examples" / "shaders"
@@ -158,7 +158,7 @@ def test_the_physical_render_is_set_beside_it(tmp_path):
 
 def test_the_physical_means_standard_error_takes_the_channels_as_correlated():
     from bench.scene import load_scene, with_overrides
-    from bench.shader.check import check_scene
+    from bench.tools.shader.check import check_scene
 
     scene = with_overrides(load_scene(ROOT / "scenes" / "point-sphere.toml"), resolution=(48, 48))
     check = check_scene(scene, "point-sphere", (EXAMPLES / "gl21-blinn.frag").read_text(), physical_spp=4)

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from bench.base.files import Interrupted
 from bench.cli import main
-from bench.files import Interrupted
-from bench.sweep import run as sweep_run
-from bench.sweep.grid import expand, load_grid, parse_key
+from bench.tools.sweep import run as sweep_run
+from bench.tools.sweep.grid import expand, load_grid, parse_key
 
 BASE = """name = "Sphere over a floor"
 [camera]

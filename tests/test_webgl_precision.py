@@ -9,7 +9,7 @@ difference beyond the float32 bound, which is for two exact
 implementations) with the suggestion to use highp, and passes at highp; the
 same shader without the global ambient term fails at highp and at mediump,
 by the bias test.  The figures the bound's docstring quotes
-(``bench.gl.pixel_check.tolerance``) are measured again here: the displacement
+(``bench.opengl.pixel_check.tolerance``) are measured again here: the displacement
 the differences amount to stays within the 1/32 pixel of GL ES 3.0's
 sub-pixel grid.
 """
@@ -25,12 +25,12 @@ import pytest
 import webgl
 
 from bench.cli import main
-from bench.compare_image.pixels import SNAPPED_EDGE, compared_pixels
 from bench.gl import render_gbuffer, shade_image
-from bench.gl.pixel_check import SNAP_SHIFT, gradient_bound
 from bench.io.exr import write_exr
+from bench.opengl.pixel_check import SNAP_SHIFT, gradient_bound
 from bench.scene import load_scene
 from bench.scene.mitsuba import scene_meshes
+from bench.tools.compare_image.pixels import SNAPPED_EDGE, compared_pixels
 
 ROOT = Path(__file__).parent.parent
 SCENE = ROOT / "scenes" / "point-sphere.toml"

@@ -2,7 +2,7 @@
 
 ``render`` draws a scene's meshes (``bench.scene.mitsuba.scene_meshes``, world
 space) with the scene's camera (``eye_from_world``; gluPerspective with the
-near and far of ``bench.gl.mesa_render.depth_range``) into an RGBA32F
+near and far of ``bench.opengl.mesa_render.depth_range``) into an RGBA32F
 framebuffer (``EXT_color_buffer_float``) and reads it back as floats.  The
 fragment shader evaluates GL 2.1 section 2.14.1 in eye space at highp, as the
 testbench's GLSL 1.20 does (``bench.gl.glsl.FRAGMENT_SHADER``), with the lights
@@ -28,8 +28,8 @@ from pathlib import Path
 import browser
 import numpy as np
 
-from bench.gl.mesa_render import depth_range, perspective_matrix
 from bench.gl.shading import eye_space_lights
+from bench.opengl.mesa_render import depth_range, perspective_matrix
 from bench.scene import Scene
 from bench.scene.camera import eye_from_world
 from bench.scene.mitsuba import scene_meshes

@@ -26,8 +26,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from bench.perf.machine import CpuShare, machine_info
 from bench.report.format import fmt
+from bench.tools.perf.machine import CpuShare, machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLES = ROOT / "docs" / "tables"

@@ -1,4 +1,4 @@
-"""Regenerate docs/results.schema.json from the results model (bench.results_model)."""
+"""Regenerate docs/results.schema.json from the results model (bench.results.model)."""
 
 import json
 import sys

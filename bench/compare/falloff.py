@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
-from bench.glmath import attenuation_denominator, gl_attenuation, spot_cosine, spot_cutoff_cosine, spot_factor
-from bench.results_model import FalloffAnalysis, FalloffCurve, IntensityFit, KeepConstantFit, MeasuredExponent
+from bench.laws import attenuation_denominator, gl_attenuation, spot_cosine
+from bench.results.model import FalloffAnalysis, FalloffCurve, IntensityFit, KeepConstantFit, MeasuredExponent
 from bench.scene.model import Light
 
 TOLERANCE = 0.10  # "GL within 10 % of physical"
@@ -114,8 +114,7 @@ def lit_distances(light: Light, position: np.ndarray, normal: np.ndarray) -> np.
     l_dir, d = light.towards(position)
     lit = np.einsum("nk,nk->n", normal, l_dir) > 0
     if light.is_spot:
-        cos_spot = spot_cosine(l_dir, light.spot_direction)
-        lit &= spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent) > 0
+        lit &= light.cone.factor(spot_cosine(l_dir, light.spot_direction)) > 0
     return d[lit & (d > 0)]
 
 
@@ -132,7 +131,7 @@ def analyse_light(
     d = lit_distances(light, position, normal)
     if d.size == 0:
         return None
-    kc, kl, kq = light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation
+    kc, kl, kq = light.falloff.coefficients
     lo, hi = float(d.min()), float(d.max())
     hi = hi if hi > lo else lo * 1.001 + 1e-9
     edges = np.linspace(lo, hi, bins + 1)
@@ -209,28 +208,24 @@ def measured_falloff(
     ``group``: (N,) the material (shape and side) at each pixel.  The cosine
     to the light and the spot factor are divided out, each material gets its
     own constant.  GL's exponent is compared with the same regression of
-    ln q(d), q = kc + kl d + kq d^2, over the same pixels, and with the local
-    exponent d ln q / d ln d = (kl d + 2 kq d^2) / q at the nearest and
-    farthest of them.
+    the light's law (for GL's, ln q(d), q = kc + kl d + kq d^2) over the same
+    pixels, and with the law's local exponent (``local_exponent``; GL's
+    d ln q / d ln d = (kl d + 2 kq d^2) / q) at the nearest and farthest of them.
     """
     l_dir, d = light.towards(position)
     known = np.einsum("nk,nk->n", normal, l_dir)
     if light.is_spot:
-        cos_spot = spot_cosine(l_dir, light.spot_direction)
-        known = known * spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent)
-    kc, kl, kq = light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation
+        known = known * light.cone.factor(spot_cosine(l_dir, light.spot_direction))
     try:
         p_phys, se_phys, n_phys = measured_exponent(physical_diffuse.mean(axis=1), d, known, group)
         p_gl, se_gl, _ = measured_exponent(gl_diffuse.mean(axis=1), d, known, group)
         lit = (gl_diffuse.mean(axis=1) > 0) & (known > 1e-3)
-        p_pred, _, _ = measured_exponent(gl_attenuation(d, kc, kl, kq) * np.where(lit, 1.0, 0.0), d, np.ones_like(d),
-                                         group)  # fmt: skip
+        p_pred, _, _ = measured_exponent(light.falloff.attenuation(d) * np.where(lit, 1.0, 0.0), d,
+                                         np.ones_like(d), group)  # fmt: skip
     except ValueError:
         return None
     near, far = float(d[lit].min()), float(d[lit].max())
-
-    def local(x: float) -> float:
-        return (kl * x + 2.0 * kq * x * x) / float(attenuation_denominator(x, kc, kl, kq))
+    local = light.falloff.local_exponent
 
     return MeasuredExponent(
         physical_exponent=p_phys,

@@ -1,6 +1,6 @@
 """The verdict at a ``--precision``: the per-pixel bound, and for highp and mediump a bias test as well.
 
-``bench.gl.pixel_check.tolerance`` gives the per-pixel bound of each
+``bench.opengl.pixel_check.tolerance`` gives the per-pixel bound of each
 precision.  At float32 the verdict is today's: every compared pixel within.
 At highp and mediump the bound is wide enough (the 1/32 pixel of vertex
 snapping, the fast powers) that a small left-out term could hide in it, but
@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from bench.base.limits import PRECISIONS
 from bench.compare.stats import BiasTest, mean_bias_test
-from bench.gl.pixel_check import PixelCheck, finite
-from bench.options import PRECISIONS
+from bench.opengl.pixel_check import PixelCheck, finite
 
 WHAT = {
     "float32": "float32 with exact functions",

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from bench.jsonsafe import finite
-from bench.results_model import Measured
+from bench.base.jsonsafe import finite
+from bench.results.model import Measured
 
 FLIP_RADIUS = 10  # pixels: at FLIP_PARAMETERS' 67 ppd a FLIP value depends on the inputs within 10 pixels (tested)
 

@@ -30,7 +30,7 @@ the compiled kernel is reused for any values with the same structure and the
 same light-model switches.  Colour products (a_cm a_cli, d_cm d_cli, s_cm s_cli,
 a_cm a_cs) are formed once on the host, in float64.  Float32 inputs in C order
 are mapped without copies.  The power, spot factor, cutoff cosine and
-attenuation are ``bench.glmath``'s, shared with the physical side and the
+attenuation are ``bench.laws.gl``'s, shared with the physical side and the
 analyses.
 """
 
@@ -43,9 +43,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from bench.glmath import gl_attenuation, gl_power, spot_cutoff_cosine, spot_factor
+from bench.base.terms import GL_TERMS
+from bench.laws import gl_power
 from bench.scene.model import Light, LightModel, Material
-from bench.terms import GL_TERMS
 
 TERMS = GL_TERMS
 
@@ -131,21 +131,6 @@ def _sided_scalar(front, back, is_back: mi.Bool | None):
     return value
 
 
-def _edge_derivative(cos_spot, cos_cutoff, exponent, width: float):
-    """Zero, whose derivative in the cutoff is that of the cone's edge spread over ``width`` (straight through).
-
-    The spot's edge is a step: at a pixel centre its derivative in the cutoff
-    is zero almost everywhere, while the image integrated over its pixels
-    moves with the edge.  A logistic step of ``width`` in cos (-VP . s), of
-    the height the spot factor has at the edge (cos_cutoff^e), has that
-    derivative, summed over the pixels the edge crosses; adding it minus
-    itself leaves the value exactly as GL's.
-    """
-    height = dr.detach(gl_power(cos_cutoff, exponent))
-    soft = height * dr.rcp(1.0 + dr.exp((cos_cutoff - cos_spot) / width))
-    return soft - dr.detach(soft)
-
-
 class _Values:
     """The kernel's inputs by the scene's keys: a scene's own numbers, or Dr.Jit values given in their place.
 
@@ -153,9 +138,9 @@ class _Values:
     ``material.<field>``, ``back_material.<field>`` and
     ``light_model.ambient``, to Dr.Jit arrays (``mi.Color3f`` for a colour,
     ``mi.Float`` for a number) that replace the scene's: with gradients
-    enabled on them the kernel runs in AD mode (``bench.fit``).  With a
+    enabled on them the kernel runs in AD mode (``bench.tools.fit``).  With a
     cutoff given, ``lights[i].spot_cutoff_edge`` (a width in cos) gives the
-    edge its derivative (``_edge_derivative``).
+    edge its derivative (``GLSpot.edge_derivative``).
     """
 
     def __init__(self, values: Mapping[str, object] | None):
@@ -163,6 +148,10 @@ class _Values:
 
     def get(self, key: str, own):
         return self.values.get(key, own)
+
+    def given(self, prefix: str, parameters: Mapping[str, object]) -> dict[str, object]:
+        """Of a law's ``parameters``, those given a value in their place (``prefix`` + key), by key."""
+        return {name: self.values[prefix + name] for name in parameters if prefix + name in self.values}
 
     def colour(self, key: str, own):
         """A colour as RGB: the given Dr.Jit value or the scene's first three components."""
@@ -185,21 +174,16 @@ class _LightParams:
         self.positional = w != 0.0
         if self.positional:
             self.position = dr.opaque(mi.Vector3f, [x / w, y / w, z / w])
-            names = ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")
-            self.k0, self.k1, self.k2 = (_scalar_value(values.get(key + name, getattr(light, name))) for name in names)
+            self.falloff = light.falloff
+            self.falloff_values = values.given(key, light.falloff.parameters())
         else:
             self.direction = dr.opaque(mi.Vector3f, _unit((x, y, z)))
         self.is_spot = light.is_spot
         if self.is_spot:
             self.spot_direction = dr.opaque(mi.Vector3f, _unit(light.spot_direction))
-            cutoff = values.get(key + "spot_cutoff", None)
-            self.edge = None
-            if cutoff is None:
-                self.cos_cutoff = _opaque(spot_cutoff_cosine(light.spot_cutoff))
-            else:  # a Dr.Jit value in degrees: its cosine in the kernel
-                self.cos_cutoff = dr.maximum(dr.cos(cutoff * (math.pi / 180.0)), 0.0)
-                self.edge = values.get(key + "spot_cutoff_edge", None)
-            self.spot_exponent = _scalar_value(values.get(key + "spot_exponent", light.spot_exponent))
+            self.cone = light.cone
+            self.cone_values = values.given(key, light.cone.parameters())
+            self.edge = values.get(key + "spot_cutoff_edge", None) if self.cone_values else None
         for term in ("ambient", "diffuse", "specular"):
             light_colour = values.colour(key + term, getattr(light, term))
             product = _sided_product(
@@ -292,7 +276,7 @@ def light_terms(
     ``lights[i].quadratic_attenuation``, ``lights[i].spot_cutoff`` in degrees,
     ``material.shininess``, ``back_material.specular``,
     ``light_model.ambient``, ...): with gradients enabled on them the same
-    kernel is differentiated (``bench.fit``).  Returns a ``mi.Color3f`` per
+    kernel is differentiated (``bench.tools.fit``).  Returns a ``mi.Color3f`` per
     term of ``TERMS``, unevaluated.
     """
     if len(lights) > model.max_lights:
@@ -338,14 +322,14 @@ def light_terms(
             inv_dist = dr.rsqrt(dist2)
             dist = dist2 * inv_dist
             wi = to_light * inv_dist
-            scale = gl_attenuation(dist, params.k0, params.k1, params.k2)
+            scale = params.falloff.attenuation(dist, params.falloff_values)
         else:
             wi = params.direction
         if params.is_spot:
             cos_spot = -dr.dot(wi, params.spot_direction)
-            spot = spot_factor(cos_spot, params.cos_cutoff, params.spot_exponent)
+            spot = params.cone.factor(cos_spot, params.cone_values)
             if params.edge is not None:
-                spot = spot + _edge_derivative(cos_spot, params.cos_cutoff, params.spot_exponent, params.edge)
+                spot = spot + params.cone.edge_derivative(cos_spot, params.cone_values, params.edge)
             scale = spot if scale is None else scale * spot
         direct = scale
         if visibility is not None:

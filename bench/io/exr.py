@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from bench.files import atomic_path
-from bench.messages import BadInput
-from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
+from bench.base.files import atomic_path
+from bench.base.messages import BadInput
+from bench.base.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 CHANNELS = ("R", "G", "B")
 _RESERVED = {

@@ -41,8 +41,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from bench.files import uninterrupted, write_text
-from bench.messages import BadInput
+from bench.base.files import uninterrupted, write_text
+from bench.base.messages import BadInput
 
 MARKER = ".run-bench"  # in each folder run-bench wrote: the files it wrote there
 MANIFEST = "run-bench.json"  # in --out: the top-level files run-bench wrote

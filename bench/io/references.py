@@ -39,14 +39,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.base.files import write_text
+from bench.base.messages import key, listing, one_line, shown, shown_path
+from bench.base.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 from bench.compare import stats
-from bench.files import write_text
 from bench.gl import GBuffer, rounding_variants, shade_image
 from bench.io.exr import ExrError, read_exr, write_exr
-from bench.messages import key, listing, one_line, shown, shown_path
 from bench.scene.geometry import TriangleMesh
 from bench.scene.model import Scene
-from bench.terms import GL_TERMS, PHYSICAL_TERMS, Estimate
 
 MANIFEST = "manifest.json"
 MONTE_CARLO = ("ambient", "indirect", "total")

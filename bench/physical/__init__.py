@@ -9,6 +9,7 @@ The plugins are registered for the variant active at import and, by
 is built.
 """
 
+from bench.base.terms import Estimate
 from bench.physical.conventions import CONVENTIONS, SCENE_CONVENTIONS, mapping_notes, with_light_scales
 from bench.physical.mapping import (
     PhysicalOptions,
@@ -34,7 +35,6 @@ from bench.physical.render import (
     render_terms,
     sample_radiance,
 )
-from bench.terms import Estimate
 
 register_plugins()  # for code that loads a plugin by name before building any scene
 

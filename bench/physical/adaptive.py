@@ -23,9 +23,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.limits import MAX_SPP, SEED_BOUND
+from bench.base.limits import MAX_SPP, SEED_BOUND
+from bench.base.terms import Estimate
 from bench.physical.render import render_terms
-from bench.terms import Estimate
 
 PREDICTION_MARGIN = 1.1  # the predicted spp times this: the median error is itself an estimate
 

@@ -59,7 +59,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from bench.glmath import gl_power
+from bench.laws import gl_power
 
 
 def _rgb(props: mi.Properties, key: str, default: float) -> list[float]:

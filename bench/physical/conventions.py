@@ -3,7 +3,7 @@
 A GL scene has no units and more colours than light has, so the mapping
 (``bench.physical.mapping``) makes choices.  Each is listed here once, as a
 change of the GL scene that makes GL's equation agree with the choice, so
-that the error ladder (``bench.ladder``) can take them one at a time, apart
+that the error ladder (``bench.analysis.ladder``) can take them one at a time, apart
 from the physical effects, and ``mapping_notes`` can name them per scene:
 
 1. ``one colour per light``: the physical total lights both lobes with
@@ -15,7 +15,7 @@ from the physical effects, and ``mapping_notes`` can name them per scene:
    albedo).
 4. ``ambient reflectance``: the environment A reflects off the physical
    surface with its albedo kd + ks, not GL's ambient colour a_cm.
-5. ``light units`` (not a change of the scene alone, see ``bench.ladder``):
+5. ``light units`` (not a change of the scene alone, see ``bench.analysis.ladder``):
    a point light of intensity pi Ld equals GL's light where the attenuation
    kc + kl d + kq d^2 equals d^2, i.e. at one scene unit for (0, 0, 1); the
    best-fitting multiple of 1/d^2 is a convention, its shape is physics.
@@ -97,18 +97,9 @@ SCENE_CONVENTIONS = {
 def _unit_note(i: int, light: Light) -> str | None:
     if light.is_directional:
         return None
-    kc, kl, kq = light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation
-    if (kc, kl, kq) == (0.0, 0.0, 1.0):
+    if light.falloff.is_physical:
         return None
-    if kl == 0.0 and kq == 0.0:
-        shape = "GL's light does not fall off"
-    else:
-        shape = "GL's light falls off as 1/(kc + kl d + kq d^2)"
-    return (
-        f"lights[{i}]: light units: attenuation ({kc:g}, {kl:g}, {kq:g}) against a point light of intensity "
-        f"pi Ld with 1/d^2 falloff; {shape}, and the two agree only where kc + kl d + kq d^2 = d^2 "
-        "(the calibration finds the scale that best matches)"
-    )
+    return f"lights[{i}]: light units: {light.falloff.units_note()}"
 
 
 def _colour(c) -> str:

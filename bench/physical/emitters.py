@@ -6,7 +6,7 @@ profile exactly (GL 2.1 section 2.14.1):
     I(w) = I0 * cos(a)^exponent   if cos(a) >= cos(cutoff),   0 otherwise,
 
 with a the angle between the emission direction w and the spot axis and
-cos(cutoff) in float32, as GL stores it (``bench.glmath``).  Its power is
+cos(cutoff) in float32, as GL stores it (``bench.laws.gl``).  Its power is
 Phi = 2 pi I0 (1 - cos(cutoff)^(exponent + 1)) / (exponent + 1).
 Mitsuba's built-in ``spot`` instead ramps linearly in angle from
 ``beam_width`` to ``cutoff_angle``; the two agree only for exponent 0 with
@@ -23,7 +23,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from bench.glmath import spot_cutoff_cosine, spot_factor
+from bench.laws import spot_cutoff_cosine, spot_factor
 
 
 def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:

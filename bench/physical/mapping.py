@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import mitsuba as mi
 import numpy as np
 
-from bench.glmath import spot_cosine, spot_cutoff_cosine, spot_factor
+from bench.laws import spot_cosine
 from bench.physical import bsdfs, emitters, integrators
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import mitsuba_mesh
@@ -126,7 +126,7 @@ def light_emitter(light: Light, colour: Sequence[float], spot: str = "gl") -> di
         if light.is_spot:
             # GL applies the spot to directional lights too: a constant factor, as VP is the same everywhere.
             cos_spot = float(spot_cosine(towards, light.spot_direction))
-            factor = spot_factor(cos_spot, spot_cutoff_cosine(light.spot_cutoff), light.spot_exponent)
+            factor = light.cone.factor(cos_spot)
             value = [v * factor for v in value]
             if factor == 0.0:
                 return None
@@ -134,6 +134,7 @@ def light_emitter(light: Light, colour: Sequence[float], spot: str = "gl") -> di
     origin = np.array([x, y, z]) / w
     if not light.is_spot:
         return {"type": "point", "position": origin.tolist(), "intensity": {"type": "rgb", "value": value}}
+    cone = light.cone.physical_equivalent()  # GL's spot: the glspot emitter carries its cos^e (emitters.py)
     up = [0.0, 1.0, 0.0] if abs(axis[1]) < 0.9 else [1.0, 0.0, 0.0]
     to_world = mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=(origin + axis).tolist(), up=up)
     if spot == "gl":
@@ -141,15 +142,15 @@ def light_emitter(light: Light, colour: Sequence[float], spot: str = "gl") -> di
             "type": "glspot",
             "to_world": to_world,
             "intensity": value,
-            "cutoff_angle": float(max(light.spot_cutoff, 1e-4)),
-            "exponent": float(light.spot_exponent),
+            "cutoff_angle": float(max(cone.cutoff, 1e-4)),
+            "exponent": float(cone.exponent),
         }
     return {
         "type": "spot",
         "to_world": to_world,
         "intensity": {"type": "rgb", "value": value},
-        "cutoff_angle": float(max(light.spot_cutoff, 1e-4)),
-        "beam_width": float(max(light.spot_cutoff, 1e-4)),
+        "cutoff_angle": float(max(cone.cutoff, 1e-4)),
+        "beam_width": float(max(cone.cutoff, 1e-4)),
     }
 
 
@@ -219,11 +220,9 @@ def build_scene(
 
 
 def inverse_square(scene: Scene) -> Scene:
-    """``scene`` with attenuation (0, 0, 1) on every positional light: the physical point light's falloff."""
+    """``scene`` with physical light's 1/d^2 on every positional light (each law's ``physical_equivalent``)."""
     lights = tuple(
-        light
-        if light.is_directional
-        else dataclasses.replace(light, constant_attenuation=0.0, linear_attenuation=0.0, quadratic_attenuation=1.0)
+        light if light.is_directional else dataclasses.replace(light, falloff=light.falloff.physical_equivalent())
         for light in scene.lights
     )
     return dataclasses.replace(scene, lights=lights)

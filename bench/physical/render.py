@@ -44,14 +44,14 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from bench.limits import check_seed, check_spp
+from bench.base.limits import check_seed, check_spp
+from bench.base.terms import PHYSICAL_TERMS, Estimate
 from bench.physical.mapping import PhysicalOptions, build_scene
 from bench.physical.paths import trace_terms
 from bench.scene.geometry import TriangleMesh
-from bench.scene.imported import without_stand_ins
 from bench.scene.mitsuba import pixel_rays, scene_meshes
 from bench.scene.model import Scene
-from bench.terms import PHYSICAL_TERMS, Estimate
+from bench.scene.standins import without_stand_ins
 
 TERMS = PHYSICAL_TERMS
 # render_terms' estimates beyond the terms (module docstring)

@@ -1,6 +1,6 @@
 """The error budget as a picture: one bar per scene, the as-configured bias split by the ladder's three kinds.
 
-The ladder's contributions (rung - previous rung, ``bench.ladder``) add up to
+The ladder's contributions (rung - previous rung, ``bench.analysis.ladder``) add up to
 physical total - GL total, and its means are those of the as-configured bias
 (the pixels that see a surface, all channels), so with P the physical mean
 
@@ -21,7 +21,7 @@ from markupsafe import Markup
 
 from bench.report import svg
 from bench.report.format import fmt
-from bench.results_model import Ladder
+from bench.results.model import Ladder
 
 KINDS = {"gl": "GL settings", "convention": "the mapping's conventions", "physics": "physics"}
 SHORT = {"gl": "GL settings", "convention": "conventions", "physics": "physics"}  # the legend's names

@@ -18,7 +18,7 @@ from bench.compare.falloff import gl_attenuation
 from bench.report import svg
 from bench.report.format import NA, fmt, fmt_pm, number
 from bench.report.svg import Axis
-from bench.results_model import FalloffAnalysis, Ladder
+from bench.results.model import FalloffAnalysis, Ladder
 
 GL_COLOUR, PHYS_COLOUR, FIT_COLOUR, RATIO_COLOUR = "#1f5fa8", "#d0590c", "#6a51a3", "#333333"
 POS_COLOUR, NEG_COLOUR, START_COLOUR, TOTAL_COLOUR = "#2c7bb6", "#d7691c", "#1f5fa8", "#444444"

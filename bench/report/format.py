@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from markupsafe import Markup
 
-from bench.jsonsafe import jsonsafe
+from bench.base.jsonsafe import jsonsafe
 
 NA = "n/a"
 

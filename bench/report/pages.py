@@ -28,11 +28,11 @@ from urllib.parse import quote
 
 import numpy as np
 
-from bench.files import write_text
+from bench.base.files import write_text
 from bench.report import kit
 from bench.report.format import slug
 from bench.report.views import card, perf_view, scene_page, software_view
-from bench.results import Results, parse_results
+from bench.results.document import Results, parse_results
 
 
 def write_report(

@@ -24,8 +24,8 @@ from bench.report.images import (
     png_data_uri,
     shrink,
 )
-from bench.results import Results, SceneResult
-from bench.results_model import EquivalenceResult, FalloffAnalysis, Measured, SceneParameters, TermMetrics
+from bench.results.document import Results, SceneResult
+from bench.results.model import EquivalenceResult, FalloffAnalysis, Measured, SceneParameters, TermMetrics
 from bench.scene.model import to_plain
 
 # Terms in the order they are shown: the total first, then its parts, then physical-only ones.

@@ -16,7 +16,7 @@ first (see `bench.scene.Shape`), then moved by `to_world_matrix`:
   turned y up by (x, y, z) -> (x, z, -y), so it stands on y = 0 with the lid
   knob at y = 3.15 and the spout towards +x.
 * ``mesh``: an OBJ or PLY file read with Mitsuba's own loaders; with ``usemtl``
-  the faces of one OBJ material, read by ``bench.scene.obj``.
+  the faces of one OBJ material, read by ``bench.scene.formats.obj``.
 
 Normal modes (``Shape.normal_mode``): 'face' gives flat normals (a vertex is
 shared only by triangles with the same face normal, e.g. the two halves of a
@@ -35,8 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.limits import COORDINATE_LIMIT, MAX_MESH_FILE_BYTES, MAX_TRIANGLES, SCALE_MIN
-from bench.messages import escape, shown, shown_path, truncate
+from bench.base.limits import COORDINATE_LIMIT, MAX_MESH_FILE_BYTES, MAX_TRIANGLES, SCALE_MIN
+from bench.base.messages import escape, shown, shown_path, truncate
+from bench.scene.formats import read_model
 from bench.scene.mesh import (
     TriangleMesh,
     compact,
@@ -49,7 +50,6 @@ from bench.scene.mesh import (
     weld,
 )
 from bench.scene.model import SceneError, Shape
-from bench.scene.obj import read_obj
 from bench.scene.teapot import teapot
 
 __all__ = ["TriangleMesh", "face_normals", "tessellate", "to_world_matrix", "transform_mesh", "vertex_normals"]
@@ -272,17 +272,16 @@ def _mesh_file(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple
 
 
 def _obj_group(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple[np.ndarray, np.ndarray, Any]:
-    """The faces of one usemtl group of an OBJ file (``bench.scene.obj``): positions, faces, the file's normals."""
+    """One usemtl group of an OBJ file (``bench.scene.formats.obj``): positions, faces, the file's normals."""
     path = Path(shape.filename).expanduser()
     if not path.is_absolute():
         path = Path(base_dir if base_dir is not None else Path.cwd()) / path
-    model = read_obj(path)
-    group = next((g for g in model.groups if g.material == shape.usemtl), None)
+    group = read_model(path).part(shape.usemtl)
     if group is None:
         raise SceneError(f"usemtl: mesh file {shown_path(path)} has no faces of material {shown(shape.usemtl)}")
     if need_normals and not group.has_normals:
         raise SceneError(f"normals: 'file' but the faces of {shown(shape.usemtl)} in {shown_path(path)} lack vn")
-    return group.positions, group.faces, group.normals if group.has_normals else None
+    return group.positions, group.faces, group.normals
 
 
 def _scan(path: Path, kind: str) -> tuple[bool, bool]:

@@ -11,8 +11,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from bench.messages import key as shown_key
-from bench.messages import shown
+from bench.base.messages import key as shown_key
+from bench.base.messages import shown
 
 _SEGMENT = re.compile(r'(?:([A-Za-z0-9_-]+)|"([^"\\]*)")((?:\[[0-9]{1,6}\])*)')
 

@@ -17,9 +17,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from bench.limits import MAX_SCENE_FILE_BYTES, MAX_SHAPES
-from bench.messages import escape, listing, shown, shown_path
-from bench.messages import key as shown_key
+from bench.base.limits import MAX_SCENE_FILE_BYTES, MAX_SHAPES
+from bench.base.messages import escape, listing, shown, shown_path
+from bench.base.messages import key as shown_key
+from bench.laws import LIGHT_LEVEL_KEYS, LawError, read_cone, read_falloff
 from bench.scene.model import (
     SHAPE_TYPES,
     Camera,
@@ -182,7 +183,7 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
             f"{len(lights_data)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
             "set light_model.max_lights to lift the limit",
         )
-    lights = tuple(r.build(Light, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
+    lights = tuple(_light(r, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
     for i, light in enumerate(lights):
         if light.position[3] not in (0.0, 1.0):
             w = light.position[3]
@@ -233,6 +234,23 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
     except SceneError as err:
         raise SceneError(f"{r.shown}: {err}") from None
     return scene
+
+
+_LIGHT_FIELDS = {f.name for f in dataclasses.fields(Light)} - {"cone", "falloff"}
+
+
+def _light(r: _Reader, data: dict, key: str) -> Light:
+    """A light's table: its own fields, and its laws from their fields (``bench.laws``: GL's by default)."""
+    allowed = _LIGHT_FIELDS | set(LIGHT_LEVEL_KEYS)
+    for name in data:
+        if name not in allowed:
+            raise r.fail(f"{key}.{shown_key(name)}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    try:
+        cone, falloff = read_cone(data), read_falloff(data)
+    except LawError as err:
+        raise SceneError(f"{r.shown}: {key}.{err}") from None
+    own = {name: value for name, value in data.items() if name in _LIGHT_FIELDS}
+    return r.build(Light, own, key, cone=cone, falloff=falloff)
 
 
 def _material(r: _Reader, value: Any, key: str, named: dict[str, Material], name: str) -> Material:
@@ -316,7 +334,7 @@ def resolve_scenes(names: list[str], folder: Path = DEFAULT_SCENES) -> list[Path
 
     No names: every ``*.toml`` in ``folder``.
     """
-    from bench.messages import one_line
+    from bench.base.messages import one_line
 
     if not names:
         found = sorted(folder.glob("*.toml"))

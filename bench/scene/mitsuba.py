@@ -12,8 +12,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from bench.limits import MAX_TRIANGLES
-from bench.messages import shown_path
+from bench.base.limits import MAX_TRIANGLES
+from bench.base.messages import shown_path
 from bench.scene.camera import sensor_dict
 from bench.scene.geometry import TriangleMesh, tessellate
 from bench.scene.model import Scene, SceneError

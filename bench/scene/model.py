@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.limits import (
+from bench.base.limits import (
     COORDINATE_LIMIT,
     DIRECTION_MAX,
     DIRECTION_MIN,
@@ -46,7 +46,17 @@ from bench.limits import (
     TARGET_SEPARATION,
     UP_SEPARATION,
 )
-from bench.messages import BadInput, shown
+from bench.base.messages import BadInput, shown
+from bench.laws import (
+    ATTENUATION_KEYS,
+    LIGHT_LEVEL_KEYS,
+    SPOT_KEYS,
+    ConeLaw,
+    DistanceLaw,
+    GLAttenuation,
+    GLSpot,
+    LawError,
+)
 
 Color = tuple[float, float, float, float]
 
@@ -57,6 +67,10 @@ NORMAL_MODES = ("face", "vertex", "area", "analytic", "file")
 
 class SceneError(BadInput, ValueError):
     """A scene file or scene value is invalid; the message names file and key."""
+
+
+class ModelError(SceneError):
+    """A bad model file (``bench.scene.formats``); the message names the file (and the line or key)."""
 
 
 def _is_number(c: Any) -> bool:
@@ -127,16 +141,23 @@ def _direction(v: tuple[float, ...], what: str) -> None:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Light:
     """One GL light source (glLight parameters), position in world space.
 
     ``position`` is homogeneous: w = 0 is a directional light shining from
-    direction xyz, w != 0 a positional light at xyz / w.  ``spot_cutoff`` is in
-    degrees, in [0, 90] or exactly 180 (no spot).  ``stands_in_for`` names an
-    emissive shape whose area light GL cannot render: GL lights the scene with
-    this light in its place, and the physical side leaves it out (the shape's
-    emission is the light there), so the light is counted once.
+    direction xyz, w != 0 a positional light at xyz / w.  ``cone`` and
+    ``falloff`` are the light's laws (``bench.laws``), one value each: GL's by
+    default, ``GLSpot`` (``spot_cutoff`` in degrees, in [0, 90] or exactly
+    180, no spot, and ``spot_exponent``) and ``GLAttenuation``
+    (``constant/linear/quadratic_attenuation``).  GL's fields may be given as
+    keywords, as glLight names them: ``Light(spot_cutoff=30,
+    quadratic_attenuation=1)`` is ``Light(cone=GLSpot(30),
+    falloff=GLAttenuation(0, 0, 1))`` with GL's defaults for the rest.
+    ``stands_in_for`` names an emissive shape whose area light GL cannot
+    render: GL lights the scene with this light in its place, and the
+    physical side leaves it out (the shape's emission is the light there), so
+    the light is counted once.
     """
 
     position: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 0.0)
@@ -144,16 +165,32 @@ class Light:
     diffuse: Color = (1.0, 1.0, 1.0, 1.0)
     specular: Color = (1.0, 1.0, 1.0, 1.0)
     spot_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
-    spot_exponent: float = 0.0
-    spot_cutoff: float = 180.0
-    constant_attenuation: float = 1.0
-    linear_attenuation: float = 0.0
-    quadratic_attenuation: float = 0.0
+    cone: ConeLaw = GLSpot()
+    falloff: DistanceLaw = GLAttenuation()
     stands_in_for: str = ""  # the name of the emissive shape this GL light stands in for ("": a light of its own)
+
+    def __init__(self, position=(0.0, 0.0, 1.0, 0.0), ambient=(0.0, 0.0, 0.0, 1.0), diffuse=(1.0, 1.0, 1.0, 1.0),
+                 specular=(1.0, 1.0, 1.0, 1.0), spot_direction=(0.0, 0.0, -1.0), cone: ConeLaw | None = None,
+                 falloff: DistanceLaw | None = None, stands_in_for: str = "", **gl_fields: float) -> None:  # fmt: skip
+        unknown = sorted(set(gl_fields) - set(LIGHT_LEVEL_KEYS))
+        if unknown:
+            raise TypeError(f"Light() got an unexpected keyword argument {unknown[0]!r}")
+        try:
+            cone = _with_gl_fields(cone, GLSpot, SPOT_KEYS, gl_fields)
+            falloff = _with_gl_fields(falloff, GLAttenuation, ATTENUATION_KEYS, gl_fields)
+        except LawError as err:
+            raise SceneError(str(err)) from None
+        for name, value in (("position", position), ("ambient", ambient), ("diffuse", diffuse),
+                            ("specular", specular), ("spot_direction", spot_direction), ("cone", cone),
+                            ("falloff", falloff), ("stands_in_for", stands_in_for)):  # fmt: skip
+            object.__setattr__(self, name, value)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         if not isinstance(self.stands_in_for, str):
             raise SceneError(f"stands_in_for: expected a shape's name, got {shown(self.stands_in_for)}")
+        if not isinstance(self.cone, ConeLaw) or not isinstance(self.falloff, DistanceLaw):
+            raise SceneError("cone, falloff: expected a cone law and a distance law (bench.laws)")
         pos = _vec(self.position, 4, "position")
         object.__setattr__(self, "position", pos)
         if pos[3] == 0.0 and math.hypot(*pos[:3]) == 0.0:
@@ -166,19 +203,6 @@ class Light:
         object.__setattr__(self, "spot_direction", spot)
         if math.hypot(*spot) == 0.0:
             raise SceneError("spot_direction: must not be the zero vector")
-        for key in ("spot_exponent", "spot_cutoff", "constant_attenuation", "linear_attenuation",
-                    "quadratic_attenuation"):  # fmt: skip
-            object.__setattr__(self, key, _scalar(getattr(self, key), key))
-        if not 0.0 <= self.spot_exponent <= 128.0:
-            raise SceneError(f"spot_exponent: must be in [0, 128], got {self.spot_exponent:g}")
-        if not (0.0 <= self.spot_cutoff <= 90.0 or self.spot_cutoff == 180.0):
-            raise SceneError(f"spot_cutoff: must be in [0, 90] or exactly 180, got {self.spot_cutoff:g}")
-        atts = {k: getattr(self, k) for k in ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")}
-        for key, a in atts.items():
-            if a < 0.0:
-                raise SceneError(f"{key}: must be >= 0, got {a:g}")
-        if all(a == 0.0 for a in atts.values()):
-            raise SceneError("constant_attenuation: constant, linear and quadratic attenuation are all zero (1/0)")
 
     @property
     def is_directional(self) -> bool:
@@ -199,7 +223,23 @@ class Light:
 
     @property
     def is_spot(self) -> bool:
-        return self.spot_cutoff != 180.0
+        return self.cone.is_spot
+
+    def law_parameters(self) -> dict[str, float]:
+        """The numbers of the light's laws by scene key relative to the light (GL's: ``spot_exponent`` ...)."""
+        return {**self.cone.parameters(), **self.falloff.parameters()}
+
+
+def _with_gl_fields(law, gl_law: type, keys: tuple[str, ...], gl_fields: dict[str, float]):
+    """``law`` (default: GL's), with the GL fields among ``gl_fields`` given as keywords set on it."""
+    given = {key: gl_fields[key] for key in keys if key in gl_fields}
+    if law is None:
+        law = gl_law()
+    if not given:
+        return law
+    if not isinstance(law, gl_law):
+        raise LawError(f"{next(iter(given))}: GL's field beside the law {law.NAME!r}; give one or the other")
+    return gl_law.from_fields({**law.fields(), **given})
 
 
 @dataclass(frozen=True)
@@ -316,7 +356,7 @@ class Shape:
     ``cube`` [-1, 1]^3; ``teapot`` the Utah teapot (y up, Bezier patches
     tessellated ``subdivisions`` x ``subdivisions``); ``mesh`` an OBJ or PLY
     file (``filename``, relative to the scene file); with ``usemtl`` only the
-    faces of that OBJ material (``bench.scene.obj``; ``""``: the faces
+    faces of that OBJ material (``bench.scene.formats.obj``; ``""``: the faces
     before any usemtl), read by the testbench's OBJ reader.  ``rotate`` is
     (axis x, axis y, axis z, angle in degrees).  ``normals`` picks the normals:
     'face', 'vertex' (normalised sum of adjacent unit face normals), 'area'
@@ -418,9 +458,24 @@ class Scene:
 
 
 def to_plain(obj: Any) -> Any:
-    """A scene (or any part of it) as plain JSON-ready data, without its file path."""
+    """A scene (or any part of it) as plain JSON-ready data, without its file path.
+
+    A light's laws are written as the scene file holds them (``fields()``):
+    GL's at the light's own level, ``spot_cutoff`` ... ``quadratic_attenuation``.
+    """
+    if isinstance(obj, (DistanceLaw, ConeLaw)):
+        return obj.fields()
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "path"}
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(obj):
+            if f.name == "path":
+                continue
+            value = to_plain(getattr(obj, f.name))
+            if isinstance(obj, Light) and f.name in ("cone", "falloff"):
+                out.update(value)
+            else:
+                out[f.name] = value
+        return out
     if isinstance(obj, (tuple, list)):
         return [to_plain(v) for v in obj]
     return obj

@@ -1,4 +1,4 @@
-"""The float32 ranges of a scene's lights, colours and tessellation (``bench.limits`` says why each).
+"""The float32 ranges of a scene's lights, colours and tessellation (``bench.base.limits`` says why each).
 
 The dataclasses of ``bench.scene.model`` hold what is true in any frame and of
 any scene made from another (eye space, calibrated light colours, the
@@ -11,19 +11,16 @@ from __future__ import annotations
 
 import math
 
-from bench.limits import (
-    ATTENUATION_MAX,
-    ATTENUATION_MIN,
+from bench.base.limits import (
     COLOUR_LIMIT,
     COORDINATE_LIMIT,
     DIRECTION_MAX,
     DIRECTION_MIN,
     MAX_TRIANGLES,
 )
-from bench.messages import shown
+from bench.base.messages import shown
+from bench.laws import LawError
 from bench.scene.model import Color, Material, Scene, SceneError, Shape
-
-_ATTENUATIONS = ("constant_attenuation", "linear_attenuation", "quadratic_attenuation")
 
 
 def check_ranges(scene: Scene) -> None:
@@ -44,13 +41,10 @@ def check_ranges(scene: Scene) -> None:
         _direction(light.spot_direction, f"{key}.spot_direction", "the spot direction")
         for name in ("ambient", "diffuse", "specular"):
             _colour(getattr(light, name), f"{key}.{name}")
-        for name in _ATTENUATIONS:
-            a = getattr(light, name)
-            if a != 0.0 and not ATTENUATION_MIN <= a <= ATTENUATION_MAX:
-                raise SceneError(
-                    f"{key}.{name}: must be 0 or in [{ATTENUATION_MIN:g}, {ATTENUATION_MAX:g}] (so that "
-                    f"1/(kc + kl d + kq d^2) stays finite and non-zero in float32), got {a:g}"
-                )
+        try:
+            light.falloff.check_float32(key)
+        except LawError as err:
+            raise SceneError(str(err)) from None
     _stand_ins(scene)
     for i, shape in enumerate(scene.shapes):
         for name in ("material", "back_material"):

@@ -1,0 +1,1 @@
+"""The subcommands beside the run: perf, shader, compare-image, sweep, fit, lab, import (none imports another)."""

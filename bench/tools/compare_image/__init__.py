@@ -1,0 +1,135 @@
+"""``run-bench compare-image IMAGE --scene S``: an image from any renderer against the GL kernel and the path tracer.
+
+The image (EXR, or PNG with ``--transfer srgb|linear``: ``bench.tools.compare_image.load``)
+must be rendered with the scene's camera at its resolution.  It is compared
+with the kernel's image of the scene (GL's equation with the scene's light
+model, ``--shading`` / ``--specular`` override it) on the pixels every
+rasteriser draws alike (``bench.tools.compare_image.pixels``) within the tolerance
+of ``bench.tools.compare_image.check``, and set beside the path-traced total at
+``--spp`` samples per pixel (``compare_term``'s metrics, for information).
+``--precision highp|mediump`` holds the image to another implementation's
+arithmetic instead of float32's (``bench.opengl.pixel_check.tolerance``) and adds
+a bias test (``bench.compare.precision``); a failing image whose difference
+looks like arithmetic gets the hint to use the wider precision.
+The report goes under ``--out`` (default ``reports/compare-image``;
+``bench.tools.compare_image.page``).
+
+Exit status: 0 the image matches the kernel within the tolerance; 1 it does
+not (the report shows where); 2 bad input (a missing or unreadable file, a
+PNG without ``--transfer``, an image whose size is not the scene's, a bad
+scene or option, ``--out`` in use), one line naming the file and the key or
+option, nothing written; 130 and 143 interrupted by SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from bench.run import command
+
+DEFAULT_OUT = Path("reports") / "compare-image"
+PROG = "run-bench compare-image"
+EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
+DEFAULT_SPP = 64
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = command.OneLineParser(
+        prog=PROG,
+        description=(
+            "Compare an image from any renderer, rendered with a scene's camera, with the GL kernel's image of the "
+            "scene (and set it beside the path-traced total). Tolerance per compared pixel and channel, k the "
+            "kernel's value: EXR |image - k| <= 1e-5 + 2e-5 |k| + 1/128 (|dk/dx| + |dk/dy|) (half floats: plus "
+            "2^-11 |image| + 2^-25); PNG: k clamped to "
+            "[0, 1] within the linear values that round to the stored code (half a code, 0.5/255 for 8 bits, "
+            "carried through the transfer function), widened by the same float tolerance. Compared are the pixels "
+            "whose eight neighbours see the same shape and no silhouette, crease or mesh boundary within 1/128 pixel. "
+            "--precision highp or mediump holds a GPU's arithmetic to its own bound. "
+            "Exit 0: it matches; 1: it differs (see the report); 2: bad input."
+        ),
+    )
+    p.add_argument("image", type=Path, metavar="IMAGE", help="the image: OpenEXR (linear) or PNG (give --transfer)")
+    p.add_argument("--scene", required=True, metavar="S", help="the scene file, or the name of a scene in ./scenes")
+    p.add_argument(
+        "--transfer",
+        choices=("srgb", "linear"),
+        help="how a PNG's values are encoded (required for PNG): srgb (IEC 61966-2-1) or linear (the "
+        "framebuffer's values, e.g. run-bench's own gl.png)",
+    )
+    p.add_argument("--layer", metavar="NAME", help="the EXR layer to read when the file holds several (e.g. gl.total)")
+    p.add_argument("--shading", choices=("vertex", "fragment"), help="override the scene's shading")
+    p.add_argument("--specular", choices=("blinn", "phong"), help="override the scene's specular choice")
+    p.add_argument(
+        "--spp",
+        type=command.spp_or_none,
+        default=DEFAULT_SPP,
+        help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
+    )
+    p.add_argument("--seed", type=command.seed, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    command.add_precision(p)
+    command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Compare the image; the exit status of the module docstring."""
+    args = build_parser().parse_args(argv)
+    # ValueError: an image that cannot be read or is not the scene's size (bench.tools.compare_image.load and .check);
+    # RuntimeError: a render that failed.
+    return command.run(PROG, lambda: _loaded(args), bad=(ValueError, RuntimeError))
+
+
+def _loaded(args: argparse.Namespace) -> int:
+    from bench.scene import load_scene, with_overrides
+    from bench.tools.compare_image.check import check_size
+    from bench.tools.compare_image.load import read_image
+
+    path = command.resolve_scenes([args.scene])[0]
+    scene = with_overrides(load_scene(path), shading=args.shading, specular=args.specular)
+    image = read_image(args.image, args.transfer, args.layer)
+    check_size(image, scene, path.stem)
+    return _run(args, path, scene, image)
+
+
+def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
+    import time
+
+    from bench.io import outdir
+    from bench.report.format import sci, share
+    from bench.tools.compare_image.check import check_image
+    from bench.tools.compare_image.page import write_report
+
+    say = command.sayer(args.quiet)
+    stem = path.stem
+    if outdir.reserved_name(stem):
+        raise outdir.OutputError(f"{path}: the scene name {stem!r} is taken by the report's own files")
+    names = [stem, "results.json", "index.html"]
+
+    with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
+        start = time.perf_counter()
+        check = check_image(scene, stem, image, spp=args.spp, seed=args.seed, precision=args.precision)
+        with outdir.staging(args.out) as stage:
+            written = write_report(stage.path, check)
+            stage.commit(written)
+    n = check.numbers()
+    say(
+        f"{stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['compared_pixels']:6d} px  "
+        f"max |Δ| {sci(n['max_abs_difference'])}  RMSE {sci(n['rmse'])}  "
+        f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
+        + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
+    )
+    hint = check.verdict.hint() if check.verdict is not None else None
+    if hint:
+        say(f"{stem:20s} {hint}")
+    say(
+        f"{args.image}: {'matches' if n['passed'] else 'differs from'} the kernel on scene {stem}"
+        f"{'' if args.precision == 'float32' else f' at {args.precision}'}; "
+        f"report: {(args.out / 'index.html').resolve()}"
+    )
+    return EXIT_OK if n["passed"] else EXIT_DIFFERS
+
+
+if __name__ == "__main__":
+    sys.exit(main())

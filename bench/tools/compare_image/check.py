@@ -1,0 +1,220 @@
+"""An image from another renderer against the GL kernel's image of the same scene, and against the path tracer.
+
+The kernel's image is the scene's total (``shade_image``: its light model,
+its shading unless overridden).  Compared are the pixels of
+``bench.tools.compare_image.pixels.compared_pixels``.  The tolerance, per pixel and
+channel, with k the kernel's value:
+
+* float (EXR): |image - k| <= 1e-5 + 2e-5 |k| + (1/128) (|dk/dx| + |dk/dy|)
+  (``bench.opengl.pixel_check.tolerance``).
+  The first two terms are two float32 evaluations of the same equation
+  (``bench.opengl.pixel_check.ATOL``, ``RTOL``: the vertex-by-vertex conformance
+  bound); the last is the sample point moved by ``SUBPIXEL`` = 1/128 pixel, a
+  rasteriser's vertex snapping (and the other triangle across a continuous
+  edge), times the kernel's gradient by central differences.  A half-float
+  value stands for those within 2^-11 |value| + 2^-25 of it (its rounding):
+  k must lie in that interval widened by the same tolerance.
+* quantised (PNG, N bits, transfer f): the stored code e = v / (2^N - 1)
+  stands for the linear values [f(e - q), f(e + q)], q = 0.5 / (2^N - 1) (half
+  a code, carried through the transfer function), and k, clamped to [0, 1]
+  as a framebuffer holds it, must lie in that interval widened on both sides
+  by the float tolerance above (of the clamped k).
+
+With ``precision`` "highp" or "mediump" (``--precision``) the float
+tolerance is ``tolerance``'s bound for that precision (another
+implementation's fast arithmetic and 1/32-pixel vertex snapping, derived and
+measured there), the compared pixels keep ``SNAPPED_EDGE`` clear of
+discontinuities, and the image must also pass the bias test of
+``bench.compare.precision`` (a term left out or a wrong sign).  At any
+precision, a failing image whose difference is unbiased and within a wider
+precision's bound carries that precision as a suggestion.
+
+A value that is not a finite number is outside any tolerance.  The figures
+are those of ``bench.opengl.pixel_check`` (None where nothing is compared).  The
+path tracer's total (``render_terms`` at ``spp`` samples per pixel, with its
+standard error) is compared with both the image and the kernel by
+``bench.compare.metrics.compare_term`` (the metrics and z-tests of a normal
+run), on the same pixels, and its mean there given with the standard error of
+``bench.compare.stats.image_mean_stderr``; that comparison is information and
+no verdict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from bench.base.messages import shown_path
+from bench.base.terms import Estimate
+from bench.compare.comparison import compare_term
+from bench.compare.precision import Verdict, judge
+from bench.compare.stats import image_mean_stderr
+from bench.gl import render_gbuffer, shade_image
+from bench.opengl.pixel_check import ATOL, RTOL, PixelCheck, coefficients, power_exponent, tolerance
+from bench.scene import Scene
+from bench.scene.mitsuba import scene_meshes
+from bench.tools.compare_image.load import InputImage
+from bench.tools.compare_image.pixels import SNAPPED_EDGE, SUBPIXEL, compared_pixels
+
+TOLERANCE = (
+    f"per compared pixel and channel, k the kernel's value: EXR |image − k| <= {ATOL:g} + {RTOL:g} |k| + 1/128 "
+    "(|dk/dx| + |dk/dy|) (float32 evaluation of the same equation by two implementations, and a sample point moved "
+    "by 1/128 pixel, a rasteriser's 1/256-pixel vertex snapping with a margin), half floats widened by their rounding "
+    "2^-11 |value| + 2^-25; PNG (N bits): k clamped to [0, 1] within the linear values that round to the stored "
+    "code, f(e ± 0.5 / (2^N − 1)) through the transfer function f, widened by that float tolerance"
+)
+PRECISION_TOLERANCE = (
+    "{precision}: the float tolerance is {atol:.3g} + {rtol:.3g} |k| + 1/32 (|dk/dx| + |dk/dy|) (GLSL ES 3.00's "
+    "operation precisions through GL's equation with the scene's largest power exponent {exponent:g}, and vertices "
+    "snapped to a 1/16-pixel grid), pixels kept 0.044 pixel clear of discontinuities, and the mean signed "
+    "difference must show no bias"
+)
+
+
+@dataclass(frozen=True)
+class ImageCheck:
+    """The images, the bounds the kernel must lie in, and the numbers of the comparison (``numbers``)."""
+
+    stem: str
+    scene: Scene
+    image: InputImage
+    kernel: np.ndarray  # (H, W, 3) float64: the kernel's total, clamped to [0, 1] for a PNG
+    compared: np.ndarray  # (H, W) bool
+    low: np.ndarray  # (H, W, 3): the kernel's value must be >= low ...
+    high: np.ndarray  # ... and <= high (compared pixels; finite)
+    visible: int  # pixels whose ray hits a surface
+    physical: Estimate | None = None
+    physical_spp: int = 0
+    seed: int = 0
+    physical_numbers: dict[str, Any] = field(default_factory=dict)
+    verdict: Verdict | None = None  # None: float32 without the bias test (a check built by hand)
+
+    @cached_property
+    def pixels(self) -> PixelCheck:
+        """The pixel check: the kernel's value within [low, high] on the compared pixels."""
+        return PixelCheck.within_interval(self.image.rgb, self.kernel, self.compared, self.low, self.high)
+
+    @property
+    def outside(self) -> np.ndarray:
+        """(H, W) bool: compared pixels where a channel is outside the tolerance (or not a finite number)."""
+        return self.pixels.outside
+
+    @property
+    def passed(self) -> bool:
+        return self.pixels.passed if self.verdict is None else self.verdict.passed
+
+    @property
+    def difference(self) -> np.ndarray:
+        """(H, W, 3) image − kernel (NaN where the image is not a number)."""
+        return self.image.rgb - self.kernel
+
+    def numbers(self) -> dict[str, Any]:
+        """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""
+        shown = {"image": self.image.rgb, "kernel": self.kernel, "low": self.low, "high": self.high}
+        f = self.pixels.figures(shown).as_dict()
+        result: dict[str, Any] = {
+            "scene": self.scene.name,
+            "resolution": list(self.scene.camera.resolution),
+            "shading": self.scene.light_model.shading,
+            "specular": self.scene.light_model.specular,
+            "input": {
+                "file": str(self.image.path),
+                "format": self.image.format,
+                "layer": self.image.layer,
+                "transfer": self.image.transfer,
+                "bits": self.image.bits,
+            },
+            "visible_pixels": self.visible,
+            **f,
+            "passed": self.passed,
+            **(self.verdict.as_dict() if self.verdict is not None else {}),
+        }
+        if self.physical is not None:
+            result["physical"] = {"spp": self.physical_spp, "seed": self.seed, **self.physical_numbers}
+        return result
+
+
+def bounds(
+    image: InputImage, kernel: np.ndarray, compared: np.ndarray, precision: str = "float32", exponent: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high): the interval the kernel's value must lie in per pixel and channel (module docstring)."""
+    tol = tolerance(kernel, compared, SUBPIXEL, precision, exponent)
+    with np.errstate(invalid="ignore"):
+        return image.low - tol, image.high + tol
+
+
+def physical_comparison(
+    image: np.ndarray, kernel: np.ndarray, physical: Estimate, compared: np.ndarray, seed: int
+) -> dict[str, Any]:
+    """``compare_term`` of the image and of the kernel against the path-traced total, on the compared pixels."""
+    out: dict[str, Any] = {}
+    if not compared.any():
+        return {"note": "no pixel compared"}
+    for name, test in (("image", image), ("kernel", kernel)):
+        finite = bool(np.isfinite(test[compared]).all())
+        c = compare_term(np.nan_to_num(test, nan=0.0, posinf=0.0, neginf=0.0), physical, compared, seed, flip=finite)
+        out[name] = {"metrics": c.metrics, "significance": c.significance}
+        if not finite:
+            out[name]["note"] = "values that are not finite numbers counted as 0; FLIP not computed"
+    out["physical_mean"] = float(physical.mean[compared].mean())
+    out["physical_mean_stderr"] = image_mean_stderr(physical.stderr[compared])
+    return out
+
+
+def check_size(image: InputImage, scene: Scene, stem: str) -> None:
+    """ValueError naming the file and both sizes unless ``image`` has the scene's resolution."""
+    if image.size != tuple(scene.camera.resolution):
+        w, h = scene.camera.resolution
+        where = f"scene {stem} ({shown_path(scene.path)})" if scene.path is not None else f"scene {stem}"
+        raise ValueError(
+            f"{shown_path(image.path)}: the image is {image.size[0]}x{image.size[1]}, {where} renders "
+            f"{w}x{h} (camera.resolution); render it with the scene's camera"
+        )
+
+
+def check_image(
+    scene: Scene, stem: str, image: InputImage, *, spp: int = 0, seed: int = 0, precision: str = "float32"
+) -> ImageCheck:
+    """Compare ``image`` (rendered with ``scene``'s camera: ``image.size`` must be its resolution, ValueError
+    otherwise) with the kernel's image at ``precision`` (module docstring) and, with ``spp`` > 0, the path
+    tracer's total."""
+    check_size(image, scene, stem)
+    meshes = scene_meshes(scene)
+    gb = render_gbuffer(scene, meshes)
+    kernel = shade_image(scene, gb, meshes=meshes)["total"].astype(np.float64)
+    if image.format == "png":
+        kernel = np.clip(kernel, 0.0, 1.0)
+    exponent = power_exponent(scene)
+    margins = {"float32": SUBPIXEL, "highp": SNAPPED_EDGE, "mediump": SNAPPED_EDGE}
+    compared_at = {m: compared_pixels(scene, meshes, gb, m) for m in set(margins.values())}
+
+    def check_at(p: str) -> PixelCheck:
+        compared = compared_at[margins[p]]
+        return PixelCheck.within_interval(image.rgb, kernel, compared, *bounds(image, kernel, compared, p, exponent))
+
+    compared = compared_at[margins[precision]]
+    low, high = bounds(image, kernel, compared, precision, exponent)
+    f32_low, f32_high = bounds(image, kernel, compared)
+    floor = float(np.mean(((f32_high - f32_low) / 2.0)[compared])) if compared.any() else 0.0
+    verdict = judge(check_at, precision, image.rgb - kernel, compared, floor)
+    physical, numbers = None, {}
+    if spp:
+        from bench.physical import render_terms
+
+        physical = render_terms(scene, spp, seed, meshes=meshes)["total"]
+        numbers = physical_comparison(image.rgb, kernel, physical, compared, seed)
+    return ImageCheck(
+        stem, scene, image, kernel, compared, low, high, int(gb.hit.sum()), physical, spp, seed, numbers, verdict
+    )
+
+
+def tolerance_text(check: ImageCheck) -> str:
+    """The tolerance as the report states it, for the check's precision."""
+    if check.verdict is None or check.verdict.precision == "float32":
+        return TOLERANCE
+    exponent = power_exponent(check.scene)
+    atol, rtol, _ = coefficients(SUBPIXEL, check.verdict.precision, exponent)
+    return PRECISION_TOLERANCE.format(precision=check.verdict.precision, atol=atol, rtol=rtol, exponent=exponent)
