@@ -261,7 +261,7 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
     import bench
     from bench.physical import PhysicalOptions
     from bench.results.document import build_results, dumps
-    from bench.run import console, resources
+    from bench.run import console, outputs, resources
     from bench.run import scene as pipeline
 
     out = console.console(args.quiet)
@@ -269,7 +269,7 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
     options = PhysicalOptions(spot=args.spot)
 
     with command.locked(args.out, args.wait, out.print):  # from before rendering to the last rename
-        pipeline.check_outputs([p.stem for p in paths], args.out, files=paths)  # now, not after a long render
+        outputs.check_outputs([p.stem for p in paths], args.out, files=paths)  # now, not after a long render
         start = time.perf_counter()
         runs = []
         with console.scene_progress(out, len(scenes)) as step:
@@ -285,18 +285,18 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
                     "specular": args.specular, "spot": args.spot, "variant": bench.variant(),
                     "target_error": target_error, "time_budget": args.time_budget}  # fmt: skip
         results = build_results([r.result for r in runs], settings)
-        index = pipeline.write_outputs(runs, results, args.out)
+        index = outputs.write_outputs(runs, results, args.out)
 
     status = EXIT_OK
     if args.update_references:
-        manifest = pipeline.update_references(runs, results, REFERENCE_DIR)
+        manifest = outputs.update_references(runs, results, REFERENCE_DIR)
         out.print(f"Updated {len(runs)} reference(s): {manifest}")
     if args.compare_references:
         referenced = [r for r in runs if r.stem in referenced_stems()]
         if unreferenced := [r.stem for r in runs if r.stem not in referenced_stems()]:
             out.print(f"Not referenced (no entry in {REFERENCE_DIR}/manifest.json), so not compared: "
                       f"{', '.join(unreferenced)}", markup=False)  # fmt: skip
-        failures = pipeline.compare_references(referenced, spp, REFERENCE_DIR)
+        failures = outputs.compare_references(referenced, spp, REFERENCE_DIR)
         for line in failures:
             out.print(f"[red]differs from reference[/red] {line}")
         if failures:

@@ -184,3 +184,20 @@ def test_only_entry_points_at_the_top():
 def test_modules_stay_small():
     big = {n: len(p.read_text().splitlines()) for n, p in MODULES.items()}
     assert {n: lines for n, lines in big.items() if lines > 500} == {}
+
+
+def test_the_layout_page_names_every_module():
+    """docs/layout.md names every module of bench/ (a tool's modules may be listed in brackets after it)."""
+    page = (ROOT.parent / "docs" / "layout.md").read_text()
+    missing = []
+    for name in MODULES:
+        if name.endswith("__main__") or (
+            MODULES[name].name == "__init__.py"
+            and name != "bench"
+            and any(f"`{m}`" in page for m in MODULES if m.startswith(name + "."))
+        ):
+            continue  # a package is named through its modules
+        parent, _, leaf = name.rpartition(".")
+        if f"`{name}`" not in page and not (parent.startswith("bench.tools.") and f"`{leaf}`" in page):
+            missing.append(name)
+    assert missing == [], f"docs/layout.md does not name: {', '.join(missing)}"

@@ -105,12 +105,14 @@ def test_measured_exponent_is_two_for_the_path_tracer_and_the_formula_for_gl():
 
 
 def test_the_shared_formulas_need_neither_drjit_nor_mitsuba():
-    # bench.compare takes GL's attenuation and spot factor from bench.laws.gl; loaded on its own (without the
-    # package, whose import selects a Mitsuba variant) that module must import neither renderer.
+    # bench.compare takes GL's attenuation and spot factor from bench.laws; loaded without the package's own
+    # __init__ (whose import selects a Mitsuba variant), the laws must import neither renderer.
     script = (
-        "import importlib.util, sys\n"
-        f"spec = importlib.util.spec_from_file_location('glmath', {str(ROOT / 'bench' / 'glmath.py')!r})\n"
-        "spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"
+        "import sys, types\n"
+        "package = types.ModuleType('bench')\n"
+        f"package.__path__ = [{str(ROOT / 'bench')!r}]\n"
+        "sys.modules['bench'] = package\n"
+        "import bench.laws\n"
         "print(sorted({'drjit', 'mitsuba'} & set(sys.modules)))\n"
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)

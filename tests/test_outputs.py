@@ -17,6 +17,7 @@ from bench.base.files import Interrupted, interrupts_raise, uninterrupted
 from bench.cli import main
 from bench.io import outdir
 from bench.io.outdir import MANIFEST, MARKER, OutputError, OutputsBusy, check_replaceable, lock_outputs
+from bench.run import outputs
 from bench.run import scene as pipeline
 from bench.tools.perf import main as perf_main
 
@@ -335,23 +336,23 @@ def _signal_after(module, name, monkeypatch, signum=signal.SIGTERM):
 def test_an_interrupt_while_writing_leaves_out_as_it_was(point, tiny_run, tmp_path, monkeypatch):
     runs, results = tiny_run
     out = tmp_path / "out"
-    pipeline.write_outputs(runs, results(1), out)
+    outputs.write_outputs(runs, results(1), out)
     (out / "mine.txt").write_text("mine")
     before = snapshot(out)
-    _signal_after(outdir if point == "write_marker" else pipeline, point, monkeypatch)
+    _signal_after(outdir if point == "write_marker" else outputs, point, monkeypatch)
     with interrupts_raise(), pytest.raises(Interrupted):
-        pipeline.write_outputs(runs, results(2), out)
+        outputs.write_outputs(runs, results(2), out)
     assert snapshot(out) == before
 
 
 def test_an_interrupt_while_moving_outputs_into_place_waits_until_all_are_in(tiny_run, tmp_path, monkeypatch):
     runs, results = tiny_run
     out = tmp_path / "out"
-    pipeline.write_outputs(runs, results(1), out)
+    outputs.write_outputs(runs, results(1), out)
     before = snapshot(out)
     _signal_after(outdir, "_swap_in", monkeypatch, signal.SIGINT)  # after the first of three
     with interrupts_raise(), pytest.raises(Interrupted):
-        pipeline.write_outputs(runs, results(2), out)
+        outputs.write_outputs(runs, results(2), out)
     assert snapshot(out).keys() == before.keys()
     assert json.loads((out / "results.json").read_text())["settings"]["seed"] == 2  # all of the new run's are in
     assert leftovers(out) == []
@@ -360,8 +361,8 @@ def test_an_interrupt_while_moving_outputs_into_place_waits_until_all_are_in(tin
 # A real run-bench whose write phase pauses where the test says, so that a signal sent from outside lands there.
 PAUSED = """
 import sys, time
-import bench.run.scene, bench.io.outdir
-where = {"write": (bench.run.scene, "write_png", 60), "move": (bench.io.outdir, "_swap_in", 1)}
+import bench.run.outputs, bench.io.outdir
+where = {"write": (bench.run.outputs, "write_png", 60), "move": (bench.io.outdir, "_swap_in", 1)}
 module, name, seconds = where[sys.argv[1]]
 real = getattr(module, name)
 def paused(*args, **kwargs):

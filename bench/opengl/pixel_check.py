@@ -304,6 +304,23 @@ class PixelCheck:
 INTERPOLATION_SHIFT = 1e-4  # pixels: llvmpipe's interpolation against the rays' barycentrics, as a displacement
 
 
+class Verdicted:
+    """What the shader check and compare-image share: a pixel check (``pixels``) and, where one was made, the
+    verdict at the check's precision (``verdict``, with the bias test), which then decides ``passed``."""
+
+    pixels: PixelCheck
+    verdict: Any
+
+    @property
+    def outside(self) -> np.ndarray:
+        """(H, W) bool: compared pixels where a channel is beyond the tolerance (or not a finite number)."""
+        return self.pixels.outside
+
+    @property
+    def passed(self) -> bool:
+        return self.pixels.passed if self.verdict is None else self.verdict.passed
+
+
 def image_tolerance(
     reference: np.ndarray, interior: np.ndarray, precision: str = "float32", exponent: float = 0.0
 ) -> np.ndarray:

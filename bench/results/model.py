@@ -18,11 +18,11 @@ The scene's own parameters are the scene dataclasses of ``bench.scene.model``
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from bench.scene.model import Camera, Light, LightModel, Shape
+from bench.scene.model import Camera, LightModel, Shape
 
 SCHEMA = "bench-results/3"
 

@@ -225,6 +225,20 @@ class Light:
     def is_spot(self) -> bool:
         return self.cone.is_spot
 
+    # GL's fields as glLight names them, read from GL's laws (AttributeError for a light of another law): what a
+    # user's code reads of a GL light.  The testbench itself reads the laws (``cone``, ``falloff``).
+    spot_exponent = property(lambda self: self._gl_field("spot_exponent"))
+    spot_cutoff = property(lambda self: self._gl_field("spot_cutoff"))
+    constant_attenuation = property(lambda self: self._gl_field("constant_attenuation"))
+    linear_attenuation = property(lambda self: self._gl_field("linear_attenuation"))
+    quadratic_attenuation = property(lambda self: self._gl_field("quadratic_attenuation"))
+
+    def _gl_field(self, key: str) -> float:
+        law = self.cone if key in SPOT_KEYS else self.falloff
+        if not isinstance(law, GLSpot | GLAttenuation):
+            raise AttributeError(f"{key}: the light's law is {law.NAME!r}, not GL's")
+        return law.parameters()[key]
+
     def law_parameters(self) -> dict[str, float]:
         """The numbers of the light's laws by scene key relative to the light (GL's: ``spot_exponent`` ...)."""
         return {**self.cone.parameters(), **self.falloff.parameters()}

@@ -53,7 +53,7 @@ from bench.compare.comparison import compare_term
 from bench.compare.precision import Verdict, judge
 from bench.compare.stats import image_mean_stderr
 from bench.gl import render_gbuffer, shade_image
-from bench.opengl.pixel_check import ATOL, RTOL, PixelCheck, coefficients, power_exponent, tolerance
+from bench.opengl.pixel_check import ATOL, RTOL, PixelCheck, Verdicted, coefficients, power_exponent, tolerance
 from bench.scene import Scene
 from bench.scene.mitsuba import scene_meshes
 from bench.tools.compare_image.load import InputImage
@@ -75,7 +75,7 @@ PRECISION_TOLERANCE = (
 
 
 @dataclass(frozen=True)
-class ImageCheck:
+class ImageCheck(Verdicted):
     """The images, the bounds the kernel must lie in, and the numbers of the comparison (``numbers``)."""
 
     stem: str
@@ -96,15 +96,6 @@ class ImageCheck:
     def pixels(self) -> PixelCheck:
         """The pixel check: the kernel's value within [low, high] on the compared pixels."""
         return PixelCheck.within_interval(self.image.rgb, self.kernel, self.compared, self.low, self.high)
-
-    @property
-    def outside(self) -> np.ndarray:
-        """(H, W) bool: compared pixels where a channel is outside the tolerance (or not a finite number)."""
-        return self.pixels.outside
-
-    @property
-    def passed(self) -> bool:
-        return self.pixels.passed if self.verdict is None else self.verdict.passed
 
     @property
     def difference(self) -> np.ndarray:

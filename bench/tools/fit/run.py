@@ -19,12 +19,11 @@ import numpy as np
 
 from bench.analysis.calibrated import calibrate
 from bench.base.jsonsafe import finite
-from bench.base.limits import check_seed, check_spp
 from bench.compare.metrics import bias_percent
-from bench.gl import render_gbuffer, shade_image
+from bench.gl import shade_image
 from bench.physical import PhysicalOptions, render_terms
+from bench.run.scene import start_run
 from bench.scene import Scene, scene_hash
-from bench.scene.mitsuba import scene_meshes
 from bench.tools.fit.objective import Objective
 from bench.tools.fit.parameters import Parameter, default_parameters
 from bench.tools.fit.solve import FitResult, fit_parameters
@@ -102,13 +101,7 @@ def fit_scene(
     progress: Callable[[str], None] | None = None,
 ) -> SceneFit:
     """Fit ``parameters`` (default ``default_parameters``) of ``scene``'s GL ``term`` to its path-traced render."""
-    check_spp(spp)
-    check_seed(seed)
-    options = options or PhysicalOptions()
-    step = progress or (lambda _what: None)
-    meshes = scene_meshes(scene)
-    step("G-buffer")
-    gb = render_gbuffer(scene, meshes)
+    options, step, meshes, gb = start_run(scene, spp, seed, options, progress)
     defaults = parameters is None
     parameters = default_parameters(scene, options.spot) if parameters is None else parameters
     if not parameters:

@@ -156,10 +156,21 @@ def _range(field: str, value: float) -> tuple[float, float, float]:
     return (min(-10.0, value - 5), max(10.0, value + 5), 0.05)  # coordinates, directions, angles
 
 
-def _numbers(prefix: str, obj: Any, group: str, skip: tuple[str, ...] = ()) -> list[Control]:
+def _fields(obj: Any) -> list[tuple[str, Any]]:
+    """(scene key, value) of each field of ``obj`` as a scene file names it: a light's laws by their parameters."""
     out = []
     for f in dataclasses.fields(obj):
-        name, value = f.name, getattr(obj, f.name)
+        value = getattr(obj, f.name)
+        if f.name in ("cone", "falloff") and hasattr(value, "parameters"):
+            out += list(value.parameters().items())
+        else:
+            out.append((f.name, value))
+    return out
+
+
+def _numbers(prefix: str, obj: Any, group: str, skip: tuple[str, ...] = ()) -> list[Control]:
+    out = []
+    for name, value in _fields(obj):
         if name in skip:
             continue
         key = f"{prefix}.{name}"

@@ -46,7 +46,7 @@ from bench.report.format import script_json
 from bench.report.images import pack_floats, png_data_uri
 from bench.report.kit import display_width, render
 from bench.results.document import build_results
-from bench.run import command
+from bench.run import command, outputs
 from bench.run import scene as pipeline
 from bench.scene import Scene, SceneError
 from bench.scene.mitsuba import scene_meshes
@@ -161,13 +161,13 @@ def _geometry_of(scene: Scene) -> tuple:
 def write_run_report(scene: Scene, stem: str, path: Path, out: Path, seed: int) -> Path:
     """``run-bench``'s default run of ``scene`` (``stem`` names its folder) into ``out``: its index."""
     with command.locked(out, wait=False, say=lambda _text: None):
-        pipeline.check_outputs([stem], out, files=[path])
+        outputs.check_outputs([stem], out, files=[path])
         spp, target, most = command.DEFAULT_SPP, command.DEFAULT_TARGET_ERROR, command.DEFAULT_MAX_SPP
         run = pipeline.run_scene(scene, stem, spp=spp, seed=seed, target_error=target, max_spp=most)
         settings = {"spp": spp, "seed": seed, "resolution": list(scene.camera.resolution),
                     "shading": None, "specular": None, "spot": "gl", "variant": bench.variant(),
                     "target_error": target, "time_budget": None}  # fmt: skip
-        return pipeline.write_outputs([run], build_results([run.result], settings), out)
+        return outputs.write_outputs([run], build_results([run.result], settings), out)
 
 
 class TokenRequired:

@@ -8,7 +8,7 @@ What a run pays whatever its samples, each the median of ``cfg.fixed_runs`` call
 * ``equivalence``, ``mesa_check``: ``run_scene``'s 'equivalence check' and
   'real OpenGL' steps (their progress marks to the next) on
   ``cfg.fixed_scene`` at its ``cfg.fixed_resolution``;
-* ``report``: ``pipeline.write_outputs`` of that run into a new folder (the
+* ``report``: ``bench.run.outputs.write_outputs`` of that run into a new folder (the
   EXR, PNG and JSON files and the HTML page).
 """
 

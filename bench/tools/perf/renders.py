@@ -175,6 +175,7 @@ def timed_run(scene: Scene, stem: str, spp: int, out: Path) -> dict[str, Any]:
     import bench
     from bench.physical import PhysicalOptions
     from bench.results.document import build_results
+    from bench.run import outputs
     from bench.run import scene as pipeline
 
     settings = {"spp": spp, "seed": 0, "resolution": scene.camera.resolution, "shading": None, "specular": None,
@@ -186,7 +187,7 @@ def timed_run(scene: Scene, stem: str, spp: int, out: Path) -> dict[str, Any]:
         scene, stem, spp=spp, seed=0, progress=lambda what: marks.append((what, time.perf_counter()))
     )
     rendered = time.perf_counter()
-    pipeline.write_outputs([run], build_results([run.result], settings), out)
+    outputs.write_outputs([run], build_results([run.result], settings), out)
     return {"run_scene_s": rendered - start, "report_s": time.perf_counter() - rendered,
             "stages_s": stage_seconds(marks, start, rendered), "withheld": run.result.withheld}  # fmt: skip
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from bench.scene import Light, LightModel, Material
 
-WORKLOAD_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "eight-lights.toml"
+WORKLOAD_SCENE = Path(__file__).resolve().parents[3] / "scenes" / "eight-lights.toml"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -35,6 +35,7 @@ from bench.opengl.pixel_check import (
     INTERPOLATION_SHIFT,
     RTOL,
     PixelCheck,
+    Verdicted,
     finite,
     image_tolerance,
     power_exponent,
@@ -65,7 +66,7 @@ def tolerance_text(checks: Sequence[ShaderCheck]) -> str:
 
 
 @dataclass(frozen=True)
-class ShaderCheck:
+class ShaderCheck(Verdicted):
     """A scene's images and the numbers of the comparison (``numbers``; with no interior pixel its figures are
     None, ``bench.opengl.pixel_check``)."""
 
@@ -85,15 +86,6 @@ class ShaderCheck:
     def pixels(self) -> PixelCheck:
         """The pixel check of the shader's image against the kernel's on the interior."""
         return PixelCheck.against_tolerance(self.shader, self.kernel, self.interior, self.tolerance)
-
-    @property
-    def outside(self) -> np.ndarray:
-        """(H, W) bool: interior pixels where a channel is beyond the tolerance (or not a finite number)."""
-        return self.pixels.outside
-
-    @property
-    def passed(self) -> bool:
-        return self.pixels.passed if self.verdict is None else self.verdict.passed
 
     def numbers(self) -> dict[str, Any]:
         """The comparison's figures, JSON-ready (None for a figure that is not a finite number)."""

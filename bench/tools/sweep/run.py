@@ -4,7 +4,7 @@ A point travels as a ``Task``: plain data, the point's whole scene as TOML data 
 worker needs the project installed but no scene file (mesh files are the exception: they are read where
 the point runs, at the path the base scene gives).  ``run_point`` is the whole run of one point, wherever
 it runs: ``pipeline.run_scene`` (every term, comparison, calibrated figures, falloff, ladder), then
-``pipeline.write_outputs`` into a temporary folder, whose files it returns as bytes with the headline
+``outputs.write_outputs`` into a temporary folder, whose files it returns as bytes with the headline
 figures; the driver writes them (``bench.tools.sweep.store``).  A point that raises returns its error instead:
 it does not stop the others.
 
@@ -69,6 +69,7 @@ def _run(task: Task) -> dict[str, Any]:
         bench.use_variant(task.variant)
     from bench.physical import PhysicalOptions
     from bench.results.document import build_results
+    from bench.run import outputs
     from bench.run import scene as pipeline
     from bench.scene import scene_from_dict
     from bench.tools.sweep.figures import headline_figures
@@ -89,7 +90,7 @@ def _run(task: Task) -> dict[str, Any]:
     results = build_results([run.result], settings)
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         out = Path(tmp) / "out"
-        pipeline.write_outputs([run], results, out)
+        outputs.write_outputs([run], results, out)
         files = {
             p.relative_to(out).as_posix(): p.read_bytes()
             for p in sorted(out.rglob("*"))
