@@ -57,6 +57,7 @@ from bench.laws import (
     GLSpot,
     LawError,
 )
+from bench.laws.base import finite_number
 
 Color = tuple[float, float, float, float]
 
@@ -112,16 +113,11 @@ def _vec(value: Any, n: int, what: str) -> tuple[float, ...]:
 
 
 def _scalar(value: Any, what: str) -> float:
-    """A finite number, or SceneError naming ``what``."""
-    if not _is_number(value):
-        raise SceneError(f"{what}: expected a number, got {shown(value)}")
+    """A finite number, or SceneError naming ``what`` (``bench.laws.base.finite_number``, the one check)."""
     try:
-        v = float(value)
-    except OverflowError:
-        v = math.inf
-    if not math.isfinite(v):
-        raise SceneError(f"{what}: expected a finite number, got {shown(value)}")
-    return v
+        return finite_number(value, what)
+    except LawError as err:
+        raise SceneError(str(err)) from None
 
 
 def _coordinates(v: tuple[float, ...], what: str) -> None:
