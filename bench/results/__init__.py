@@ -1,4 +1,4 @@
-"""``results.json``: its typed model (``bench.results.model``) and the document built from it (``bench.results.document``).
+"""``results.json``: its typed model (``bench.results.model``) and the document built on it (``.document``).
 
 The model sits before the sides (the comparison, the proofs and the run
 produce it); the document after them.  This package's names are the

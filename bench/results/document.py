@@ -16,10 +16,10 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from bench.compare import CONVENTIONS
 from bench.base.files import write_text
 from bench.base.jsonsafe import jsonsafe
 from bench.base.messages import BadInput
+from bench.compare import CONVENTIONS
 from bench.results.model import SCHEMA, Results, SceneResult, Settings
 
 __all__ = [

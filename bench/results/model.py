@@ -84,7 +84,7 @@ class TermMetrics(_Model):
     significance: Significance
 
 
-# ------------------------------------------------------------------ the equivalence self-check (bench.analysis.equivalence)
+# ------------------------------------------------------------- the equivalence self-check (bench.analysis.equivalence)
 
 
 class TermCheckResult(_Model):
