@@ -109,6 +109,32 @@ def _two_lobes_class() -> type:
         def parameters_changed(self, keys: list[str]) -> None:
             pass
 
+        def _read_lobes(self, props: mi.Properties, name: str, shininess: float) -> None:
+            """``diffuse`` kd, ``specular`` ks, ``shininess`` s (>= 0), the specular lobe's sampling share, flags."""
+            kd, ks = _rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0)
+            self.kd, self.ks = mi.Color3f(*kd), mi.Color3f(*ks)
+            self.shininess = float(props.get("shininess", shininess))
+            if self.shininess < 0:
+                raise ValueError(f"{name}: shininess must be >= 0, got {self.shininess}")
+            self.p_specular = _p_specular(kd, ks)
+            _set_flags(self)
+
+        @staticmethod
+        def _sampled(
+            wo: mi.Vector3f, pdf: mi.Float, value: mi.Spectrum, pick_specular: mi.Bool, active: mi.Bool | bool
+        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+            """The BSDF sample of direction ``wo`` from the lobe picked, and its weight value / pdf."""
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = wo
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_type = mi.UInt32(
+                dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
+            )
+            bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
+            ok = active & (pdf > 0)
+            return bs, mi.Spectrum(dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0))
+
     return _TwoLobes
 
 
@@ -120,13 +146,7 @@ def _modified_phong_class(two_lobes: type) -> type:
 
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
-            kd, ks = _rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0)
-            self.kd, self.ks = mi.Color3f(*kd), mi.Color3f(*ks)
-            self.shininess = float(props.get("shininess", 1.0))
-            if self.shininess < 0:
-                raise ValueError(f"modphong: shininess must be >= 0, got {self.shininess}")
-            self.p_specular = _p_specular(kd, ks)
-            _set_flags(self)
+            self._read_lobes(props, "modphong", 1.0)
 
         @staticmethod
         def _frame_side(si: mi.SurfaceInteraction3f, wo: mi.Vector3f) -> tuple[mi.Vector3f, mi.Vector3f, mi.Bool]:
@@ -190,16 +210,8 @@ def _modified_phong_class(two_lobes: type) -> type:
             wo_specular = mi.Frame3f(mi.Vector3f(-wi.x, -wi.y, wi.z)).to_world(local)
             wo = dr.select(pick_specular, wo_specular, wo_diffuse)
             value, pdf = self._eval_pdf(wi, wo, active)
-            bs = dr.zeros(mi.BSDFSample3f)
-            bs.wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
-            bs.pdf = pdf
-            bs.eta = 1.0
-            bs.sampled_type = mi.UInt32(
-                dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
-            )
-            bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
-            ok = active & (pdf > 0)
-            return bs, mi.Spectrum(dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0))
+            return self._sampled(mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z)), pdf, value, pick_specular,
+                                 active)  # fmt: skip
 
         def to_string(self) -> str:
             return f"ModifiedPhong[shininess={self.shininess}]"
@@ -215,14 +227,10 @@ def _gl_exact_class(two_lobes: type) -> type:
 
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
-            self.kd = mi.Color3f(*_rgb(props, "diffuse", 0.5))
-            self.ks = mi.Color3f(*_rgb(props, "specular", 0.0))
-            self.shininess = float(props.get("shininess", 0.0))
+            self._read_lobes(props, "glexact", 0.0)
             self.model = props.get("specular_model", "blinn")
             if self.model not in ("blinn", "phong"):
                 raise ValueError(f"glexact: specular_model must be 'blinn' or 'phong', got {self.model!r}")
-            self.p_specular = _p_specular(_rgb(props, "diffuse", 0.5), _rgb(props, "specular", 0.0))
-            _set_flags(self)
 
         def eval(
             self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
@@ -266,17 +274,9 @@ def _gl_exact_class(two_lobes: type) -> type:
                 mi.warp.square_to_uniform_hemisphere(sample2),
                 mi.warp.square_to_cosine_hemisphere(sample2),
             )
-            pdf = self.pdf(ctx, si, wo, active)
-            bs = dr.zeros(mi.BSDFSample3f)
-            bs.wo = wo
-            bs.pdf = pdf
-            bs.eta = 1.0
-            bs.sampled_type = mi.UInt32(
-                dr.select(pick_specular, int(mi.BSDFFlags.GlossyReflection), int(mi.BSDFFlags.DiffuseReflection))
+            return self._sampled(
+                wo, self.pdf(ctx, si, wo, active), self.eval(ctx, si, wo, active), pick_specular, active
             )
-            bs.sampled_component = dr.select(pick_specular, mi.UInt32(1), mi.UInt32(0))
-            ok = active & (pdf > 0)
-            return bs, mi.Spectrum(dr.select(ok, self.eval(ctx, si, wo, active) / dr.select(ok, pdf, 1.0), 0.0))
 
         def to_string(self) -> str:
             return f"GLExact[{self.model}, shininess={self.shininess}]"
