@@ -34,19 +34,23 @@ CONE_LAWS: dict[str, type[ConeLaw]] = {"gl": GLSpot}
 LIGHT_LEVEL_KEYS = (*SPOT_KEYS, *ATTENUATION_KEYS)
 
 
+DEFAULT_LAW = "gl"  # a light without a law of its own has GL's, from its own fields
+
+
 def read_falloff(light: Mapping[str, Any]) -> DistanceLaw:
     """A light's distance law from its scene-file fields (GL's: ``constant/linear/quadratic_attenuation``)."""
-    return GLAttenuation.from_fields(light)
+    return DISTANCE_LAWS[DEFAULT_LAW].from_fields(light)
 
 
 def read_cone(light: Mapping[str, Any]) -> ConeLaw:
     """A light's cone law from its scene-file fields (GL's: ``spot_cutoff``, ``spot_exponent``)."""
-    return GLSpot.from_fields(light)
+    return CONE_LAWS[DEFAULT_LAW].from_fields(light)
 
 
 __all__ = [
     "ATTENUATION_KEYS",
     "CONE_LAWS",
+    "DEFAULT_LAW",
     "DISTANCE_LAWS",
     "INVERSE_SQUARE",
     "LIGHT_LEVEL_KEYS",

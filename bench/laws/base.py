@@ -20,8 +20,8 @@ the point lit.  Each law supplies, in the manner of colour-science's methods:
 * ``physical_equivalent()``: the law physical light follows, that the
   mapping and the error ladder put in its place;
 * ``fit_bounds()``: each parameter's range for ``run-bench fit``;
-* ``fields()``: the law as scene-file data, the inverse of the registry's
-  reader (``bench.laws.read_falloff``, ``read_cone``).
+* ``fields()`` and ``from_fields()``: the law as scene-file data and back
+  (the registry's readers ``bench.laws.read_falloff`` and ``read_cone`` call it).
 """
 
 from __future__ import annotations
@@ -58,6 +58,11 @@ class DistanceLaw:
     NAME: ClassVar[str]
     SOURCE: ClassVar[str]
     DESCRIPTION: ClassVar[str]
+
+    @classmethod
+    def from_fields(cls, data: Mapping[str, Any]) -> DistanceLaw:
+        """The law of a light's scene-file fields (``fields()``'s inverse)."""
+        raise NotImplementedError
 
     def parameters(self) -> dict[str, float]:
         raise NotImplementedError
@@ -97,6 +102,11 @@ class ConeLaw:
     NAME: ClassVar[str]
     SOURCE: ClassVar[str]
     DESCRIPTION: ClassVar[str]
+
+    @classmethod
+    def from_fields(cls, data: Mapping[str, Any]) -> ConeLaw:
+        """The law of a light's scene-file fields (``fields()``'s inverse)."""
+        raise NotImplementedError
 
     @property
     def is_spot(self) -> bool:
