@@ -30,7 +30,7 @@ import numpy as np
 
 from bench.base.limits import MAX_LIGHTS_LIMIT
 from bench.scene.formats import is_model, read_model
-from bench.scene.model import MAX_LIGHTS, Camera, LightModel, Material, ModelError, Scene, SceneError, Shape
+from bench.scene.model import MAX_LIGHTS, Camera, LightModel, ModelError, Scene, SceneError, Shape
 from bench.scene.standins import STAND_IN_OFFSET, stand_in_light
 
 GL_LIGHTS = ("stand-in", "none")
@@ -165,4 +165,4 @@ def load_scene_or_model(path: str | Path) -> Scene:
     return scene
 
 
-__all__ = ["Material", "framing_camera", "import_model", "import_notes", "load_scene_or_model", "scene_text"]
+__all__ = ["framing_camera", "import_model", "import_notes", "load_scene_or_model", "scene_text"]
