@@ -52,37 +52,41 @@ def finite_number(value: Any, key: str) -> float:
     return v
 
 
-class DistanceLaw:
-    """A distance law (module docstring); subclasses are frozen dataclasses."""
+class Law:
+    """What distance and cone laws alike supply (module docstring); subclasses are frozen dataclasses."""
 
     NAME: ClassVar[str]
     SOURCE: ClassVar[str]
     DESCRIPTION: ClassVar[str]
 
     @classmethod
-    def from_fields(cls, data: Mapping[str, Any]) -> DistanceLaw:
+    def from_fields(cls, data: Mapping[str, Any]) -> Law:
         """The law of a light's scene-file fields (``fields()``'s inverse)."""
+        raise NotImplementedError
+
+    def fields(self) -> dict[str, Any]:
         raise NotImplementedError
 
     def parameters(self) -> dict[str, float]:
         raise NotImplementedError
 
-    def attenuation(self, d: Value, p: Mapping[str, Value] | None = None) -> Value:
+    def fit_bounds(self) -> dict[str, tuple[float, float]]:
         raise NotImplementedError
 
-    def physical_equivalent(self) -> DistanceLaw:
+    def physical_equivalent(self) -> Law:
+        raise NotImplementedError
+
+
+class DistanceLaw(Law):
+    """A distance law (module docstring)."""
+
+    def attenuation(self, d: Value, p: Mapping[str, Value] | None = None) -> Value:
         raise NotImplementedError
 
     @property
     def is_physical(self) -> bool:
         """Whether the law is already physical light's (the falloff rung of the ladder is then zero)."""
         return self == self.physical_equivalent()
-
-    def fit_bounds(self) -> dict[str, tuple[float, float]]:
-        raise NotImplementedError
-
-    def fields(self) -> dict[str, Any]:
-        raise NotImplementedError
 
     def local_exponent(self, d: float) -> float:
         """-d ln A / d ln d at distance d: 2 where the law is 1/d^2 there."""
@@ -96,24 +100,12 @@ class DistanceLaw:
         """``LawError`` naming ``key`` (``lights[0]``) where float32 cannot evaluate the law; by default none."""
 
 
-class ConeLaw:
-    """A cone law (module docstring); subclasses are frozen dataclasses."""
-
-    NAME: ClassVar[str]
-    SOURCE: ClassVar[str]
-    DESCRIPTION: ClassVar[str]
-
-    @classmethod
-    def from_fields(cls, data: Mapping[str, Any]) -> ConeLaw:
-        """The law of a light's scene-file fields (``fields()``'s inverse)."""
-        raise NotImplementedError
+class ConeLaw(Law):
+    """A cone law (module docstring)."""
 
     @property
     def is_spot(self) -> bool:
         """Whether the law limits the light at all (GL's cutoff 180 does not)."""
-        raise NotImplementedError
-
-    def parameters(self) -> dict[str, float]:
         raise NotImplementedError
 
     def factor(self, cos_spot: Value, p: Mapping[str, Value] | None = None) -> Value:
@@ -124,12 +116,3 @@ class ConeLaw:
         """The largest power of cos the law raises to (GL's e; 0 for a law without one): what float32's error
         in the factor grows with (``bench.opengl.pixel_check.tolerance``)."""
         return 0.0
-
-    def physical_equivalent(self) -> ConeLaw:
-        raise NotImplementedError
-
-    def fit_bounds(self) -> dict[str, tuple[float, float]]:
-        raise NotImplementedError
-
-    def fields(self) -> dict[str, Any]:
-        raise NotImplementedError
