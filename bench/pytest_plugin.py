@@ -182,51 +182,29 @@ class ImageRegression:
             None if allowance is None else dict(allowance),
         )
 
-    def check(
-        self,
-        image: Any,
-        *,
-        name: str | None = None,
-        reference_dir: str | Path | None = None,
-        spp: int | None = None,
-        scene_hash: str | None = None,
-        allowance: Mapping[str, np.ndarray] | None = None,
-        alpha: float = 1e-3,
-        attributes: Mapping[str, str | int | float] | None = None,
-    ) -> Any:
-        """``compare``, and the test fails after its body (with a difference EXR and page) when ``image`` differs,
-        so that every check of the test runs first; with ``--image-regen`` the reference is written instead
-        after the test body, every check of one name into one file (``attributes``: more EXR header and
-        manifest fields, e.g. seed and variant), and the test fails.  Returns the ``ReferenceCheck`` (None when
-        there is nothing to compare with)."""
+    def check(self, image: Any, *, attributes: Mapping[str, str | int | float] | None = None, **options: Any) -> Any:
+        """``compare`` (``options``: its keywords, ``name`` to ``alpha``), and the test fails after its body (with a
+        difference EXR and page) when ``image`` differs, so that every check of the test runs first; with
+        ``--image-regen`` the reference is written instead after the test body, every check of one name into one
+        file (``attributes``: more EXR header and manifest fields, e.g. seed and variant), and the test fails.
+        Returns the ``ReferenceCheck`` (None when there is nothing to compare with)."""
         __tracebackhide__ = True
         from bench.io.references import ReferencesError
 
-        name = name or self.name
-        ref_dir = Path(reference_dir) if reference_dir is not None else self.reference_dir
+        name = options.pop("name", None) or self.name
+        given_dir = options.pop("reference_dir", None)
+        ref_dir = Path(given_dir) if given_dir is not None else self.reference_dir
+        spp, allowance, alpha = options.get("spp"), options.get("allowance"), options.get("alpha", 1e-3)
         if self.regenerating:
-            self._gather(ref_dir, name, as_layers(image), spp, scene_hash, attributes)
+            self._gather(ref_dir, name, as_layers(image), spp, options.get("scene_hash"), attributes)
             return None
         if not has_reference(ref_dir, name):
             self.failures.append(f"{ref_dir}: no reference {name!r}; pytest --image-regen writes it from this test")
             return None
         try:
-            check, problem = (
-                self.compare(
-                    image,
-                    name=name,
-                    reference_dir=ref_dir,
-                    spp=spp,
-                    scene_hash=scene_hash,
-                    allowance=allowance,
-                    alpha=alpha,
-                ),
-                None,
-            )
+            check = self.compare(image, name=name, reference_dir=ref_dir, **options)
         except ReferencesError as err:  # corrupt, or not the image's reference
-            check, problem = None, str(err)
-        if problem is not None:
-            self.failures.append(problem)
+            self.failures.append(str(err))
             return None
         if not check.passed:
             folder = self._diff_dir()

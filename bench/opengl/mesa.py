@@ -115,18 +115,12 @@ def _load() -> SimpleNamespace:
     GL_1_0.glGetIntegerv(GL.GL_MAJOR_VERSION, ctypes.byref(major))
     extensions = set(string(GL.GL_EXTENSIONS).split()) if major.value < 3 else set()
     has_clamp = bool(GL_3_0.glClampColor) and (major.value >= 3 or "GL_ARB_color_buffer_float" in extensions)
-    _gl = SimpleNamespace(
-        GL=GL,
-        R=GL_1_0,
-        R11=GL_1_1,
-        R30=GL_3_0,
-        ctx=ctx,
-        osmesa=osmesa,
-        pixels=pixels,  # must outlive the context: Mesa renders into it
-        info=info,
-        has_clamp=has_clamp,
-        feedback=np.zeros(BATCH * _TRIANGLE_RECORD, np.float32),  # persistent: GL keeps its address
-    )
+    # fmt: off
+    _gl = SimpleNamespace(GL=GL, R=GL_1_0, R11=GL_1_1, R30=GL_3_0, ctx=ctx, osmesa=osmesa, info=info,
+                          has_clamp=has_clamp,
+                          pixels=pixels,  # must outlive the context: Mesa renders into it
+                          feedback=np.zeros(BATCH * _TRIANGLE_RECORD, np.float32))  # persistent: GL keeps its address
+    # fmt: on
     return _gl
 
 

@@ -119,6 +119,32 @@ def _two_lobes_class() -> type:
             self.p_specular = _p_specular(kd, ks)
             _set_flags(self)
 
+        # Mitsuba's entry points, once; each BSDF supplies _value (eval), _density (pdf) and _sample.
+        def eval(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Spectrum:
+            return self._value(_lobes(ctx), si, wo, active)
+
+        def pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> mi.Float:
+            return self._density(si, wo, active)
+
+        def eval_pdf(
+            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
+        ) -> tuple[mi.Spectrum, mi.Float]:
+            return self._value(_lobes(ctx), si, wo, active), self._density(si, wo, active)
+
+        def sample(
+            self,
+            ctx: mi.BSDFContext,
+            si: mi.SurfaceInteraction3f,
+            sample1: mi.Float,
+            sample2: mi.Point2f,
+            active: mi.Bool | bool = True,
+        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+            return self._sample(si, sample1, sample2, active)
+
         @staticmethod
         def _sampled(
             wo: mi.Vector3f, pdf: mi.Float, value: mi.Spectrum, pick_specular: mi.Bool, active: mi.Bool | bool
@@ -172,32 +198,15 @@ def _modified_phong_class(two_lobes: type) -> type:
             pdf = (1.0 - self.p_specular) * cos_o * dr.inv_pi + self.p_specular * (s + 1.0) * 0.5 * dr.inv_pi * lobe
             return value, dr.select(valid, pdf, 0.0)
 
-        def eval(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> mi.Spectrum:
+        def _value(self, lobes: tuple[bool, bool], si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active) -> mi.Spectrum:
             wi, wo, _ = self._frame_side(si, wo)
-            return self._eval_pdf(wi, wo, active, _lobes(ctx))[0]
+            return self._eval_pdf(wi, wo, active, lobes)[0]
 
-        def pdf(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> mi.Float:
+        def _density(self, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool) -> mi.Float:
             wi, wo, _ = self._frame_side(si, wo)
             return self._eval_pdf(wi, wo, active)[1]
 
-        def eval_pdf(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> tuple[mi.Spectrum, mi.Float]:
-            wi, wo, _ = self._frame_side(si, wo)
-            return self._eval_pdf(wi, wo, active, _lobes(ctx))
-
-        def sample(
-            self,
-            ctx: mi.BSDFContext,
-            si: mi.SurfaceInteraction3f,
-            sample1: mi.Float,
-            sample2: mi.Point2f,
-            active: mi.Bool | bool = True,
-        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+        def _sample(self, si: mi.SurfaceInteraction3f, sample1: mi.Float, sample2: mi.Point2f, active) -> tuple:
             wi, _, flip = self._frame_side(si, mi.Vector3f(0.0, 0.0, 1.0))
             s = self.shininess
             pick_specular = sample1 < self.p_specular
@@ -232,9 +241,7 @@ def _gl_exact_class(two_lobes: type) -> type:
             if self.model not in ("blinn", "phong"):
                 raise ValueError(f"glexact: specular_model must be 'blinn' or 'phong', got {self.model!r}")
 
-        def eval(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> mi.Spectrum:
+        def _value(self, lobes: tuple[bool, bool], si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active) -> mi.Spectrum:
             wi = si.wi
             n_dot_l = wo.z
             if self.model == "blinn":
@@ -243,40 +250,25 @@ def _gl_exact_class(two_lobes: type) -> type:
                 cos_spec = dr.dot(mi.Vector3f(-wo.x, -wo.y, wo.z), wi)
             spec = gl_power(dr.maximum(cos_spec, 0.0), self.shininess)
             lit = active & (n_dot_l > 0)  # GL's gate: no diffuse or highlight from behind
-            diffuse, specular = _lobes(ctx)
+            diffuse, specular = lobes
             f_diffuse, f_specular = self.kd * (n_dot_l * dr.inv_pi), self.ks * (spec * dr.inv_pi)
             value = f_diffuse + f_specular if diffuse and specular else f_diffuse if diffuse else f_specular
             return dr.select(lit, value, 0.0) if diffuse or specular else mi.Spectrum(0.0)
 
-        def pdf(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> mi.Float:
+        def _density(self, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool) -> mi.Float:
             # The mixture of cosine (diffuse) and uniform (specular) hemisphere sampling: both cover n . wo > 0.
             p = self.p_specular
             return dr.select(active & (wo.z > 0), (1.0 - p) * wo.z * dr.inv_pi + p * 0.5 * dr.inv_pi, 0.0)
 
-        def eval_pdf(
-            self, ctx: mi.BSDFContext, si: mi.SurfaceInteraction3f, wo: mi.Vector3f, active: mi.Bool | bool = True
-        ) -> tuple[mi.Spectrum, mi.Float]:
-            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
-
-        def sample(
-            self,
-            ctx: mi.BSDFContext,
-            si: mi.SurfaceInteraction3f,
-            sample1: mi.Float,
-            sample2: mi.Point2f,
-            active: mi.Bool | bool = True,
-        ) -> tuple[mi.BSDFSample3f, mi.Spectrum]:
+        def _sample(self, si: mi.SurfaceInteraction3f, sample1: mi.Float, sample2: mi.Point2f, active) -> tuple:
             pick_specular = sample1 < self.p_specular
             wo = dr.select(
                 pick_specular,
                 mi.warp.square_to_uniform_hemisphere(sample2),
                 mi.warp.square_to_cosine_hemisphere(sample2),
             )
-            return self._sampled(
-                wo, self.pdf(ctx, si, wo, active), self.eval(ctx, si, wo, active), pick_specular, active
-            )
+            value = self._value((True, True), si, wo, active)
+            return self._sampled(wo, self._density(si, wo, active), value, pick_specular, active)
 
         def to_string(self) -> str:
             return f"GLExact[{self.model}, shininess={self.shininess}]"

@@ -57,6 +57,12 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
 
 
+def tool_parser(prog: str, doc: str) -> OneLineParser:
+    """The parser of the tool ``prog``, whose ``--help`` is its module docstring ``doc`` without the RST markup."""
+    text = re.sub(r"``([^`]*)``", r"\1", doc.strip())
+    return OneLineParser(prog=prog, description=text, formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def quoted(text: str) -> str:
     """An option's value as a message quotes it: repr (printable), cut to 40 characters."""
     return truncate(repr(text[:41]), 43) if len(text) > 40 else repr(text)

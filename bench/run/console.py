@@ -16,7 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from bench.analysis.equivalence import EquivalenceResult
-from bench.report.format import fmt_pm
+from bench.report.format import fmt_pm, sci, share
 from bench.results.document import SceneResult
 from bench.results.model import Measured
 
@@ -82,3 +82,13 @@ def summary_table(results: list[SceneResult], seconds: float) -> Table:
             f"{res.seconds:.1f}",
         )
     return table
+
+
+def pixel_check_line(stem: str, numbers: dict, pixels: int, seconds: float, none_compared: str) -> str:
+    """One image's pixel check as a line: verdict, pixels compared, max |difference|, RMSE, share within."""
+    return (
+        f"{stem:20s} {'matches' if numbers['passed'] else 'DIFFERS'}  {pixels:6d} px  "
+        f"max |Δ| {sci(numbers['max_abs_difference'])}  RMSE {sci(numbers['rmse'])}  "
+        f"within {share(numbers['within_tolerance'], 8)}  ({seconds:.1f} s)"
+        + (f"  (nothing compared: {none_compared})" if not pixels else "")
+    )

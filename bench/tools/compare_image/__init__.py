@@ -5,7 +5,12 @@ must be rendered with the scene's camera at its resolution.  It is compared
 with the kernel's image of the scene (GL's equation with the scene's light
 model, ``--shading`` / ``--specular`` override it) on the pixels every
 rasteriser draws alike (``bench.tools.compare_image.pixels``) within the tolerance
-of ``bench.tools.compare_image.check``, and set beside the path-traced total at
+of ``bench.tools.compare_image.check``, per compared pixel and channel, k the kernel's value:
+EXR |image - k| <= 1e-5 + 2e-5 |k| + 1/128 (|dk/dx| + |dk/dy|) (half floats: plus 2^-11 |image| + 2^-25);
+PNG: k clamped to [0, 1] within the linear values that round to the stored code (half a code, 0.5/255
+for 8 bits, carried through the transfer function), widened by the same float tolerance.  Compared are
+the pixels whose eight neighbours see the same shape and no silhouette, crease or mesh boundary within
+1/128 pixel.  The image is set beside the path-traced total at
 ``--spp`` samples per pixel (``compare_term``'s metrics, for information).
 ``--precision highp|mediump`` holds the image to another implementation's
 arithmetic instead of float32's (``bench.opengl.pixel_check.tolerance``) and adds
@@ -36,20 +41,7 @@ DEFAULT_SPP = 64
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = command.OneLineParser(
-        prog=PROG,
-        description=(
-            "Compare an image from any renderer, rendered with a scene's camera, with the GL kernel's image of the "
-            "scene (and set it beside the path-traced total). Tolerance per compared pixel and channel, k the "
-            "kernel's value: EXR |image - k| <= 1e-5 + 2e-5 |k| + 1/128 (|dk/dx| + |dk/dy|) (half floats: plus "
-            "2^-11 |image| + 2^-25); PNG: k clamped to "
-            "[0, 1] within the linear values that round to the stored code (half a code, 0.5/255 for 8 bits, "
-            "carried through the transfer function), widened by the same float tolerance. Compared are the pixels "
-            "whose eight neighbours see the same shape and no silhouette, crease or mesh boundary within 1/128 pixel. "
-            "--precision highp or mediump holds a GPU's arithmetic to its own bound. "
-            "Exit 0: it matches; 1: it differs (see the report); 2: bad input."
-        ),
-    )
+    p = command.tool_parser(PROG, __doc__)
     p.add_argument("image", type=Path, metavar="IMAGE", help="the image: OpenEXR (linear) or PNG (give --transfer)")
     p.add_argument("--scene", required=True, metavar="S", help="the scene file, or the name of a scene in ./scenes")
     p.add_argument(
@@ -97,7 +89,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     import time
 
     from bench.io import outdir
-    from bench.report.format import sci, share
+    from bench.run.console import pixel_check_line
     from bench.tools.compare_image.check import check_image
     from bench.tools.compare_image.page import write_report
 
@@ -114,12 +106,8 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
             written = write_report(stage.path, check)
             stage.commit(written)
     n = check.numbers()
-    say(
-        f"{stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['compared_pixels']:6d} px  "
-        f"max |Δ| {sci(n['max_abs_difference'])}  RMSE {sci(n['rmse'])}  "
-        f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
-        + ("  (nothing compared: no pixel is clear of edges)" if not n["compared_pixels"] else "")
-    )
+    seconds = time.perf_counter() - start
+    say(pixel_check_line(stem, n, n["compared_pixels"], seconds, "no pixel is clear of edges"))
     hint = check.verdict.hint() if check.verdict is not None else None
     if hint:
         say(f"{stem:20s} {hint}")

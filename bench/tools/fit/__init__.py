@@ -31,13 +31,7 @@ OUTPUTS = ("fit.json", "fitted.toml", "gl-calls.c", "index.html")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = command.OneLineParser(
-        prog=PROG,
-        description=(
-            "Fit a scene's GL parameters to its path-traced render through the GL kernel's automatic "
-            "differentiation: which GL settings would have come closest, and how close."
-        ),
-    )
+    p = command.tool_parser(PROG, __doc__)
     p.add_argument("scene", help="a scene file, or the name of a scene in ./scenes")
     p.add_argument(
         "--params",

@@ -28,15 +28,7 @@ MAX_SOURCE_BYTES = 1 << 20  # a fragment shader is text; anything larger is a wr
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = command.OneLineParser(
-        prog=PROG,
-        description=(
-            "Render scenes through your GLSL 1.20 fragment shader under Mesa (with the testbench's vertex shader) "
-            "and compare with GL's lighting equation per fragment. Exit 0: it matches; 1: it differs (see the "
-            "report); 2: it does not compile or link, or an input is bad. The README's 'Checking your own shader' "
-            "gives the contract."
-        ),
-    )
+    p = command.tool_parser(PROG, __doc__)
     p.add_argument("fragment", type=Path, metavar="FRAG", nargs="?",
                    help="the fragment shader (GLSL 1.20 source), to the contract; not with --program")  # fmt: skip
     p.add_argument("scenes", nargs="*", help="scene files, or names of scenes in ./scenes (default: all of them)")
@@ -124,7 +116,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shad
     import time
 
     from bench.io import outdir
-    from bench.report.format import sci, share
+    from bench.run.console import pixel_check_line
     from bench.tools.shader.check import check_scene
     from bench.tools.shader.page import write_report
 
@@ -144,12 +136,8 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shad
             check = check_scene(scene, path.stem, shader, physical_spp=args.spp, precision=args.precision)
             checks.append(check)
             n = check.numbers()
-            say(
-                f"{path.stem:20s} {'matches' if n['passed'] else 'DIFFERS'}  {n['interior_pixels']:6d} px  "
-                f"max |Δ| {sci(n['max_abs_difference'])}  RMSE {sci(n['rmse'])}  "
-                f"within {share(n['within_tolerance'], 8)}  ({time.perf_counter() - start:.1f} s)"
-                + ("  (nothing compared: the camera sees no interior pixel)" if not n["interior_pixels"] else "")
-            )
+            seconds = time.perf_counter() - start
+            say(pixel_check_line(path.stem, n, n["interior_pixels"], seconds, "the camera sees no interior pixel"))
             if (hint := check.verdict.hint() if check.verdict is not None else None) is not None:
                 say(f"{path.stem:20s} {hint}")
         with outdir.staging(args.out) as stage:

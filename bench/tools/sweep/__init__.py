@@ -39,13 +39,7 @@ INTERRUPTED = "the finished points are kept, a rerun skips them"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = command.OneLineParser(
-        prog=PROG,
-        description=(
-            "Run every point of a parameter grid over a base scene (each a full run-bench run of that variant) and "
-            "write sweep.json and an atlas of the figures over the axes. GRID's format: docs/sweep.md."
-        ),
-    )
+    p = command.tool_parser(PROG, __doc__)
     p.add_argument("grid", type=Path, metavar="GRID", help="the grid file (TOML: a base scene and axes)")
     command.add_output(p, None, "output folder (default: reports/sweep/<GRID's stem>)")
     p.add_argument(
