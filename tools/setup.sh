@@ -17,6 +17,8 @@ for pkg in chromium chromium-driver fonts-dejavu-core; do have_pkg "$pkg" || nee
 if ! command -v python3 >/dev/null || ! python3 -c 'import sys, venv, ensurepip; assert sys.version_info >= (3, 11)' 2>/dev/null; then
   need+=(python3 python3-venv)
 fi
+# node and npm for the three.js oracle (tests/engines/threejs_oracle.py); Debian's npm pulls in nodejs.
+command -v npm >/dev/null || need+=(npm)
 if ((${#need[@]})); then
   if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null; then
     echo "setup: installing system packages: ${need[*]}"
@@ -41,4 +43,10 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ constraints.txt -nt
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -c constraints.txt -e ".[test,ray,docs]"  # ray: run-bench sweep --ray; docs: make docs
   touch "$stamp"
+fi
+
+# three.js r188 for the three.js oracle (tests/engines/threejs_oracle.py); package-lock.json pins three 0.188.0.
+if ! grep -qs '"version": "0.188.0"' tests/engines/threejs/node_modules/three/package.json; then
+  echo "setup: installing three.js 0.188.0 into tests/engines/threejs/node_modules"
+  npm ci --prefix tests/engines/threejs --no-audit --no-fund --loglevel=error
 fi

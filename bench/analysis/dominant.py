@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from bench.laws import GLAttenuation
 from bench.results.model import Ladder, LadderStep
 from bench.scene import Scene
 
@@ -51,20 +52,21 @@ def _brightness(bias: float) -> str:
 
 
 def _attenuation(scene: Scene) -> str:
-    kinds = {}
+    """What the lights' distance laws do against 1/d^2, one phrase per kind of law."""
+    kinds: dict[object, str] = {}
     for light in scene.lights:
-        if not light.is_directional:
-            kc, kl, kq = light.falloff.coefficients
-            kinds[(kc, kl, kq)] = "does not fall off" if kl == 0 and kq == 0 else "is not d^2"
-    if not kinds:
-        return ""
+        law = light.falloff
+        if light.is_directional:
+            continue
+        if isinstance(law, GLAttenuation):
+            kc, kl, kq = law.coefficients
+            what = "GL's light does not fall off" if kl == 0 and kq == 0 else "kc + kl d + kq d^2 is not d^2"
+            kinds[law.coefficients] = f"attenuation ({kc:g}, {kl:g}, {kq:g}): {what}"
+        elif not law.is_physical:
+            kinds[law.NAME] = f"{law.DESCRIPTION}: a window and a clamp on 1/d^2"
     if len(kinds) > 2:
-        return f"{len(kinds)} different attenuations of GL's lights"
-    return "; ".join(
-        f"attenuation ({kc:g}, {kl:g}, {kq:g}): " + ("GL's light does not fall off" if what == "does not fall off"
-                                                    else "kc + kl d + kq d^2 is not d^2")
-        for (kc, kl, kq), what in kinds.items()
-    )  # fmt: skip
+        return f"{len(kinds)} different distance laws"
+    return "; ".join(kinds.values())
 
 
 def _cause(step: LadderStep, scene: Scene) -> str:

@@ -19,11 +19,13 @@ conventions of the mapping (``bench.physical.conventions``), still GL's equation
        environment;
     h. light units: each positional light's colours times u_i, the multiple
        of its GL image that best matches the same light with attenuation
-       (0, 0, 1) (``light_scales``; u = 1 for directional lights); this takes
+       (0, 0, 1) (``light_scales``; u = 1 for directional lights and for an
+       engine's law in physical units, ``in_physical_units``); this takes
        out the scale that "pi Ld at one unit" and kc, kl fix, and leaves the
        shape of the falloff to the next rung;
 physics
- 2. physical 1/d^2 falloff: attenuation (0, 0, 1) at the colour Ld;
+ 2. physical 1/d^2 falloff: attenuation (0, 0, 1) at the colour Ld; named for the engines' laws
+    it replaces where a light has one (``falloff_step``: "glTF window -> 1/d^2");
  3. physical spot profile: Mitsuba renders GL's equation (``glexact``) with the
     physical side's spot (``glspot`` reproduces GL's profile, so this rung is
     0 unless ``PhysicalOptions.spot = 'mitsuba'``), unshadowed;
@@ -56,6 +58,7 @@ import numpy as np
 from bench.compare.calibration import light_scales
 from bench.compare.stats import image_mean_stderr
 from bench.gl import light_images, shade_image
+from bench.laws import GLAttenuation
 from bench.physical import (
     SCENE_CONVENTIONS,
     Estimate,
@@ -90,12 +93,25 @@ KINDS = (dict.fromkeys(STEPS[:4], "gl") | dict.fromkeys(STEPS[4:9], "convention"
          | dict.fromkeys((*STEPS[9:], AREA_LIGHT), "physics"))  # fmt: skip
 
 
+FALLOFF = "physical 1/d^2 falloff"
+
+
+def falloff_step(scene: Scene) -> str:
+    """The falloff rung's name: ``FALLOFF`` for GL's laws, else the engines' laws it replaces ("glTF window ->
+    1/d^2")."""
+    laws = {light.falloff.LABEL: None for light in scene.lights
+            if not light.is_directional and not isinstance(light.falloff, GLAttenuation)}  # fmt: skip
+    return FALLOFF if not laws else f"{' + '.join(laws)} -> 1/d^2"
+
+
 def steps_of(scene: Scene) -> tuple[str, ...]:
-    """The rungs of ``scene``'s ladder: ``STEPS``, with ``AREA_LIGHT`` after shadows where a light stands in."""
+    """The rungs of ``scene``'s ladder: ``STEPS`` (the falloff rung named by ``falloff_step``), with ``AREA_LIGHT``
+    after shadows where a light stands in."""
+    steps = tuple(falloff_step(scene) if step == FALLOFF else step for step in STEPS)
     if not any(light.stands_in_for for light in scene.lights):
-        return STEPS
-    at = STEPS.index("shadows") + 1
-    return (*STEPS[:at], AREA_LIGHT, *STEPS[at:])
+        return steps
+    at = steps.index("shadows") + 1
+    return (*steps[:at], AREA_LIGHT, *steps[at:])
 
 
 Z_CRITICAL = 2.576  # two-sided, alpha = 0.01
@@ -108,7 +124,7 @@ def unit_scales(scene: Scene, gbuffer, meshes) -> np.ndarray:
     physical = light_images(inverse_square(scene), gbuffer, meshes=meshes)
     hit = gbuffer.hit
     scales = [
-        1.0 if light.is_directional else float(light_scales([q], p, hit).scale[0])
+        1.0 if light.is_directional or light.falloff.in_physical_units else float(light_scales([q], p, hit).scale[0])
         for light, q, p in zip(scene.lights, as_set, physical)
     ]
     return np.asarray(scales)
@@ -196,7 +212,7 @@ def _step(name: str, value: float, previous: float, se: float, physical_mean: fl
     allowance = ROUNDING[0] * max(abs(value), abs(previous)) + ROUNDING[1]
     return LadderStep(
         name=name,
-        kind=KINDS[name],
+        kind=KINDS.get(name, "physics"),  # a law's falloff rung (falloff_step) is physics
         value=value,
         contribution=contribution,
         stderr=se,
@@ -238,7 +254,9 @@ def error_ladder(
     for name, img in zip(names, rungs, strict=True):
         values.append(mean(img))
         rmse = float(np.sqrt(np.mean((img[hit] - total[hit]) ** 2))) if hit.any() else None
-        steps.append(_step(name, values[-1], values[-2] if steps else values[-1], errors[name], physical_mean, rmse))
+        steps.append(
+            _step(name, values[-1], values[-2] if steps else values[-1], errors.get(name, 0.0), physical_mean, rmse)
+        )
     return Ladder(
         metric="mean radiance over the pixels that see a lit surface (not an emitter; all channels); contributions: "
         "rung - previous",

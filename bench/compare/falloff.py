@@ -1,4 +1,9 @@
-"""How GL's attenuation 1/(kc + kl d + kq d^2) differs from physical 1/d^2, over the distances a scene shows.
+"""How a light's distance law differs from physical 1/d^2, over the distances a scene shows.
+
+For GL's law, 1/(kc + kl d + kq d^2), as below; for an engine's law A(d)
+(``bench.laws.windowed``) the same curves with the ratio A(d) d^2, its
+crossings found numerically, and the intensity fit; the fit of GL's
+coefficients (a) is GL's alone (``fit_keep_kc`` None for the others).
 
 With the mapping of ``bench.physical`` (intensity pi Ld), a positional light's
 diffuse term is GL: Kd Ld cos(theta) / q(d), q(d) = kc + kl d + kq d^2, and
@@ -30,7 +35,7 @@ import math
 
 import numpy as np
 
-from bench.laws import attenuation_denominator, gl_attenuation, spot_cosine
+from bench.laws import DistanceLaw, GLAttenuation, attenuation_denominator, gl_attenuation, spot_cosine
 from bench.results.model import FalloffAnalysis, FalloffCurve, IntensityFit, KeepConstantFit, MeasuredExponent
 from bench.scene.model import Light
 
@@ -48,6 +53,20 @@ def ratio_gl_to_physical(d: np.ndarray, kc: float, kl: float, kq: float) -> np.n
     return d * d / attenuation_denominator(d, kc, kl, kq)
 
 
+def _law(law: DistanceLaw, d: np.ndarray) -> np.ndarray:
+    """The law on a grid, GL's as ``gl_attenuation`` computes it."""
+    if isinstance(law, GLAttenuation):
+        return gl_attenuation(d, *law.coefficients)
+    return np.asarray(law.attenuation(d), dtype=np.float64)
+
+
+def ratio_to_physical(law: DistanceLaw, d: np.ndarray) -> np.ndarray:
+    """The law over 1/d^2: A(d) d^2 (GL's: d^2 / q(d), as ``ratio_gl_to_physical``)."""
+    if isinstance(law, GLAttenuation):
+        return ratio_gl_to_physical(d, *law.coefficients)
+    return _law(law, d) * d * d
+
+
 def crossings(kc: float, kl: float, kq: float) -> list[float]:
     """Distances d > 0 where GL and physical agree: (kq - 1) d^2 + kl d + kc = 0."""
     a, b, c = kq - 1.0, kl, kc
@@ -58,6 +77,24 @@ def crossings(kc: float, kl: float, kq: float) -> list[float]:
         return []
     roots = sorted({(-b + s * math.sqrt(disc)) / (2 * a) for s in (-1.0, 1.0)})
     return [r for r in roots if r > 0]
+
+
+def law_crossings(law: DistanceLaw, lo: float, hi: float, samples: int = 4001) -> list[float]:
+    """Distances in [lo, hi] where the law and 1/d^2 agree: GL's in closed form (all d > 0), any other law's where
+    its ratio to 1/d^2 crosses 1 on a fine grid, refined by bisection."""
+    if isinstance(law, GLAttenuation):
+        return crossings(*law.coefficients)
+    d = np.geomspace(max(lo, 1e-9), max(hi, lo * 1.001 + 1e-9), samples)
+    excess = np.asarray(law.attenuation(d)) * d * d - 1.0
+    found = []
+    for i in np.flatnonzero(np.sign(excess[:-1]) * np.sign(excess[1:]) < 0):
+        a, b = float(d[i]), float(d[i + 1])
+        for _ in range(60):
+            m = 0.5 * (a + b)
+            same = np.sign(float(law.attenuation(m)) * m * m - 1.0) == np.sign(excess[i])
+            a, b = (m, b) if same else (a, m)
+        found.append(0.5 * (a + b))
+    return found
 
 
 def within_ranges(d: np.ndarray, ratio: np.ndarray, tolerance: float = TOLERANCE) -> list[list[float]]:
@@ -97,9 +134,15 @@ def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> KeepConstantFi
     )
 
 
-def fit_intensity(d: np.ndarray, w: np.ndarray, kc: float, kl: float, kq: float) -> IntensityFit:
-    """(b): scale s of the physical intensity (s pi Ld) best matching GL: min sum w (s u - 1)^2, u = q(d) / d^2."""
-    u = attenuation_denominator(d, kc, kl, kq) / (d * d)  # physical / GL for s = 1
+def fit_intensity(d: np.ndarray, w: np.ndarray, law: DistanceLaw) -> IntensityFit:
+    """(b): scale s of the physical intensity (s pi Ld) best matching the law: min sum w (s u - 1)^2 over the pixels
+    the law lights, u = (1/d^2) / A(d) (GL's: q(d) / d^2)."""
+    if isinstance(law, GLAttenuation):
+        u = attenuation_denominator(d, *law.coefficients) / (d * d)  # physical / GL for s = 1
+    else:
+        a = np.asarray(law.attenuation(d), dtype=np.float64)
+        keep = a > 0  # beyond a range the law is 0 and no scale helps
+        d, w, u = d[keep], w[keep], 1.0 / (a[keep] * d[keep] * d[keep])
     s = float(np.sum(w * u) / np.sum(w * u * u))
     rel = s * u - 1.0
     return IntensityFit(
@@ -131,7 +174,8 @@ def analyse_light(
     d = lit_distances(light, position, normal)
     if d.size == 0:
         return None
-    kc, kl, kq = light.falloff.coefficients
+    law = light.falloff
+    kc, kl, kq = law.coefficients if isinstance(law, GLAttenuation) else (None, None, None)
     lo, hi = float(d.min()), float(d.max())
     hi = hi if hi > lo else lo * 1.001 + 1e-9
     edges = np.linspace(lo, hi, bins + 1)
@@ -142,6 +186,7 @@ def analyse_light(
     used = weight > 0
     return FalloffAnalysis(
         light=index,
+        law=law.NAME,
         kc=kc,
         kl=kl,
         kq=kq,
@@ -149,15 +194,15 @@ def analyse_light(
         pixels=int(d.size),
         curve=FalloffCurve(
             d=centres.tolist(),
-            gl=gl_attenuation(centres, kc, kl, kq).tolist(),
+            gl=_law(law, centres).tolist(),
             physical=physical_falloff(centres).tolist(),
-            ratio=ratio_gl_to_physical(centres, kc, kl, kq).tolist(),
+            ratio=ratio_to_physical(law, centres).tolist(),
             weight=weight.tolist(),
         ),
-        crossings=crossings(kc, kl, kq),
-        within_10_percent=within_ranges(fine, ratio_gl_to_physical(fine, kc, kl, kq)),
-        fit_keep_kc=fit_keep_constant(centres[used], weight[used], kc),
-        fit_intensity=fit_intensity(centres[used], weight[used], kc, kl, kq),
+        crossings=law_crossings(law, lo, hi),
+        within_10_percent=within_ranges(fine, ratio_to_physical(law, fine)),
+        fit_keep_kc=fit_keep_constant(centres[used], weight[used], kc) if kc is not None else None,
+        fit_intensity=fit_intensity(centres[used], weight[used], law),
         measured=None,
         measured_note=None,
     )

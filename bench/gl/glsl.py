@@ -17,7 +17,20 @@ of ``SWITCHES``.
 
 from __future__ import annotations
 
-__all__ = ["FRAGMENT_SHADER", "SWITCHES", "VERTEX_SHADER"]
+from collections.abc import Sequence
+from string import Template
+
+from bench.laws import GLAttenuation, GLSpot
+from bench.scene.model import Light
+
+__all__ = [
+    "FRAGMENT_SHADER",
+    "SWITCHES",
+    "VERTEX_COLOUR_FRAGMENT_SHADER",
+    "VERTEX_SHADER",
+    "has_own_laws",
+    "law_shaders",
+]
 
 # Optional bool uniforms a fragment shader may declare; the testbench sets each one it declares from the scene.
 SWITCHES = ("local_viewer", "two_side", "separate_specular", "clamp_color", "phong_specular")
@@ -33,11 +46,10 @@ void main() {
 }
 """
 
-FRAGMENT_SHADER = """\
+_TEMPLATE = """\
 #version 120
-// GL 2.1 section 2.14.1, per fragment.  u (.) v = max(u . v, 0).
-varying vec3 position_eye;
-varying vec3 normal_eye;
+// GL 2.1 section 2.14.1, $where.  u (.) v = max(u . v, 0).
+$varyings
 uniform int light_count;
 uniform bool local_viewer;       // GL_LIGHT_MODEL_LOCAL_VIEWER
 uniform bool two_side;           // GL_LIGHT_MODEL_TWO_SIDE
@@ -51,8 +63,8 @@ float spec_power(float x, float e) {
     return x > 0.0 ? pow(x, e) : 0.0;
 }
 
-void main() {
-    bool back = two_side && !gl_FrontFacing;
+$law_functions
+vec4 lit(vec3 position_eye, vec3 normal_eye, bool back) {
     vec3 n = normalize(normal_eye);
     if (back) n = -n;
     vec3 to_eye = local_viewer ? normalize(-position_eye) : vec3(0.0, 0.0, 1.0);
@@ -68,16 +80,14 @@ void main() {
             vec3 d = p.xyz / p.w - position_eye;
             float dist = length(d);
             to_light = d / dist;
-            scale = 1.0 / (gl_LightSource[i].constantAttenuation + gl_LightSource[i].linearAttenuation * dist
-                           + gl_LightSource[i].quadraticAttenuation * dist * dist);
+            scale = $attenuation;
         } else {
             to_light = normalize(p.xyz);  // attenuation is ignored for directional lights
         }
         if (gl_LightSource[i].spotCutoff != 180.0) {
             float c = dot(-to_light, normalize(gl_LightSource[i].spotDirection));
             // GL stores the cutoff cosine clamped to >= 0 (it matters at exactly 90 degrees)
-            scale *= c >= max(gl_LightSource[i].spotCosCutoff, 0.0) ? spec_power(max(c, 0.0),
-                     gl_LightSource[i].spotExponent) : 0.0;
+            scale *= $spot;
         }
         vec3 ambient = back ? gl_BackLightProduct[i].ambient.rgb : gl_FrontLightProduct[i].ambient.rgb;
         vec3 diffuse = back ? gl_BackLightProduct[i].diffuse.rgb : gl_FrontLightProduct[i].diffuse.rgb;
@@ -92,6 +102,85 @@ void main() {
     if (!clamp_color) colour = primary + specular;
     else if (separate_specular) colour = clamp(clamp(primary, 0.0, 1.0) + clamp(specular, 0.0, 1.0), 0.0, 1.0);
     else colour = clamp(primary + specular, 0.0, 1.0);
-    gl_FragColor = vec4(colour, back ? gl_BackMaterial.diffuse.a : gl_FrontMaterial.diffuse.a);
+    return vec4(colour, back ? gl_BackMaterial.diffuse.a : gl_FrontMaterial.diffuse.a);
+}
+$main"""
+
+
+_GL_ATTENUATION = """1.0 / (gl_LightSource[i].constantAttenuation + gl_LightSource[i].linearAttenuation * dist
+                           + gl_LightSource[i].quadraticAttenuation * dist * dist)"""
+_GL_SPOT = """c >= max(gl_LightSource[i].spotCosCutoff, 0.0) ? spec_power(max(c, 0.0),
+                     gl_LightSource[i].spotExponent) : 0.0"""
+_FRAGMENT_MAIN = """
+void main() {
+    gl_FragColor = lit(position_eye, normal_eye, two_side && !gl_FrontFacing);
 }
 """
+_VERTEX_MAIN = """
+void main() {
+    vec3 position = vec3(gl_ModelViewMatrix * gl_Vertex);
+    vec3 normal = gl_NormalMatrix * gl_Normal;
+    front_colour = lit(position, normal, false);
+    back_colour = two_side ? lit(position, normal, true) : front_colour;
+    gl_Position = ftransform();
+}
+"""
+# The engines' laws, as the shader evaluates them (bench.laws.windowed and bench.laws.cones name these).
+_LAW_HELPERS = """
+float window_w1(float d, float r) { float x2 = (d / r) * (d / r); return clamp(1.0 - x2 * x2, 0.0, 1.0); }
+float window_w2(float d, float r) { float w = window_w1(d, r); return w * w; }
+float squared_linear(float c, float cos_outer, float scale) {
+    float t = clamp((c - cos_outer) * scale, 0.0, 1.0);
+    return t * t;
+}
+"""
+
+FRAGMENT_SHADER = Template(_TEMPLATE).substitute(
+    where="per fragment", varyings="varying vec3 position_eye;\nvarying vec3 normal_eye;", law_functions="",
+    attenuation=_GL_ATTENUATION, spot=_GL_SPOT, main=_FRAGMENT_MAIN)  # fmt: skip
+
+# Per vertex, the colours GL's fixed function would interpolate: front and back, picked per fragment by facing.
+VERTEX_COLOUR_FRAGMENT_SHADER = """\
+#version 120
+varying vec4 front_colour;
+varying vec4 back_colour;
+uniform bool two_side;
+void main() {
+    gl_FragColor = two_side && !gl_FrontFacing ? back_colour : front_colour;
+}
+"""
+
+
+def has_own_laws(lights: Sequence[Light]) -> bool:
+    """Whether a light has a law other than GL's, which fixed-function GL cannot hold."""
+    return any(not isinstance(light.falloff, GLAttenuation) or not isinstance(light.cone, GLSpot) for light in lights)
+
+
+def law_shaders(lights: Sequence[Light], shading: str) -> tuple[str, str]:
+    """(vertex, fragment) GLSL 1.20 sources of GL's equation with each light's own laws, per ``shading``.
+
+    The laws are ``falloff_law(i, dist)`` and ``cone_law(i, c)``, a branch per
+    light with its numbers as literals (``glsl()`` of each law); a light of
+    GL's laws reads GL's state as ``FRAGMENT_SHADER`` does.  The fixed-function
+    state of a light of another law (``bench.opengl.mesa.set_lights``) only
+    lets the spot branch run: the laws come from here.
+    """
+    falloff, cone = [], []
+    for i, light in enumerate(lights):
+        if not isinstance(light.falloff, GLAttenuation):
+            falloff.append(f"    if (i == {i}) return {light.falloff.glsl('dist')};")
+        if not isinstance(light.cone, GLSpot):
+            cone.append(f"    if (i == {i}) return {light.cone.glsl('c')};")
+    functions = (
+        _LAW_HELPERS
+        + "float falloff_law(int i, float dist) {\n" + "\n".join(falloff) + f"\n    return {_GL_ATTENUATION};\n}}\n"
+        + "float cone_law(int i, float c) {\n" + "\n".join(cone) + f"\n    return {_GL_SPOT};\n}}\n"
+    )  # fmt: skip
+    per_vertex = shading == "vertex"
+    source = Template(_TEMPLATE).substitute(
+        where="per vertex" if per_vertex else "per fragment",
+        varyings="varying vec4 front_colour;\nvarying vec4 back_colour;" if per_vertex
+        else "varying vec3 position_eye;\nvarying vec3 normal_eye;",
+        law_functions=functions, attenuation="falloff_law(i, dist)", spot="cone_law(i, c)",
+        main=_VERTEX_MAIN if per_vertex else _FRAGMENT_MAIN)  # fmt: skip
+    return (source, VERTEX_COLOUR_FRAGMENT_SHADER) if per_vertex else (VERTEX_SHADER, source)

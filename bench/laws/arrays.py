@@ -8,6 +8,7 @@ spot factor and the specular term share.
 
 from __future__ import annotations
 
+import math
 import sys
 from types import ModuleType
 from typing import Any
@@ -68,3 +69,49 @@ def gl_power(x: Value, e: Value) -> Value:
     # exp2(e log2 x) alone is NaN at x = 0 for e = 0 (0 * -inf); the floor keeps log2 finite.
     powered = dr.select(x > 0, dr.exp2(e * dr.log2(dr.maximum(x, 1e-38))), 0.0)
     return dr.select(e == 0, 1.0, powered) if dr.is_array_v(e) else powered
+
+
+def minimum(a: Value, b: float) -> Value:
+    dr = drjit_of(a)
+    if dr is not None:
+        return dr.minimum(a, b)
+    return np.minimum(a, b) if np.ndim(a) else min(a, b)
+
+
+def saturate(x: Value) -> Value:
+    """x clamped to [0, 1] (HLSL's saturate, GLSL's clamp(x, 0, 1))."""
+    dr = drjit_of(x)
+    if dr is not None:
+        return dr.clip(x, 0.0, 1.0)
+    return np.clip(x, 0.0, 1.0) if np.ndim(x) else min(max(x, 0.0), 1.0)
+
+
+def power(x: Value, e: Value) -> Value:
+    """x^e for x > 0 (GLSL's pow); e = 1 or 2 known on the host is x or x * x, as exact as the engines' d * d."""
+    dr = drjit_of(x, e)
+    if dr is None:
+        return np.power(x, e) if np.ndim(x) or np.ndim(e) else x**e
+    if not dr.is_array_v(e) and e in (1, 2):
+        return x if e == 1 else x * x
+    return dr.exp2(e * dr.log2(x))
+
+
+def exp2(x: Value) -> Value:
+    dr = drjit_of(x)
+    if dr is not None:
+        return dr.exp2(x)
+    return np.exp2(x)
+
+
+def cosine_of_degrees(angle: Value) -> Value:
+    """cos(angle) for an angle in degrees: the law's own number on the host, a Dr.Jit value in the kernel."""
+    dr = drjit_of(angle)
+    if dr is not None:
+        return dr.cos(angle * (math.pi / 180.0))
+    return np.cos(np.radians(angle)) if np.ndim(angle) else math.cos(math.radians(angle))
+
+
+def smoothstep(edge0: Value, edge1: Value, x: Value) -> Value:
+    """GLSL's smoothstep: t^2 (3 - 2 t), t = saturate((x - edge0) / (edge1 - edge0)); edge0 != edge1."""
+    t = saturate((x - edge0) / (edge1 - edge0))
+    return t * t * (3.0 - 2.0 * t)

@@ -58,6 +58,7 @@ class Law:
     NAME: ClassVar[str]
     SOURCE: ClassVar[str]
     DESCRIPTION: ClassVar[str]
+    LABEL: ClassVar[str] = ""  # a distance law's name in the error ladder's falloff rung ("glTF window")
 
     @classmethod
     def from_fields(cls, data: Mapping[str, Any]) -> Law:
@@ -87,6 +88,12 @@ class DistanceLaw(Law):
     def is_physical(self) -> bool:
         """Whether the law is already physical light's (the falloff rung of the ladder is then zero)."""
         return self == self.physical_equivalent()
+
+    @property
+    def in_physical_units(self) -> bool:
+        """Whether the law's light is in physical units (Ld = I / pi) already; GL's is not: the ladder's light-units
+        rung scales it (``bench.analysis.ladder``)."""
+        return False
 
     def local_exponent(self, d: float) -> float:
         """-d ln A / d ln d at distance d: 2 where the law is 1/d^2 there."""

@@ -89,6 +89,7 @@ class GLAttenuation(DistanceLaw):
     NAME = "gl"
     SOURCE = GL_SPEC
     DESCRIPTION = "GL's polynomial 1 / (kc + kl d + kq d^2)"
+    LABEL = "GL's attenuation"
 
     def __post_init__(self) -> None:
         for key, value in zip(ATTENUATION_KEYS, (self.constant, self.linear, self.quadratic)):

@@ -211,7 +211,7 @@ def set_lights(g: SimpleNamespace, lights: Sequence[Light]) -> None:
         R.glLightfv(gl_light, GL.GL_SPECULAR, _vec4(light.specular))
         R.glLightfv(gl_light, GL.GL_POSITION, _vec4(light.position))
         R.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, _vec4((*light.spot_direction, 0.0)))
-        spot, falloff = fixed_function_laws(light)
+        spot, falloff = fixed_function_laws(light, placeholders=True)
         R.glLightf(gl_light, GL.GL_SPOT_EXPONENT, float(spot.exponent))
         R.glLightf(gl_light, GL.GL_SPOT_CUTOFF, float(spot.cutoff))
         for name, k in zip(("GL_CONSTANT_ATTENUATION", "GL_LINEAR_ATTENUATION", "GL_QUADRATIC_ATTENUATION"),
@@ -219,8 +219,16 @@ def set_lights(g: SimpleNamespace, lights: Sequence[Light]) -> None:
             R.glLightf(gl_light, getattr(GL, name), float(k))
 
 
-def fixed_function_laws(light: Light) -> tuple[GLSpot, GLAttenuation]:
-    """The light's cone and distance law, which fixed-function GL holds only as GL's own (``bench.laws.gl``)."""
+def fixed_function_laws(light: Light, placeholders: bool = False) -> tuple[GLSpot, GLAttenuation]:
+    """The light's cone and distance law, which fixed-function GL holds only as GL's own (``bench.laws.gl``).
+
+    With ``placeholders``, a law of another kind is given GL state that only opens the program's branches
+    (a 90-degree cutoff for a cone, no attenuation): ``bench.gl.glsl.law_shaders`` evaluates the law itself.
+    """
+    if placeholders:
+        cone = light.cone if isinstance(light.cone, GLSpot) else GLSpot(90.0 if light.is_spot else 180.0)
+        falloff = light.falloff if isinstance(light.falloff, GLAttenuation) else GLAttenuation()
+        return cone, falloff
     if not isinstance(light.cone, GLSpot) or not isinstance(light.falloff, GLAttenuation):
         raise ValueError(
             f"fixed-function GL has GL's laws only, not cone {light.cone.NAME!r} / falloff {light.falloff.NAME!r}: "

@@ -182,9 +182,10 @@ def link_program(g: SimpleNamespace, vertex_source: str, fragment_source: str, o
     return program
 
 
-def _program(g: SimpleNamespace, fragment_source: str) -> int:
-    """The testbench's vertex shader linked with ``fragment_source``, its uniforms checked against the contract."""
-    program = link_program(g, VERTEX_SHADER, fragment_source)
+def _program(g: SimpleNamespace, fragment_source: str, vertex_source: str = VERTEX_SHADER) -> int:
+    """``vertex_source`` (the testbench's vertex shader) linked with ``fragment_source``, its uniforms checked
+    against the contract."""
+    program = link_program(g, vertex_source, fragment_source)
     try:
         check_uniforms(g, program)
     except ShaderError:
@@ -254,13 +255,14 @@ def clear(g: SimpleNamespace) -> None:
 
 
 def render_scene(scene: Scene, fragment_source: str | None = None, *, meshes: list[TriangleMesh] | None = None,
-                 ) -> MesaImage:  # fmt: skip
+                 vertex_source: str = VERTEX_SHADER) -> MesaImage:  # fmt: skip
     """Render ``scene`` with Mesa: fixed-function Gouraud, or the testbench's vertex shader and ``fragment_source``.
 
     Fixed function lights per vertex with GL's Blinn-Phong, so ``scene``'s
     ``light_model.specular`` must be 'blinn' then (ValueError otherwise); its
     ``shading`` is ignored either way.  A program gets ``light_count`` and the
-    switches it declares (``bench.gl.glsl.SWITCHES``) from the scene.
+    switches it declares (``bench.gl.glsl.SWITCHES``) from the scene; ``vertex_source`` replaces the
+    testbench's vertex shader (``bench.gl.glsl.law_shaders`` lights per vertex in one).
     Raises ``ShaderError`` when ``fragment_source`` does not compile or link,
     ValueError for more lights than Mesa's GL_MAX_LIGHTS, RuntimeError when
     OpenGL fails.
@@ -274,7 +276,7 @@ def render_scene(scene: Scene, fragment_source: str | None = None, *, meshes: li
     GL, R, R30 = g.GL, g.R, g.R30
     if len(scene.lights) > g.info["GL_MAX_LIGHTS"]:
         raise ValueError(f"{len(scene.lights)} lights, but Mesa supports GL_MAX_LIGHTS = {g.info['GL_MAX_LIGHTS']}")
-    program = _program(g, fragment_source) if fragment_source is not None else 0
+    program = _program(g, fragment_source, vertex_source) if fragment_source is not None else 0
     try:
         _load_camera(g, scene, meshes)
         set_fixed_function(g)

@@ -8,6 +8,10 @@ profile exactly (GL 2.1 section 2.14.1):
 with a the angle between the emission direction w and the spot axis and
 cos(cutoff) in float32, as GL stores it (``bench.laws.gl``).  Its power is
 Phi = 2 pi I0 (1 - cos(cutoff)^(exponent + 1)) / (exponent + 1).
+With ``cone_law`` (a name of ``bench.laws.CONE_LAWS`` other than "gl") and
+that law's ``inner_angle``, ``outer_angle`` and ``exponent``, the profile is
+that engine's cone instead: the physical spot carries the cone a real-time
+light has, so that a comparison sees its distance law alone.
 Mitsuba's built-in ``spot`` instead ramps linearly in angle from
 ``beam_width`` to ``cutoff_angle``; the two agree only for exponent 0 with
 beam_width = cutoff.
@@ -23,7 +27,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from bench.laws import spot_cutoff_cosine, spot_factor
+from bench.laws import CONE_LAWS, spot_cutoff_cosine, spot_factor
 
 
 def spot_power(intensity: float, cutoff_deg: float, exponent: float) -> float:
@@ -55,6 +59,14 @@ def glspot_class() -> type:
             axis = dr.normalize(to_world @ mi.ScalarVector3d(0.0, 0.0, 1.0))
             self.position = mi.Point3f(float(p[0]), float(p[1]), float(p[2]))
             self.axis = mi.Vector3f(float(axis[0]), float(axis[1]), float(axis[2]))
+            self.cone = None
+            law = props.get("cone_law", "gl")
+            if law != "gl":  # an engine's cone law (bench.laws.cones), from its parameters
+                if law not in CONE_LAWS:
+                    raise ValueError(f"glspot: cone_law must be one of {', '.join(CONE_LAWS)}, got {law!r}")
+                keys = ("inner_angle", "outer_angle", "exponent")
+                self.cone = CONE_LAWS[law].from_table({"law": law, **{k: props.get(k) for k in keys if k in props}})
+                return
             self.cutoff_deg = float(props.get("cutoff_angle", 45.0))
             self.exponent = float(props.get("exponent", 0.0))
             if not 0.0 < self.cutoff_deg <= 90.0:
@@ -65,6 +77,8 @@ def glspot_class() -> type:
 
         def falloff(self, direction: mi.Vector3f) -> mi.Float:
             """Spot factor for a unit emission direction (world space)."""
+            if self.cone is not None:
+                return self.cone.factor(dr.dot(direction, self.axis))
             return spot_factor(dr.dot(direction, self.axis), self.cos_cutoff, self.exponent)
 
         def sample_direction(

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import mitsuba as mi
 import numpy as np
 
-from bench.laws import spot_cosine
+from bench.laws import GLSpot, spot_cosine
 from bench.physical import bsdfs, emitters, integrators
 from bench.scene.geometry import TriangleMesh
 from bench.scene.mitsuba import mitsuba_mesh
@@ -137,6 +137,9 @@ def light_emitter(light: Light, colour: Sequence[float], spot: str = "gl") -> di
     cone = light.cone.physical_equivalent()  # GL's spot: the glspot emitter carries its cos^e (emitters.py)
     up = [0.0, 1.0, 0.0] if abs(axis[1]) < 0.9 else [1.0, 0.0, 0.0]
     to_world = mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=(origin + axis).tolist(), up=up)
+    if not isinstance(cone, GLSpot):  # an engine's cone: the emitter carries its profile, whatever ``spot`` says
+        return {"type": "glspot", "to_world": to_world, "intensity": value, "cone_law": cone.NAME,
+                **{key.removeprefix("cone."): float(v) for key, v in cone.parameters().items()}}  # fmt: skip
     if spot == "gl":
         return {
             "type": "glspot",

@@ -15,6 +15,7 @@ import numpy as np
 from markupsafe import Markup
 
 from bench.compare.falloff import gl_attenuation
+from bench.laws import DEFAULT_LAW, DISTANCE_LAWS
 from bench.report import svg
 from bench.report.format import NA, fmt, fmt_pm, number
 from bench.report.svg import Axis
@@ -77,14 +78,16 @@ def _no_data_chart(width: int, height: int, title: str) -> Markup:
 def falloff_charts(entry: FalloffAnalysis, width: int = 460, height: int = 320) -> tuple[Markup, Markup]:
     """Two charts for one positional light over the distances the scene's pixels see.
 
-    Left: GL's attenuation 1/(kc + kl d + kq d²) and physical 1/d² on log-log axes, the fit that
-    keeps kc dotted, and the share of pixels at each distance shaded underneath. Right: their ratio
+    Left: the light's law (GL's attenuation 1/(kc + kl d + kq d²), or an engine's) and physical 1/d²
+    on log-log axes, for GL's law the fit that keeps kc dotted, and the share of pixels at each distance
+    shaded underneath. Right: their ratio
     on log axes with the ±10 % band, where the curves cross, and where they agree within 10 %.
     """
     curve = entry.curve
     d, gl, phys, ratio, weight = curve.d, curve.gl, curve.physical, curve.ratio, curve.weight
     fit = entry.fit_keep_kc
-    fit_curve = gl_attenuation(np.asarray(d), fit.kc, fit.kl, fit.kq).tolist() if d else []
+    fit_curve = gl_attenuation(np.asarray(d), fit.kc, fit.kl, fit.kq).tolist() if d and fit is not None else []
+    law = "GL 1/(kc + kl·d + kq·d²)" if entry.law == DEFAULT_LAW else DISTANCE_LAWS[entry.law].DESCRIPTION
 
     xr = svg.extent(d + list(entry.distance_range), log=True)
     yr = svg.extent(gl + phys + fit_curve, log=True)
@@ -97,7 +100,7 @@ def falloff_charts(entry: FalloffAnalysis, width: int = 460, height: int = 320) 
         y = Axis(*yr, height - bottom, top, log=True)
         body = _weight_bars(d, weight, x, y) + _polyline(d, gl, x, y, GL_COLOUR)
         body += _polyline(d, phys, x, y, PHYS_COLOUR, "6 4") + _polyline(d, fit_curve, x, y, FIT_COLOUR, "2 3")
-        legend = [(GL_COLOUR, None, "GL 1/(kc + kl·d + kq·d²)"), (PHYS_COLOUR, "6 4", "physical 1/d²")]
+        legend = [(GL_COLOUR, None, law), (PHYS_COLOUR, "6 4", "physical 1/d²")]
         legend += [(FIT_COLOUR, "2 3", "fit keeping kc")] if fit_curve else []
         legend += [(HIST_FILL, "fill", "share of pixels at d")] if weight else []
         labels = ("Attenuation", "distance d to the light", "attenuation")

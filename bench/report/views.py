@@ -11,6 +11,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from bench.laws import DEFAULT_LAW, DISTANCE_LAWS
 from bench.report.budget import budget_bar
 from bench.report.charts import falloff_charts, ladder_chart
 from bench.report.format import NA, compact, fmt, fmt_pm, number, script_json, shown
@@ -160,13 +161,15 @@ def falloff_views(falloff: list[FalloffAnalysis]) -> list[dict[str, Any]]:
         attenuation, ratio = falloff_charts(entry)
         fit, scale = entry.fit_keep_kc, entry.fit_intensity
         lo, hi = entry.distance_range
-        rms = [f"rms relative error {fmt(d.rms_rel_error, 3)}" for d in (fit, scale)]
+        rms = [f"rms relative error {fmt(d.rms_rel_error, 3)}" if d is not None else "" for d in (fit, scale)]
+        gl_law = entry.law == DEFAULT_LAW
+        configured = coefficients(entry) if gl_law else DISTANCE_LAWS[entry.law].DESCRIPTION
         rows = [
-            ("configured attenuation", coefficients(entry)),
+            ("configured attenuation" if gl_law else "the light's law", configured),
             ("distance range", f"{fmt(lo, 4)} – {fmt(hi, 4)}"),
             ("curves cross at d =", places(entry.crossings, lambda c: fmt(c, 4))),
             ("within 10 % for d in", places(entry.within_10_percent, lambda w: f"[{fmt(w[0], 4)}, {fmt(w[1], 4)}]")),
-            ("best fit keeping kc", f"{coefficients(fit)}; {rms[0]}"),
+            *([("best fit keeping kc", f"{coefficients(fit)}; {rms[0]}")] if fit is not None else []),
             ("best intensity scale alone", f"{coefficients(scale, ('scale',))}; {rms[1]}"),
         ]
         if entry.measured is not None:

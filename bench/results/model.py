@@ -170,15 +170,16 @@ class MeasuredExponent(_Model):
 
 class FalloffAnalysis(_Model):
     light: int = Field(description="index into parameters.lights")
-    kc: float
-    kl: float
-    kq: float
+    law: str = Field("gl", description="the light's distance law (bench.laws.DISTANCE_LAWS)")
+    kc: float | None = Field(description="GL's coefficients; null for another law")
+    kl: float | None
+    kq: float | None
     distance_range: tuple[float, float]
     pixels: int
     curve: FalloffCurve
     crossings: list[float]
     within_10_percent: list[tuple[float, float]]
-    fit_keep_kc: KeepConstantFit
+    fit_keep_kc: KeepConstantFit | None = Field(description="GL's law only: null for another")
     fit_intensity: IntensityFit
     measured: MeasuredExponent | None = Field(description="null when too few pixels (``measured_note`` says why)")
     measured_note: str | None = Field(description="why the exponent was not measured, or null")

@@ -21,17 +21,8 @@ from bench.base.limits import MAX_SCENE_FILE_BYTES, MAX_SHAPES
 from bench.base.messages import escape, listing, shown, shown_path
 from bench.base.messages import key as shown_key
 from bench.laws import LIGHT_LEVEL_KEYS, LawError, read_cone, read_falloff
-from bench.scene.model import (
-    SHAPE_TYPES,
-    Camera,
-    Light,
-    LightModel,
-    Material,
-    Scene,
-    SceneError,
-    Shape,
-    to_plain,
-)
+from bench.laws.base import finite_number
+from bench.scene.model import SHAPE_TYPES, Camera, Light, LightModel, Material, Scene, SceneError, Shape, to_plain
 from bench.scene.ranges import check_ranges
 
 
@@ -51,7 +42,7 @@ def gl_materials() -> dict[str, Material]:
     return table
 
 
-_TOP_KEYS = {"name", "description", "camera", "light_model", "lights", "materials", "shapes"}
+_TOP_KEYS = {"name", "description", "camera", "light_model", "lights", "materials", "shapes", "metres_per_unit"}
 _MATERIAL_KEYS = {f.name for f in dataclasses.fields(Material)} | {"base"}
 
 
@@ -183,7 +174,16 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
             f"{len(lights_data)} lights but the light model allows {model.max_lights} (GL_MAX_LIGHTS); "
             "set light_model.max_lights to lift the limit",
         )
-    lights = tuple(_light(r, r.table(d, f"lights[{i}]"), f"lights[{i}]") for i, d in enumerate(lights_data))
+    metres_per_unit = data.get("metres_per_unit", 1.0)
+    try:
+        finite_number(metres_per_unit, "metres_per_unit")
+    except LawError as err:
+        raise SceneError(f"{r.shown}: {err}") from None
+    if metres_per_unit <= 0:
+        raise r.fail("metres_per_unit", f"must be > 0 (a scene unit in metres), got {metres_per_unit:g}")
+    lights = tuple(
+        _light(r, r.table(d, f"lights[{i}]"), f"lights[{i}]", metres_per_unit) for i, d in enumerate(lights_data)
+    )
     for i, light in enumerate(lights):
         if light.position[3] not in (0.0, 1.0):
             w = light.position[3]
@@ -228,6 +228,7 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
         shapes=tuple(shapes),
         description=description,
         path=Path(path),
+        metres_per_unit=float(metres_per_unit),
     )
     try:
         check_ranges(scene)
@@ -239,14 +240,14 @@ def scene_from_dict(data: dict, path: str | Path = "<scene>") -> Scene:
 _LIGHT_FIELDS = {f.name for f in dataclasses.fields(Light)} - {"cone", "falloff"}
 
 
-def _light(r: _Reader, data: dict, key: str) -> Light:
+def _light(r: _Reader, data: dict, key: str, metres_per_unit: float = 1.0) -> Light:
     """A light's table: its own fields, and its laws from their fields (``bench.laws``: GL's by default)."""
-    allowed = _LIGHT_FIELDS | set(LIGHT_LEVEL_KEYS)
+    allowed = _LIGHT_FIELDS | set(LIGHT_LEVEL_KEYS) | {"falloff", "cone"}
     for name in data:
         if name not in allowed:
             raise r.fail(f"{key}.{shown_key(name)}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
     try:
-        cone, falloff = read_cone(data), read_falloff(data)
+        cone, falloff = read_cone(data), read_falloff(data, metres_per_unit)
     except LawError as err:
         raise SceneError(f"{r.shown}: {key}.{err}") from None
     own = {name: value for name, value in data.items() if name in _LIGHT_FIELDS}
@@ -304,7 +305,7 @@ def with_overrides(
 
 
 # Fields added after references were stored, hashed only where set: a scene without them keeps its hash.
-_LATER_FIELDS = {"usemtl": None, "stands_in_for": ""}
+_LATER_FIELDS = {"usemtl": None, "stands_in_for": "", "metres_per_unit": 1.0}
 
 
 def _hashed(plain):

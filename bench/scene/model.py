@@ -454,9 +454,24 @@ class Scene:
     shapes: tuple[Shape, ...] = ()
     description: str = ""
     path: Path | None = None  # the file it came from; mesh filenames are relative to it
+    metres_per_unit: float = 1.0  # a scene unit in metres: where the engines' laws put their clamps (bench.laws)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "lights", tuple(self.lights))
+        try:
+            mpu = finite_number(self.metres_per_unit, "metres_per_unit")
+        except LawError as err:
+            raise SceneError(str(err)) from None
+        if mpu <= 0.0:
+            raise SceneError(f"metres_per_unit: must be > 0, got {mpu:g}")
+        object.__setattr__(self, "metres_per_unit", mpu)
+        # The scene's unit is every law's: a law in metres takes it from the scene.
+        lights = tuple(
+            dataclasses.replace(light, falloff=dataclasses.replace(light.falloff, metres_per_unit=mpu))
+            if getattr(light.falloff, "metres_per_unit", mpu) != mpu
+            else light
+            for light in self.lights
+        )
+        object.__setattr__(self, "lights", lights)
         object.__setattr__(self, "shapes", tuple(self.shapes))
         if len(self.shapes) > MAX_SHAPES:
             raise SceneError(f"shapes: {len(self.shapes)} shapes, more than the limit {MAX_SHAPES}")
