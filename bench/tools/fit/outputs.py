@@ -49,6 +49,11 @@ def gl_calls(scene: Scene, fit: FitResult, term: str) -> str:
         kind, index, side, field = key_parts(p.key)
         written = configured_value(scene, p.key)
         value = list(written) if p.is_colour else written[0]
+        if field not in _GL_NAMES:  # an engine's law: GL has no call for it
+            lines.append(f"/* lights[{index}].{field} = {_c_float(value)}: a parameter of the light's "
+                         f"{scene.lights[int(index)].falloff.NAME if field.startswith('falloff') else 'cone'} law, "
+                         "which GL 2.1 has no state for */")  # fmt: skip
+            continue
         gl = _GL_NAMES[field]
         if kind == "lights":
             light = f"GL_LIGHT{index}"

@@ -34,20 +34,23 @@ from typing import NamedTuple
 import numpy as np
 
 from bench.base.limits import ATTENUATION_MIN, COLOUR_LIMIT
-from bench.laws import SPOT_KEYS, GLAttenuation, GLSpot
+from bench.laws import CONE_LAWS, SPOT_KEYS, GLAttenuation, GLSpot
+from bench.laws.windowed import ThreeJS
 from bench.scene.model import Scene, SceneError
 
+# An engine's law with every parameter a law of its kind has (range, decay; inner, outer angle, exponent).
+ENGINE_LAWS = (ThreeJS(range=1.0), CONE_LAWS["threejs"](), CONE_LAWS["godot"]())
 EDGE = 1e-3  # how far inside its bounds a start on a bound is moved: absolute at 0, relative at the top
 LIGHT_COLOURS = {"diffuse": "colour", "specular": "colour", "ambient": "colour"}
 # A light's fields that can be fitted: its colours and its laws' parameters (GL's: kc, kl, kq, the spot's e and
 # cutoff), each law's upper bound.
-LIGHT_FIELDS = {**LIGHT_COLOURS, **{key: high for law in (GLAttenuation(), GLSpot())
+LIGHT_FIELDS = {**LIGHT_COLOURS, **{key: high for law in (GLAttenuation(), GLSpot(), *ENGINE_LAWS)
                                     for key, (_, high) in law.fit_bounds().items()}}  # fmt: skip
 MATERIAL_FIELDS = {"specular": "colour", "diffuse": "colour", "ambient": "colour", "shininess": 128.0}
 MODEL_FIELDS = {"ambient": "colour"}
 _KEY = re.compile(
     r"^(?:(?P<list>lights|shapes)\[(?P<index>\d+|\*)\]\.(?:(?P<side>material|back_material)\.)?|"
-    r"(?P<model>light_model)\.)(?P<field>[a-z_]+)(?P<rgb>\.rgb)?$"
+    r"(?P<model>light_model)\.)(?P<field>(?:falloff\.|cone\.)?[a-z_]+)(?P<rgb>\.rgb)?$"
 )
 
 
@@ -173,6 +176,9 @@ def make_parameter(scene: Scene, name: str, reason: str = "given with --params")
     except SceneError as err:
         raise SceneError(f"--params: {err}") from None
     light = scene.lights[int(m["index"])] if m["list"] == "lights" else None
+    if light is not None and "." in m["field"] and m["field"] not in light.law_parameters():
+        has = ", ".join(k for k in light.law_parameters() if "." in k) or "none"
+        raise SceneError(f"--params: {name!r}: lights[{m['index']}]'s laws have no such parameter (they have: {has})")
     if light is not None and m["field"] in light.falloff.parameters() and light.is_directional:
         raise SceneError(f"--params: {name!r}: GL ignores the attenuation of a directional light (w = 0)")
     if light is not None and m["field"] in light.cone.parameters() and not light.is_spot:
@@ -285,12 +291,21 @@ def with_values(scene: Scene, values: dict[str, list[float] | float]) -> Scene:
             new[field] = (*value[:3], old[3]) if isinstance(old, tuple) else float(value)
         return dataclasses.replace(obj, **new)
 
+    def replaced_light(light, fields: dict):
+        laws: dict[str, dict[str, float]] = {}
+        for field in [f for f in fields if "." in f]:  # an engine's law: falloff.range, cone.outer_angle, ...
+            part, name = field.split(".")
+            laws.setdefault(part, {})[name] = float(fields.pop(field))
+        light = replaced(light, fields) if fields else light
+        return dataclasses.replace(light, **{part: dataclasses.replace(getattr(light, part), **new)
+                                             for part, new in laws.items()})  # fmt: skip
+
     lights, shapes, model = list(scene.lights), list(scene.shapes), scene.light_model
     for where, fields in groups.items():
         if where[0] == "light_model":
             model = replaced(model, fields)
         elif where[0] == "lights":
-            lights[where[1]] = replaced(lights[where[1]], fields)
+            lights[where[1]] = replaced_light(lights[where[1]], dict(fields))
         else:
             shape = shapes[where[1]]
             shapes[where[1]] = dataclasses.replace(shape, **{where[2]: replaced(getattr(shape, where[2]), fields)})

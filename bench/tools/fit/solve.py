@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench.base.limits import ATTENUATION_MIN
+from bench.laws import GLAttenuation
 from bench.scene.model import Scene
 from bench.tools.fit.objective import Objective
 from bench.tools.fit.parameters import Parameter, with_values
@@ -93,6 +94,8 @@ def scene_values(scene: Scene, parameters: Sequence[Parameter], fitted: Sequence
     values = {p.key: p.scene_value(u) for p, u in zip(parameters, fitted)}
     raw = {p.key: float(p.kernel_values(u)[0]) for p, u in zip(parameters, fitted) if p.key.endswith("_attenuation")}
     for i, light in enumerate(scene.lights):
+        if not isinstance(light.falloff, GLAttenuation):
+            continue  # the floor is for GL's coefficients alone
         keys = [f"lights[{i}].{k}_attenuation" for k in ("constant", "linear", "quadratic")]
         written = [values.get(k, getattr(light, k.split(".")[1])) for k in keys]
         fitted_keys = [k for k in keys if k in raw]
