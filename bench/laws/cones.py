@@ -229,7 +229,7 @@ class FilamentCone(GLTFCone):
     """Filament's getAngleAttenuation: t^2, scale 1 / max(1/1024, cos I - cos O) (LightManager setSpotLightCone)."""
 
     NAME = "filament"
-    SOURCE = "google/filament, filament/src/components/LightManager.cpp and shaders/src/surface_light_punctual.fs"
+    SOURCE = "google/filament, filament/src/components/LightManager.cpp and shaders/src/light_punctual.fs"
     DESCRIPTION = "Filament t^2"
 
     FLOOR = 1.0 / 1024.0
@@ -240,7 +240,7 @@ class UnrealCone(GLTFCone):
     """Unreal Engine 4's SpotAttenuation: saturate((c - cos O) / (cos I - cos O))^2."""
 
     NAME = "unreal"
-    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DeferredLightingCommon.ush (SpotAttenuation)"
+    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (SpotAttenuation)"
     DESCRIPTION = "Unreal t^2"
 
     FLOOR = None

@@ -289,7 +289,7 @@ class Filament(WindowedLaw):
     """Filament's getDistanceAttenuation: W2 / max(d^2, 1e-4), d in metres (the clamp at 1 cm)."""
 
     NAME = "filament"
-    SOURCE = "google/filament, shaders/src/surface_light_punctual.fs (getDistanceAttenuation)"
+    SOURCE = "google/filament, shaders/src/light_punctual.fs (getDistanceAttenuation)"
     DESCRIPTION = "Filament W2 / max(d^2, 1e-4 m^2)"
     LABEL = "Filament window"
 
@@ -309,7 +309,7 @@ class Unreal(WindowedLaw):
     """Unreal Engine 4's inverse-squared falloff (Karis 2013): W2 / (d^2 + 1), d in centimetres."""
 
     NAME = "unreal"
-    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DeferredLightingCommon.ush (GetLocalLightAttenuation)"
+    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (inverse squared falloff)"
     DESCRIPTION = "Unreal W2 / (d^2 + 1 cm^2)"
     LABEL = "Unreal window"
 

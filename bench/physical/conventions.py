@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from bench.laws import GLSpot
 from bench.physical.mapping import PhysicalOptions, physical_albedos
 from bench.scene.imported import import_notes
 from bench.scene.model import Light, Material, Scene
@@ -99,6 +100,8 @@ def _unit_note(i: int, light: Light) -> str | None:
         return None
     if light.falloff.is_physical:
         return None
+    if light.falloff.in_physical_units:  # an engine's law: no unit scale, the window and clamp are physics
+        return f"lights[{i}]: falloff: {light.falloff.units_note()}"
     return f"lights[{i}]: light units: {light.falloff.units_note()}"
 
 
@@ -142,7 +145,10 @@ def mapping_notes(scene: Scene, options: PhysicalOptions | None = None) -> list[
             notes.append(unit)
         if light.is_spot and light.is_directional:
             notes.append(f"lights[{i}]: a spot on a directional light scales its irradiance by one constant factor")
-        if light.is_spot and options.spot == "mitsuba":
+        if light.is_spot and not isinstance(light.cone, GLSpot):
+            notes.append(f"lights[{i}]: cone: the physical spot carries the light's own profile "
+                         f"({light.cone.DESCRIPTION}), so the comparison has no cone error")  # fmt: skip
+        elif light.is_spot and options.spot == "mitsuba":
             notes.append(f"lights[{i}]: spot profile: Mitsuba's linear ramp instead of GL's cos^exponent")
     ambient = scene.light_model.ambient[:3]
     for i, shape in enumerate(scene.shapes):

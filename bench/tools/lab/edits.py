@@ -35,7 +35,11 @@ CHOICES = {"specular": ("blinn", "phong"), "shading": ("fragment", "vertex")}
 SWITCHES = ("local_viewer", "two_side", "separate_specular", "clamp")
 COLOURS = ("ambient", "diffuse", "specular", "emission")
 VECTORS = ("position", "spot_direction", "eye", "target", "up", "translate", "rotate", "scale")
-NUMBERS = (*LIGHT_LEVEL_KEYS, "shininess", "fov", "radius", "slices", "stacks", "subdivisions")  # GL's laws' keys first
+# The laws' keys first: GL's at the light's level, then the engines' laws' parameters.
+LAW_RANGES = {"falloff.decay": (0, 4, 0.05), "cone.inner_angle": (0, 89.5, 0.5), "cone.outer_angle": (0.5, 90, 0.5),
+              "cone.exponent": (0.05, 128, 0.05)}  # fmt: skip
+NUMBERS = (*LIGHT_LEVEL_KEYS, "falloff.range", *LAW_RANGES, "shininess", "fov", "radius", "slices", "stacks",
+           "subdivisions")  # fmt: skip
 
 
 class EditError(SceneError):
@@ -147,8 +151,10 @@ def _range(field: str, value: float) -> tuple[float, float, float]:
     """A slider's (low, high, step) for a number at ``field`` now ``value`` (a typed value may leave it)."""
     fixed = {"spot_exponent": (0, 128, 0.5), "shininess": (0, 128, 0.5), "fov": (1, 179, 0.5),
              "slices": (3, 128, 1), "stacks": (2, 128, 1), "subdivisions": (1, 32, 1)}  # fmt: skip
-    if field in fixed:
-        return fixed[field]
+    if field in fixed or field in LAW_RANGES:
+        return fixed.get(field) or LAW_RANGES[field]
+    if field == "falloff.range":
+        return (0.05, max(10.0, 2 * abs(value)), 0.05)
     if field == "spot_cutoff":
         return (0, 180 if value > 90 else 90, 0.5)
     if field.endswith("attenuation") or field in COLOURS or field in ("radius", "scale"):

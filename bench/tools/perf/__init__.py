@@ -42,6 +42,7 @@ from bench.tools.perf.baseline import CHECK_TOL, compare, numpy_light_vertices, 
 from bench.tools.perf.bound import measure_bound
 from bench.tools.perf.config import Config
 from bench.tools.perf.fixed import measure_fixed_costs
+from bench.tools.perf.laws import measure_laws
 from bench.tools.perf.machine import CpuShare, machine_info
 from bench.tools.perf.measure import (
     check_implementations,
@@ -107,6 +108,7 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     }
     report["kernel_bound"] = measure_bound(cfg, flops, progress)
     report["image"] = measure_image(cfg, progress)
+    report["laws"] = measure_laws(cfg, progress)
     progress("JIT start-up in new processes")
     report["cold_start"] = measure_cold_start(cfg)
     report["physical"] = measure_physical(cfg, progress)

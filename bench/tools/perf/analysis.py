@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from bench.tools.perf.config import Config
+from bench.tools.perf.laws import LAWS_GOAL
 
 TERMS_GOAL = 1.5  # render_terms' time over one plain mi.render of the same scene, at most
 E2E_GOAL = 2.5  # run_scene and its files over the plain render, at most
@@ -155,6 +156,13 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
             "0.9 .. 1.1",
             0.9 <= slope <= 1.1,
         )
+    if laws := report.get("laws"):
+        for engine, row in laws["laws"].items():
+            if engine == "gl":
+                continue
+            v = row["over_gl"]["median"]
+            add(f"kernel with {engine}'s laws / with GL's ({laws['n']:.0e} vertices, {laws['lights']} lights)", v,
+                f"<= {LAWS_GOAL:g}x", v <= LAWS_GOAL)  # fmt: skip
     for r in report.get("terms", []):
         v = r["ratio"]["median"]
         add(

@@ -48,6 +48,9 @@ class Config:
     fixed_resolution: tuple[int, int] = (256, 256)
     fixed_spp: int = 64
     fixed_runs: int = 3
+    # the kernel under each engine's light laws against GL's (bench.tools.perf.laws)
+    laws_size: int = 1_000_000
+    laws_lights: int = 8
     smoke_test: bool = False  # --quick: the sizes are too small for the goals to mean anything
 
     @classmethod
@@ -87,4 +90,5 @@ class Config:
             fixed_resolution=(32, 32),
             fixed_spp=4,
             fixed_runs=1,
+            laws_size=10_000,
         )

@@ -41,6 +41,8 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     for line in _kernel_lines(report):
         console.print(line)
     console.print(image_table(report["image"]))
+    if report.get("laws"):
+        console.print(laws_table(report["laws"]))
     console.print(cold_start_table(report["cold_start"]))
     console.print(physical_table(report["physical"]))
     if report.get("terms"):
@@ -179,6 +181,17 @@ def image_table(img: dict[str, Any]) -> Table:
         ratio = _stats(img["chunked_over_whole"]) if mode == "chunked" and "chunked_over_whole" in img else "-"
         t.add_row(label, f"{r['first_s']:.3f}", f"{r['median_s']:.3f}", f"{r['mvl_per_s']:.0f}", ratio,
                   _fmt(r["peak_mib"], ".0f"))  # fmt: skip
+    return t
+
+
+def laws_table(laws: dict[str, Any]) -> Table:
+    """The kernel under each engine's laws: median time and the median per-round ratio to GL's laws."""
+    t = _table(f"Kernel per light law ({laws['n']:.0e} vertices, {laws['lights']} lights)",
+               ("laws", "median ms", "/ GL (median of rounds)", "min", "max"))  # fmt: skip
+    for engine, row in laws["laws"].items():
+        r = row["over_gl"]
+        t.add_row(engine, _fmt(1e3 * row["median_s"], ".2f"), _fmt(r["median"], ".3f"), _fmt(r["min"], ".3f"),
+                  _fmt(r["max"], ".3f"))  # fmt: skip
     return t
 
 
