@@ -77,6 +77,7 @@ nav:
       - sweep: sweep.md
       - import: import.md
       - lab: lab.md
+      - laws: laws.md
       - perf: perf.md
   - Testing:
       - The pytest plugins: plugin.md

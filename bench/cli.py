@@ -46,6 +46,7 @@ SUBCOMMANDS = {
     "fit": ("bench.tools.fit", "SCENE", "fit GL's settings to physical light"),
     "import": ("bench.tools.importer", "MODEL.obj", "an OBJ + MTL model as a scene file"),
     "lab": ("bench.tools.lab", "[SCENE]", "change lights and materials in the browser, live"),
+    "laws": ("bench.tools.laws", "[--range R]", "the light laws side by side: laws.json and their page"),
 }
 
 

@@ -134,9 +134,13 @@ def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> KeepConstantFi
     )
 
 
-def fit_intensity(d: np.ndarray, w: np.ndarray, law: DistanceLaw) -> IntensityFit:
+def fit_intensity(
+    d: np.ndarray, w: np.ndarray, law: DistanceLaw | float, kl: float | None = None, kq: float | None = None
+) -> IntensityFit:
     """(b): scale s of the physical intensity (s pi Ld) best matching the law: min sum w (s u - 1)^2 over the pixels
-    the law lights, u = (1/d^2) / A(d) (GL's: q(d) / d^2)."""
+    the law lights, u = (1/d^2) / A(d) (GL's: q(d) / d^2); GL's law may be given as kc, kl, kq."""
+    if kl is not None:
+        law = GLAttenuation(law, kl, kq)
     if isinstance(law, GLAttenuation):
         u = attenuation_denominator(d, *law.coefficients) / (d * d)  # physical / GL for s = 1
     else:

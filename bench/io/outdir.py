@@ -57,6 +57,7 @@ TOP_LEVEL_FILES = (
     "fit.json",
     "fitted.toml",
     "gl-calls.c",
+    "laws.json",
 )
 MARKER_FORMAT, MANIFEST_FORMAT = "run-bench-folder/1", "run-bench-outputs/1"
 _REMOVE_HINT = "remove it or choose another --out"

@@ -23,6 +23,7 @@ clamp, so its physical equivalent is ``InverseSquare``: physical light
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -174,6 +175,15 @@ class WindowedLaw(DistanceLaw):
         if self.range is not None and not RANGE_BOUNDS[0] <= self.range <= RANGE_BOUNDS[1]:
             raise LawError(f"{key}.falloff.range: must be in [{RANGE_BOUNDS[0]:g}, {RANGE_BOUNDS[1]:g}] scene units "
                            f"(so that (d / r)^4 stays resolvable in float32), got {self.range:g}")  # fmt: skip
+
+
+def in_scene_units(law: DistanceLaw, metres_per_unit: float) -> DistanceLaw:
+    """``law`` in a scene of ``metres_per_unit`` (itself where that changes nothing; ``LawError`` unless > 0)."""
+    if finite_number(metres_per_unit, "metres_per_unit") <= 0.0:
+        raise LawError(f"metres_per_unit: must be > 0, got {metres_per_unit:g}")
+    if getattr(law, "metres_per_unit", metres_per_unit) == metres_per_unit:
+        return law
+    return dataclasses.replace(law, metres_per_unit=float(metres_per_unit))
 
 
 def _windowed(value: Value, d: Value, r: Value | None, window=window_w2) -> Value:

@@ -58,6 +58,7 @@ from bench.laws import (
     LawError,
 )
 from bench.laws.base import finite_number
+from bench.laws.windowed import in_scene_units
 
 Color = tuple[float, float, float, float]
 
@@ -457,20 +458,13 @@ class Scene:
     metres_per_unit: float = 1.0  # a scene unit in metres: where the engines' laws put their clamps (bench.laws)
 
     def __post_init__(self) -> None:
-        try:
-            mpu = finite_number(self.metres_per_unit, "metres_per_unit")
+        try:  # the scene's unit is every law's: a law in metres takes it from the scene
+            laws = [in_scene_units(light.falloff, self.metres_per_unit) for light in self.lights]
+            lights = tuple(light if law is light.falloff else dataclasses.replace(light, falloff=law)
+                           for light, law in zip(self.lights, laws))  # fmt: skip
         except LawError as err:
             raise SceneError(str(err)) from None
-        if mpu <= 0.0:
-            raise SceneError(f"metres_per_unit: must be > 0, got {mpu:g}")
-        object.__setattr__(self, "metres_per_unit", mpu)
-        # The scene's unit is every law's: a law in metres takes it from the scene.
-        lights = tuple(
-            dataclasses.replace(light, falloff=dataclasses.replace(light.falloff, metres_per_unit=mpu))
-            if getattr(light.falloff, "metres_per_unit", mpu) != mpu
-            else light
-            for light in self.lights
-        )
+        object.__setattr__(self, "metres_per_unit", float(self.metres_per_unit))
         object.__setattr__(self, "lights", lights)
         object.__setattr__(self, "shapes", tuple(self.shapes))
         if len(self.shapes) > MAX_SHAPES:

@@ -16,14 +16,30 @@ the pixels whose eight neighbours see the same shape and no silhouette, crease o
 arithmetic instead of float32's (``bench.opengl.pixel_check.tolerance``) and adds
 a bias test (``bench.compare.precision``); a failing image whose difference
 looks like arithmetic gets the hint to use the wider precision.
+``--law auto`` compares the image with the kernel's image of the scene under
+each engine's pair of light laws in turn (``bench.laws.ENGINES``: every
+positional light gets the engine's distance law with its own range, and its
+decay where it sets one, every spot the engine's cone with its own angles;
+``bench.tools.compare_image.check.engine_scene``), prints each engine's share of
+compared pixels within the tolerance (at ``--precision``), or why its laws
+cannot take the lights' parameters (a range, a decay, an inner angle or GL's
+own laws it has no place for: skipped), and names the engine that explains
+the image: of those whose check passes, the one whose worst pixel lies
+furthest inside its tolerance; else none.  ``--law ENGINE`` checks that
+engine's laws alone.  The report's figures are the named engine's (else the
+closest one's), ``results.json`` adds ``law``, ``best_law`` (the engine or
+null), ``reported_law`` and ``laws`` (per engine its share within, or
+``skipped``: the reason).
 The report goes under ``--out`` (default ``reports/compare-image``;
 ``bench.tools.compare_image.page``).
 
-Exit status: 0 the image matches the kernel within the tolerance; 1 it does
-not (the report shows where); 2 bad input (a missing or unreadable file, a
-PNG without ``--transfer``, an image whose size is not the scene's, a bad
-scene or option, ``--out`` in use), one line naming the file and the key or
-option, nothing written; 130 and 143 interrupted by SIGINT and SIGTERM.
+Exit status: 0 the image matches the kernel within the tolerance (with
+``--law``: some engine's laws explain it); 1 it does not (the report shows
+where); 2 bad input (a missing or unreadable file, a PNG without
+``--transfer``, an image whose size is not the scene's, a bad scene or option,
+an unknown ``--law`` or one whose laws cannot take the lights', ``--out`` in
+use), one line naming the file and the key or option, nothing written; 130 and
+143 interrupted by SIGINT and SIGTERM.
 """
 
 from __future__ import annotations
@@ -32,12 +48,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from bench.laws import ENGINES
 from bench.run import command
 
 DEFAULT_OUT = Path("reports") / "compare-image"
 PROG = "run-bench compare-image"
 EXIT_OK, EXIT_DIFFERS, EXIT_BAD_INPUT = command.EXIT_OK, command.EXIT_FAILED, command.EXIT_BAD_INPUT
 DEFAULT_SPP = 64
+LAW_CHOICES = ("auto", *ENGINES)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,6 +78,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"path-traced samples per pixel, 2 to 65536; 0: no path tracing (default {DEFAULT_SPP})",
     )
     p.add_argument("--seed", type=command.seed, default=0, help="the path tracer's seed, 0 <= seed < 2^31 (default 0)")
+    p.add_argument(
+        "--law",
+        choices=LAW_CHOICES,
+        metavar="auto|ENGINE",
+        help="compare with the scene under an engine's light laws instead of its own: auto tries every engine's "
+        "distance law and cone in turn and names the one that explains the image; ENGINE, one of "
+        f"{', '.join(ENGINES)}: that engine's alone",
+    )
     command.add_precision(p)
     command.add_output(p, DEFAULT_OUT, f"report folder (default: {DEFAULT_OUT})")
     return p
@@ -90,7 +116,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
 
     from bench.io import outdir
     from bench.run.console import pixel_check_line
-    from bench.tools.compare_image.check import check_image
+    from bench.tools.compare_image.check import check_image, law_variants
     from bench.tools.compare_image.page import write_report
 
     say = command.sayer(args.quiet)
@@ -98,12 +124,22 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     if outdir.reserved_name(stem):
         raise outdir.OutputError(f"{path}: the scene name {stem!r} is taken by the report's own files")
     names = [stem, "results.json", "index.html"]
+    variants = law_variants(scene, args.law) if args.law else None
+    if variants is not None and all(variant is None for _, variant, _ in variants):  # before --out is touched
+        engine, _, why = variants[0]
+        if len(variants) > 1:
+            why = f"no engine's laws can take the scene's lights ({engine}: {why})"
+        raise ValueError(f"--law {args.law}: {why}")
 
     with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
         start = time.perf_counter()
-        check = check_image(scene, stem, image, spp=args.spp, seed=args.seed, precision=args.precision)
+        search = None
+        if variants is None:
+            check = check_image(scene, stem, image, spp=args.spp, seed=args.seed, precision=args.precision)
+        else:
+            search, check = _search(args, stem, image, variants, say)
         with outdir.staging(args.out) as stage:
-            written = write_report(stage.path, check)
+            written = write_report(stage.path, check, search)
             stage.commit(written)
     n = check.numbers()
     seconds = time.perf_counter() - start
@@ -111,12 +147,44 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
     hint = check.verdict.hint() if check.verdict is not None else None
     if hint:
         say(f"{stem:20s} {hint}")
+    passed = n["passed"] if search is None else search.best is not None
+    laws = ""
+    if search is not None:
+        named = search.best or (search.closest if args.law != "auto" else None)
+        laws = f" under {named.engine}'s laws" if named else " under any engine's laws"
     say(
-        f"{args.image}: {'matches' if n['passed'] else 'differs from'} the kernel on scene {stem}"
+        f"{args.image}: {'matches' if passed else 'differs from'} the kernel on scene {stem}{laws}"
         f"{'' if args.precision == 'float32' else f' at {args.precision}'}; "
         f"report: {(args.out / 'index.html').resolve()}"
     )
-    return EXIT_OK if n["passed"] else EXIT_DIFFERS
+    return EXIT_OK if passed else EXIT_DIFFERS
+
+
+def _search(args: argparse.Namespace, stem: str, image, variants, say):
+    """``--law``: every variant checked and its share within printed; (the search, the check reported: the best
+    engine's, else the closest one's, with the path tracer where ``--spp`` asks)."""
+    from bench.report.format import share
+    from bench.tools.compare_image.check import check_image, search_laws
+
+    search = search_laws(variants, stem, image, args.law, args.precision)
+    best, closest = search.best, search.closest
+    for e in search.engines:
+        if e.check is None:
+            say(f"  {e.engine:18s} skipped: {e.skipped}")
+        else:
+            verdict = "explains the image" if e is best else "passes" if e.passed else "differs"
+            say(f"  {e.engine:18s} within {share(e.numbers['within_tolerance'], 8)}  {verdict}")
+    if best is not None:
+        say(f"{stem:20s} {best.engine} explains the image")
+    elif args.law != "auto":
+        say(f"{stem:20s} {args.law}'s laws do not explain the image")
+    else:
+        near = f" (closest: {closest.engine}, {share(closest.within)} within)" if closest else ""
+        say(f"{stem:20s} none explains the image{near}")
+    check = closest.check  # not None: _run refused a search where every engine is skipped
+    if args.spp:
+        check = check_image(check.scene, stem, image, spp=args.spp, seed=args.seed, precision=args.precision)
+    return search, check
 
 
 if __name__ == "__main__":

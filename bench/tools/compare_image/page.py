@@ -8,7 +8,10 @@ image − kernel on the compared pixels on a diverging scale (red: the image is
 brighter), symmetric about 0 and scaled to the largest difference, other pixels
 grey; ``outside.png``, the pixels beyond the tolerance in magenta over the
 kernel's image in grey, pixels not compared dark.  The page (the template
-``compare_image.html.j2`` of ``bench.report.kit``) inlines them all.
+``compare_image.html.j2`` of ``bench.report.kit``) inlines them all.  With
+``--law`` its first rows say which engine's laws explain the image and give
+each engine's share within (or why it was skipped); the images and figures are
+those of the engine named (else the closest).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from bench.base.jsonsafe import jsonsafe
 from bench.report import kit
 from bench.report.format import fmt, fmt_pm, share
 from bench.report.images import framebuffer_bytes, png_bytes
-from bench.tools.compare_image.check import ImageCheck, tolerance_text
+from bench.tools.compare_image.check import ImageCheck, LawSearch, tolerance_text
 from bench.tools.compare_image.pixels import SUBPIXEL
 
 
@@ -68,9 +71,29 @@ def _physical_view(physical: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _rows(check: ImageCheck, numbers: dict[str, Any]) -> list[tuple[str, str]]:
+def _law_rows(search: LawSearch | None) -> list[tuple[str, str]]:
+    """``--law``: which engine explains the image, and each engine's share within (or why it was skipped)."""
+    if search is None:
+        return []
+    best, closest = search.best, search.closest
+    figures = "" if closest is None else f"; the figures below are {closest.engine}'s"
+    auto = search.mode == "auto"
+    verdict = f"{best.engine} explains the image" if best else "none explains the image" if auto else "differs"
+    which = "every engine's in turn" if auto else f"{search.mode}'s"
+    rows = [("light laws", f"{which}: {verdict}{figures}")]
+    for e in search.engines:
+        if e.check is None:
+            rows.append((f"· {e.engine}", f"skipped: {e.skipped}"))
+        else:
+            state = "explains the image" if e is best else "passes" if e.passed else "differs"
+            rows.append((f"· {e.engine}", f"{share(e.numbers['within_tolerance'])} within: {state}"))
+    return rows
+
+
+def _rows(check: ImageCheck, numbers: dict[str, Any], search: LawSearch | None = None) -> list[tuple[str, str]]:
     """The comparison's figures as (name, value) rows."""
     return [
+        *_law_rows(search),
         ("input", check.image.describe()),
         ("scene", f"{check.stem}: {check.scene.name} ({numbers['shading']} shading, {numbers['specular']} specular)"),
         ("pixels compared", f"{numbers['compared_pixels']} of {numbers['visible_pixels']} visible"),
@@ -99,7 +122,7 @@ def _verdict_rows(check: ImageCheck) -> list[tuple[str, str]]:
     return rows + ([("note", hint)] if hint else [])
 
 
-def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
+def page_html(check: ImageCheck, numbers: dict[str, Any], search: LawSearch | None = None) -> str:
     """The whole report as one self-contained HTML page."""
     width = kit.display_width(check.kernel)
     images = scene_images(check)
@@ -116,19 +139,22 @@ def page_html(check: ImageCheck, numbers: dict[str, Any]) -> str:
         "compare_image.html.j2",
         name=str(check.image.path),
         file_name=check.image.path.name,
-        passed=numbers["passed"],
+        passed=numbers["passed"] if search is None else search.best is not None,
         subpixel=f"{SUBPIXEL:g}",
         tolerance=tolerance_text(check),
-        rows=_rows(check, numbers),
+        rows=_rows(check, numbers, search),
         figures=figures,
         worst=kit.worst_table(numbers["worst_pixels"], "image", interval=True),
         physical=_physical_view(numbers["physical"]) if "physical" in numbers else None,
     )
 
 
-def write_report(folder: Path, check: ImageCheck) -> list[str]:
-    """Write ``<scene>/*.png``, ``results.json`` and ``index.html`` into ``folder``; returns the names written."""
+def write_report(folder: Path, check: ImageCheck, search: LawSearch | None = None) -> list[str]:
+    """Write ``<scene>/*.png``, ``results.json`` and ``index.html`` into ``folder``; returns the names written.
+    With ``search`` (``--law``) the verdict is its own (an engine explains the image) and the JSON has its keys."""
     numbers = check.numbers()
+    if search is not None:
+        numbers = {**numbers, "passed": search.best is not None, **search.as_dict()}
     (folder / check.stem).mkdir(parents=True, exist_ok=True)
     for name, rgb in scene_images(check).items():
         write_bytes(folder / check.stem / name, png_bytes(rgb))
@@ -140,5 +166,5 @@ def write_report(folder: Path, check: ImageCheck) -> list[str]:
         **numbers,
     }
     write_text(folder / "results.json", json.dumps(jsonsafe(results), indent=1, allow_nan=False) + "\n")
-    write_text(folder / "index.html", page_html(check, numbers))
+    write_text(folder / "index.html", page_html(check, numbers, search))
     return [check.stem, "results.json", "index.html"]
