@@ -65,7 +65,8 @@ def _attenuation(scene: Scene) -> str:
         elif not law.is_physical:
             kinds[law.NAME] = f"{law.DESCRIPTION}: a window and a clamp on 1/d^2"
     if len(kinds) > 2:
-        return f"{len(kinds)} different distance laws"
+        gl_only = all(isinstance(kind, tuple) for kind in kinds)
+        return f"{len(kinds)} different " + ("attenuations of GL's lights" if gl_only else "distance laws")
     return "; ".join(kinds.values())
 
 
