@@ -71,13 +71,6 @@ def gl_power(x: Value, e: Value) -> Value:
     return dr.select(e == 0, 1.0, powered) if dr.is_array_v(e) else powered
 
 
-def minimum(a: Value, b: float) -> Value:
-    dr = drjit_of(a)
-    if dr is not None:
-        return dr.minimum(a, b)
-    return np.minimum(a, b) if np.ndim(a) else min(a, b)
-
-
 def saturate(x: Value) -> Value:
     """x clamped to [0, 1] (HLSL's saturate, GLSL's clamp(x, 0, 1))."""
     dr = drjit_of(x)

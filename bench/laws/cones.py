@@ -176,9 +176,8 @@ def _squared_linear(c: Value, cos_inner: Value, cos_outer: Value, floor: float |
 class GLTFCone(AngleCone):
     """glTF 2.0 KHR_lights_punctual: t^2, scale 1 / max(0.001, cos I - cos O), offset -cos O scale."""
 
-    NAME = "gltf"
+    NAME, DESCRIPTION = "gltf", "glTF spec t^2"
     SOURCE = "KhronosGroup/glTF, extensions/2.0/Khronos/KHR_lights_punctual/README.md (Inner and Outer Cone Angles)"
-    DESCRIPTION = "glTF spec t^2"
 
     FLOOR: ClassVar[float | None] = 0.001
 
@@ -193,9 +192,8 @@ class GLTFCone(AngleCone):
 class SampleViewerCone(AngleCone):
     """Khronos glTF-Sample-Viewer's getSpotAttenuation: smoothstep(cos O, cos I, c)."""
 
-    NAME = "sample-viewer"
+    NAME, DESCRIPTION = "sample-viewer", "Sample Viewer smoothstep"
     SOURCE = "KhronosGroup/glTF-Sample-Viewer, source/Renderer/shaders/punctual.glsl (getSpotAttenuation)"
-    DESCRIPTION = "Sample Viewer smoothstep"
 
     def glsl(self, c: str) -> str:
         cos_inner, cos_outer = self._cosines32()
@@ -210,40 +208,34 @@ class ThreeJSCone(SampleViewerCone):
     """three.js's getSpotAttenuation: smoothstep(coneCos, penumbraCos, c), coneCos = cos(angle) = cos O and
     penumbraCos = cos(angle (1 - penumbra)) = cos I (GLTFLoader: angle = O, penumbra = 1 - I / O)."""
 
-    NAME = "threejs"
+    NAME, DESCRIPTION = "threejs", "three.js smoothstep"
     SOURCE = "mrdoob/three.js r188, src/renderers/shaders/ShaderChunk/lights_pars_begin.glsl.js"
-    DESCRIPTION = "three.js smoothstep"
 
 
 @dataclass(frozen=True)
 class ThreeJSLegacyCone(ThreeJSCone):
     """three.js before r155: the same smoothstep cone."""
 
-    NAME = "threejs-legacy"
+    NAME, DESCRIPTION = "threejs-legacy", "three.js legacy smoothstep"
     SOURCE = "mrdoob/three.js r154, src/renderers/shaders/ShaderChunk/lights_pars_begin.glsl.js"
-    DESCRIPTION = "three.js legacy smoothstep"
 
 
 @dataclass(frozen=True)
 class FilamentCone(GLTFCone):
     """Filament's getAngleAttenuation: t^2, scale 1 / max(1/1024, cos I - cos O) (LightManager setSpotLightCone)."""
 
-    NAME = "filament"
-    SOURCE = "google/filament, filament/src/components/LightManager.cpp and shaders/src/light_punctual.fs"
-    DESCRIPTION = "Filament t^2"
-
+    NAME, DESCRIPTION = "filament", "Filament t^2"
     FLOOR = 1.0 / 1024.0
+    SOURCE = "google/filament, filament/src/components/LightManager.cpp and shaders/src/light_punctual.fs"
 
 
 @dataclass(frozen=True)
 class UnrealCone(GLTFCone):
     """Unreal Engine 4's SpotAttenuation: saturate((c - cos O) / (cos I - cos O))^2."""
 
-    NAME = "unreal"
-    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (SpotAttenuation)"
-    DESCRIPTION = "Unreal t^2"
-
+    NAME, DESCRIPTION = "unreal", "Unreal t^2"
     FLOOR = None
+    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (SpotAttenuation)"
 
 
 @dataclass(frozen=True)
@@ -252,12 +244,9 @@ class GodotCone(AngleCone):
     (``exponent`` here, > 0, 1 by default; light_storage.cpp passes the shader 1 / a): no inner angle, no flat
     core."""
 
-    NAME = "godot"
+    NAME, DESCRIPTION = "godot", "Godot 1 - rim^p"
+    HAS_INNER, HAS_EXPONENT, DEFAULT_EXPONENT = False, True, 1.0
     SOURCE = "godotengine/godot 4.x, servers/rendering/renderer_rd/shaders/scene_forward_lights_inc.glsl"
-    DESCRIPTION = "Godot 1 - rim^p"
-    HAS_INNER = False
-    HAS_EXPONENT = True
-    DEFAULT_EXPONENT = 1.0
 
     def glsl(self, c: str) -> str:
         _, cos_outer = self._cosines32()
@@ -274,11 +263,9 @@ class BabylonStandardCone(AngleCone):
     """Babylon.js's standard spot: max(c, 0)^exponent for c >= cos O, else 0 (Babylon's ``angle`` is the full
     angle, 2 O: its shader compares with cos(angle / 2))."""
 
-    NAME = "babylon-standard"
+    NAME, DESCRIPTION = "babylon-standard", "Babylon standard cos^e, hard cut"
+    HAS_INNER, HAS_EXPONENT = False, True
     SOURCE = "BabylonJS/Babylon.js, packages/dev/core/src/Shaders/ShadersInclude/lightsFragmentFunctions.fx"
-    DESCRIPTION = "Babylon standard cos^e, hard cut"
-    HAS_INNER = False
-    HAS_EXPONENT = True
     DEFAULT_EXPONENT = 1.0  # SpotLight requires it; Babylon's glTF loader passes 1
 
     def glsl(self, c: str) -> str:
@@ -293,10 +280,9 @@ class BabylonStandardCone(AngleCone):
 class BabylonPhysicalCone(AngleCone):
     """Babylon.js's physical spot: exp2(k (c - 1)), k = -log2(0.01) / (1 - cos O): 1 % of the peak at O, no cut."""
 
-    NAME = "babylon-physical"
-    SOURCE = "BabylonJS/Babylon.js, packages/dev/core/src/Shaders/ShadersInclude/pbrDirectLightingFalloffFunctions.fx"
-    DESCRIPTION = "Babylon physical exp2(k (c - 1))"
+    NAME, DESCRIPTION = "babylon-physical", "Babylon physical exp2(k (c - 1))"
     HAS_INNER = False
+    SOURCE = "BabylonJS/Babylon.js, packages/dev/core/src/Shaders/ShadersInclude/pbrDirectLightingFalloffFunctions.fx"
 
     def glsl(self, c: str) -> str:
         _, cos_outer = self._cosines32()
@@ -311,18 +297,16 @@ class BabylonPhysicalCone(AngleCone):
 class BabylonGLTFCone(GLTFCone):
     """Babylon.js's glTF spot: t^2, scale 1 / max(0.001, cos I - cos O)."""
 
-    NAME = "babylon-gltf"
+    NAME, DESCRIPTION = "babylon-gltf", "Babylon glTF t^2"
     SOURCE = BabylonPhysicalCone.SOURCE
-    DESCRIPTION = "Babylon glTF t^2"
 
 
 @dataclass(frozen=True)
 class UnityURPCone(GLTFCone):
     """Unity URP's AngleAttenuation: t^2 on the half-angles, scale 1 / max(0.001, cos I - cos O)."""
 
-    NAME = "unity-urp"
+    NAME, DESCRIPTION = "unity-urp", "Unity URP t^2"
     SOURCE = "Unity-Technologies/Graphics, com.unity.render-pipelines.universal/ShaderLibrary/RealtimeLights.hlsl"
-    DESCRIPTION = "Unity URP t^2"
 
 
 ANGLE_CONES: tuple[type[AngleCone], ...] = (

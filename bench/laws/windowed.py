@@ -191,60 +191,127 @@ def _windowed(value: Value, d: Value, r: Value | None, window=window_w2) -> Valu
 
 
 @dataclass(frozen=True)
-class InverseSquare(WindowedLaw):
-    """Physical light's 1/d^2, with no window and no clamp (infinite at the light)."""
+class ClampedInverseSquare(WindowedLaw):
+    """1/d^2 with the engine's window (``WINDOW``: W1, W2 or none) and its clamp: d^2 floored at ``FLOOR``, or
+    ``OFFSET`` added to it (Unreal's 1 cm^2); in metres^2 where ``IN_METRES`` (converted with metres_per_unit)."""
 
-    NAME = "inverse-square"
-    SOURCE = "the inverse-square law of a point source (radiometry)"
-    DESCRIPTION = "physical 1/d^2"
-    LABEL = "1/d^2"
-    HAS_RANGE = False
+    WINDOW: ClassVar[str | None] = "window_w2"
+    FLOOR: ClassVar[float | None] = None
+    OFFSET: ClassVar[float | None] = None
+    IN_METRES: ClassVar[bool] = True
 
-    def glsl(self, d: str) -> str:
-        return f"1.0 / ({d} * {d})"
+    def _square(self, area: float | None) -> float | None:
+        """``area`` (a floor or an offset on d^2) in scene units^2."""
+        return None if area is None else area / self.metres_per_unit**2 if self.IN_METRES else area
 
     def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return reciprocal(d * d)
+        floor, offset = self._square(self.FLOOR), self._square(self.OFFSET)
+        d2 = d * d
+        if floor is not None:
+            d2 = _floored(d2, constant_like(d, floor))
+        if offset is not None:
+            d2 = d2 + constant_like(d, offset)
+        window = {"window_w1": window_w1, "window_w2": window_w2}.get(self.WINDOW)
+        return reciprocal(d2) if window is None or r is None else window(d, r) * reciprocal(d2)
+
+    def glsl(self, d: str) -> str:
+        floor, offset = self._square(self.FLOOR), self._square(self.OFFSET)
+        d2 = f"{d} * {d}"
+        if floor is not None:
+            d2 = f"max({d2}, {glsl_float(floor)})"
+        if offset is not None:
+            d2 = f"{d2} + {glsl_float(offset)}"
+        value = f"(1.0 / ({d2}))"
+        return value if self.WINDOW is None else self._glsl_windowed(value, d, self.WINDOW)
+
+    @property
+    def near_clamp(self) -> float | None:
+        area = self._square(self.FLOOR if self.FLOOR is not None else self.OFFSET)
+        return None if area is None else math.sqrt(area)  # for an offset: where it halves the light
+
+
+@dataclass(frozen=True)
+class InverseSquare(ClampedInverseSquare):
+    """Physical light's 1/d^2, with no window and no clamp (infinite at the light)."""
+
+    NAME, LABEL, DESCRIPTION = "inverse-square", "1/d^2", "physical 1/d^2"
+    SOURCE = "the inverse-square law of a point source (radiometry)"
+    HAS_RANGE, WINDOW = False, None
 
     def physical_equivalent(self) -> DistanceLaw:
         return self
 
 
 @dataclass(frozen=True)
-class GLTFSpec(WindowedLaw):
+class GLTFSpec(ClampedInverseSquare):
     """glTF 2.0 KHR_lights_punctual: W1 / d^2, "recommended"; zero beyond the range; no range: 1/d^2; no clamp."""
 
-    NAME = "gltf"
+    NAME, LABEL, DESCRIPTION, WINDOW = "gltf", "glTF window", "glTF spec W1 / d^2", "window_w1"
     SOURCE = "KhronosGroup/glTF, extensions/2.0/Khronos/KHR_lights_punctual/README.md (Range Property)"
-    DESCRIPTION = "glTF spec W1 / d^2"
-    LABEL = "glTF window"
-
-    def glsl(self, d: str) -> str:
-        return self._glsl_windowed(f"(1.0 / ({d} * {d}))", d, "window_w1")
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return _windowed(reciprocal(d * d), d, r, window_w1)
 
 
 @dataclass(frozen=True)
 class SampleViewer(GLTFSpec):
     """Khronos glTF-Sample-Viewer's getRangeAttenuation: W1 / d^2 (range <= 0: 1 / d^2), as the spec."""
 
-    NAME = "sample-viewer"
+    NAME, LABEL, DESCRIPTION = "sample-viewer", "Sample Viewer window", "Sample Viewer W1 / d^2"
     SOURCE = "KhronosGroup/glTF-Sample-Viewer, source/Renderer/shaders/punctual.glsl (getRangeAttenuation)"
-    DESCRIPTION = "Sample Viewer W1 / d^2"
-    LABEL = "Sample Viewer window"
+
+
+@dataclass(frozen=True)
+class Filament(ClampedInverseSquare):
+    """Filament's getDistanceAttenuation: W2 / max(d^2, 1e-4), d in metres (the clamp at 1 cm)."""
+
+    NAME, LABEL, DESCRIPTION, FLOOR = "filament", "Filament window", "Filament W2 / max(d^2, 1e-4 m^2)", 1e-4
+    SOURCE = "google/filament, shaders/src/light_punctual.fs (getDistanceAttenuation)"
+
+
+@dataclass(frozen=True)
+class Unreal(ClampedInverseSquare):
+    """Unreal Engine 4's inverse-squared falloff (Karis 2013): W2 / (d^2 + 1), d in centimetres."""
+
+    NAME, LABEL, DESCRIPTION, OFFSET = "unreal", "Unreal window", "Unreal W2 / (d^2 + 1 cm^2)", 1e-4
+    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (inverse squared falloff)"
+
+
+@dataclass(frozen=True)
+class BabylonPhysical(ClampedInverseSquare):
+    """Babylon.js's physical falloff: 1 / max(d^2, 1e-7), no window (the range is ignored); Babylon has no unit."""
+
+    NAME, LABEL, DESCRIPTION = "babylon-physical", "Babylon physical clamp", "Babylon physical 1 / max(d^2, 1e-7)"
+    SOURCE = "BabylonJS/Babylon.js, packages/dev/core/src/Shaders/ShadersInclude/pbrDirectLightingFalloffFunctions.fx"
+    HAS_RANGE, WINDOW, FLOOR, IN_METRES = False, None, 1e-7, False
+
+
+@dataclass(frozen=True)
+class BabylonGLTF(BabylonPhysical):
+    """Babylon.js's glTF falloff: W2 / max(d^2, 1e-7)."""
+
+    NAME, LABEL, DESCRIPTION = "babylon-gltf", "Babylon glTF window", "Babylon glTF W2 / max(d^2, 1e-7)"
+    HAS_RANGE, WINDOW = True, "window_w2"
+
+
+@dataclass(frozen=True)
+class UnityURP(ClampedInverseSquare):
+    """Unity URP's DistanceAttenuation: W2 / max(d^2, HALF_MIN), d in metres (URP computes the window in half
+    precision; here in float32)."""
+
+    NAME, LABEL, DESCRIPTION, FLOOR = "unity-urp", "Unity URP window", "Unity URP W2 / max(d^2, HALF_MIN)", HALF_MIN
+    SOURCE = "Unity-Technologies/Graphics, com.unity.render-pipelines.universal/ShaderLibrary/RealtimeLights.hlsl"
+
+
+def _floored(x: Value, floor: Value) -> Value:
+    """max(x, floor), ``floor`` perhaps an opaque Dr.Jit scalar."""
+    return select(x > floor, x, floor)
 
 
 @dataclass(frozen=True)
 class ThreeJS(WindowedLaw):
     """three.js r155+ getDistanceAttenuation: W2 / max(d^decay, 0.01), the window only for distance > 0."""
 
-    NAME = "threejs"
-    SOURCE = "mrdoob/three.js r188, src/renderers/shaders/ShaderChunk/lights_pars_begin.glsl.js"
-    DESCRIPTION = "three.js W2 / max(d^decay, 0.01)"
-    LABEL = "three.js window"
+    NAME, DESCRIPTION, LABEL = "threejs", "three.js W2 / max(d^decay, 0.01)", "three.js window"
     HAS_DECAY = True
+    SOURCE = "mrdoob/three.js r188, src/renderers/shaders/ShaderChunk/lights_pars_begin.glsl.js"
 
     def glsl(self, d: str) -> str:
         powered = f"{d} * {d}" if self.decay == 2 else f"pow({d}, {glsl_float(self.decay)})"
@@ -260,26 +327,18 @@ class ThreeJS(WindowedLaw):
         return self.metres(0.01 ** (1.0 / self.decay)) if self.decay > 0 else None
 
 
-def _floored(x: Value, floor: Value) -> Value:
-    """max(x, floor), ``floor`` perhaps an opaque Dr.Jit scalar."""
-    return select(x > floor, x, floor)
-
-
 @dataclass(frozen=True)
 class ThreeJSLegacy(WindowedLaw):
     """three.js "legacy lights" (before r155, removed in r165): saturate(1 - d/r)^decay for distance > 0 and
     decay > 0, else 1: no inverse square at all."""
 
-    NAME = "threejs-legacy"
+    NAME, DESCRIPTION, LABEL = "threejs-legacy", "three.js legacy saturate(1 - d/r)^decay", "three.js legacy falloff"
+    HAS_DECAY = True
     SOURCE = "mrdoob/three.js r154, src/renderers/shaders/ShaderChunk/lights_pars_begin.glsl.js (LEGACY_LIGHTS)"
-    DESCRIPTION = "three.js legacy saturate(1 - d/r)^decay"
-    LABEL = "three.js legacy falloff"
 
     @property
     def in_physical_units(self) -> bool:
         return False  # no inverse square: its units are as arbitrary as GL's
-
-    HAS_DECAY = True
 
     def glsl(self, d: str) -> str:
         if self.range is None or self.decay == 0:
@@ -295,55 +354,13 @@ class ThreeJSLegacy(WindowedLaw):
 
 
 @dataclass(frozen=True)
-class Filament(WindowedLaw):
-    """Filament's getDistanceAttenuation: W2 / max(d^2, 1e-4), d in metres (the clamp at 1 cm)."""
-
-    NAME = "filament"
-    SOURCE = "google/filament, shaders/src/light_punctual.fs (getDistanceAttenuation)"
-    DESCRIPTION = "Filament W2 / max(d^2, 1e-4 m^2)"
-    LABEL = "Filament window"
-
-    def glsl(self, d: str) -> str:
-        return self._glsl_windowed(f"(1.0 / max({d} * {d}, {glsl_float(self.metres(0.01) ** 2)}))", d)
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return _windowed(reciprocal(_floored(d * d, constant_like(d, self.metres(0.01) ** 2))), d, r)
-
-    @property
-    def near_clamp(self) -> float | None:
-        return self.metres(0.01)
-
-
-@dataclass(frozen=True)
-class Unreal(WindowedLaw):
-    """Unreal Engine 4's inverse-squared falloff (Karis 2013): W2 / (d^2 + 1), d in centimetres."""
-
-    NAME = "unreal"
-    SOURCE = "EpicGames UE4, Engine/Shaders/Private/DynamicLightingCommon.ush (inverse squared falloff)"
-    DESCRIPTION = "Unreal W2 / (d^2 + 1 cm^2)"
-    LABEL = "Unreal window"
-
-    def glsl(self, d: str) -> str:
-        return self._glsl_windowed(f"(1.0 / ({d} * {d} + {glsl_float(self.metres(0.01) ** 2)}))", d)
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return _windowed(reciprocal(d * d + constant_like(d, self.metres(0.01) ** 2)), d, r)
-
-    @property
-    def near_clamp(self) -> float | None:
-        return self.metres(0.01)  # where the 1 cm^2 halves the light
-
-
-@dataclass(frozen=True)
 class Godot(WindowedLaw):
     """Godot 4's get_omni_attenuation: W2 max(d, 1e-4)^-decay, d in metres; the light's attenuation is the decay,
     1 by default."""
 
-    NAME = "godot"
-    SOURCE = "godotengine/godot 4.x, servers/rendering/renderer_rd/shaders/scene_forward_lights_inc.glsl"
-    DESCRIPTION = "Godot W2 max(d, 1e-4)^-decay"
-    LABEL = "Godot window"
+    NAME, DESCRIPTION, LABEL = "godot", "Godot W2 max(d, 1e-4)^-decay", "Godot window"
     HAS_DECAY = True
+    SOURCE = "godotengine/godot 4.x, servers/rendering/renderer_rd/shaders/scene_forward_lights_inc.glsl"
     DEFAULT_DECAY = 1.0  # Light3D's PARAM_ATTENUATION default (scene/3d/light_3d.cpp)
 
     def glsl(self, d: str) -> str:
@@ -365,10 +382,8 @@ class Godot(WindowedLaw):
 class BabylonStandard(WindowedLaw):
     """Babylon.js's standard falloff: max(0, 1 - d / r), no inverse square; no range: 1."""
 
-    NAME = "babylon-standard"
+    NAME, DESCRIPTION, LABEL = "babylon-standard", "Babylon standard max(0, 1 - d/r)", "Babylon standard falloff"
     SOURCE = "BabylonJS/Babylon.js, packages/dev/core/src/Shaders/ShadersInclude/pbrDirectLightingFalloffFunctions.fx"
-    DESCRIPTION = "Babylon standard max(0, 1 - d/r)"
-    LABEL = "Babylon standard falloff"
 
     @property
     def in_physical_units(self) -> bool:
@@ -379,69 +394,6 @@ class BabylonStandard(WindowedLaw):
 
     def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
         return constant_like(d, 1.0) + 0.0 * d if r is None else maximum(1.0 - d / r, 0.0)
-
-
-@dataclass(frozen=True)
-class BabylonPhysical(WindowedLaw):
-    """Babylon.js's physical falloff: 1 / max(d^2, 1e-7), no window (the range is ignored)."""
-
-    NAME = "babylon-physical"
-    SOURCE = BabylonStandard.SOURCE
-    DESCRIPTION = "Babylon physical 1 / max(d^2, 1e-7)"
-    LABEL = "Babylon physical clamp"
-    HAS_RANGE = False
-
-    def glsl(self, d: str) -> str:
-        return f"(1.0 / max({d} * {d}, {glsl_float(1e-7)}))"
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return reciprocal(_floored(d * d, constant_like(d, 1e-7)))
-
-    @property
-    def near_clamp(self) -> float | None:
-        return math.sqrt(1e-7)
-
-
-@dataclass(frozen=True)
-class BabylonGLTF(WindowedLaw):
-    """Babylon.js's glTF falloff: W2 / max(d^2, 1e-7)."""
-
-    NAME = "babylon-gltf"
-    SOURCE = BabylonStandard.SOURCE
-    DESCRIPTION = "Babylon glTF W2 / max(d^2, 1e-7)"
-    LABEL = "Babylon glTF window"
-
-    def glsl(self, d: str) -> str:
-        return self._glsl_windowed(f"(1.0 / max({d} * {d}, {glsl_float(1e-7)}))", d)
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return _windowed(reciprocal(_floored(d * d, constant_like(d, 1e-7))), d, r)
-
-    @property
-    def near_clamp(self) -> float | None:
-        return math.sqrt(1e-7)
-
-
-@dataclass(frozen=True)
-class UnityURP(WindowedLaw):
-    """Unity URP's DistanceAttenuation: W2 / max(d^2, HALF_MIN), d in metres (URP computes the window in half
-    precision; here in float32)."""
-
-    NAME = "unity-urp"
-    SOURCE = "Unity-Technologies/Graphics, com.unity.render-pipelines.universal/ShaderLibrary/RealtimeLights.hlsl"
-    DESCRIPTION = "Unity URP W2 / max(d^2, HALF_MIN)"
-    LABEL = "Unity URP window"
-
-    def glsl(self, d: str) -> str:
-        return self._glsl_windowed(f"(1.0 / max({d} * {d}, {glsl_float(HALF_MIN / self.metres_per_unit**2)}))", d)
-
-    def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        floor = constant_like(d, HALF_MIN / self.metres_per_unit**2)
-        return _windowed(reciprocal(_floored(d * d, floor)), d, r)
-
-    @property
-    def near_clamp(self) -> float | None:
-        return self.metres(math.sqrt(HALF_MIN))
 
 
 WINDOWED_LAWS: tuple[type[WindowedLaw], ...] = (
