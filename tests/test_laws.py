@@ -220,12 +220,16 @@ def test_kernel_applies_each_engine_law_in_float32(engine):
     assert (expected < 1e-3 * expected.max()).any() and (expected > 0.05).any()  # the window and the cone show
 
 
-@pytest.mark.parametrize(
-    "engine, key",
-    [("gltf", "falloff.range"), ("threejs", "falloff.decay"), ("threejs", "falloff.range"),
-     ("gltf", "cone.outer_angle"), ("threejs", "cone.inner_angle"), ("godot", "cone.exponent"),
-     ("unreal", "falloff.range"), ("babylon-physical", "cone.outer_angle")],
-)  # fmt: skip
+# Every engine's laws, each parameter of theirs once at least: a range where the law has one, else an angle.
+GRADIENT_CASES = [
+    *[(e, "falloff.range") for e in ENGINES if e not in ("gl", "babylon-physical")],
+    ("babylon-physical", "cone.outer_angle"), ("threejs", "falloff.decay"), ("godot", "falloff.decay"),
+    ("gltf", "cone.outer_angle"), ("threejs", "cone.inner_angle"), ("godot", "cone.exponent"),
+    ("babylon-standard", "cone.exponent"), ("unity-urp", "cone.inner_angle"), ("filament", "cone.outer_angle"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("engine, key", GRADIENT_CASES)
 def test_kernel_derivative_in_each_parameter_matches_differences(engine, key):
     """d(sum of the diffuse term)/d(parameter) by the kernel's AD against a central difference of the kernel."""
     import drjit as dr

@@ -12,7 +12,8 @@ the pictures are screenshots of parts of them, taken by the browser at a reduced
   and absolute error maps and the FLIP map with their colour bars;
 - report-ladder.png: the scene's error ladder, the waterfall from GL as configured to physical light;
 - report-index.png: the index page's table of scenes;
-- lab.png: the window of `run-bench lab spot-square` once its path tracer has reached the 2 % target.
+- lab.png: the window of `run-bench lab spot-square` once its path tracer has reached the 2 % target;
+- laws-distance.svg, laws-cones.svg: the two charts of `run-bench laws --range 8`, as its page draws them.
 
 Nothing is drawn by hand. Rerun it when the report's pages change.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import re
 import shutil
 import subprocess
 import sys
@@ -98,6 +100,16 @@ def lab_screenshot(driver, scene: str, work: Path) -> None:
         lab.wait(30)
 
 
+def laws_pictures(work: Path) -> None:
+    """The atlas's two charts, cut out of the page of ``run-bench laws --range 8`` (standalone SVG)."""
+    subprocess.run([str(RUN_BENCH), "laws", "--range", "8", "--out", str(work / "laws"), "--quiet"], cwd=ROOT,
+                   check=True)  # fmt: skip
+    page = (work / "laws" / "index.html").read_text(encoding="utf-8")
+    charts = re.findall(r"<svg\b.*?</svg>", page, flags=re.S)
+    for name, chart in zip(("laws-distance.svg", "laws-cones.svg"), charts, strict=True):
+        (IMAGES / name).write_text(chart + "\n", encoding="utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--report", type=Path, help="a run-bench output folder (default: run one)")
@@ -125,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                                                        "--force-device-scale-factor=1"))  # fmt: skip
         try:
             IMAGES.mkdir(parents=True, exist_ok=True)
+            laws_pictures(work)
             open_page(driver, report / args.scenes.split(",")[0] / "index.html")
             screenshot(driver, "#term-total .panel", IMAGES / "report-total.png")
             screenshot(driver, "#ladder svg", IMAGES / "report-ladder.png")
