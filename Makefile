@@ -5,10 +5,11 @@
 # make docs:  set up if needed, then build the manual (mkdocs.yml, docs/) in strict mode into site/.
 # make docs-tables: run the commands whose figures the manual gives; write docs/tables/*.md (minutes).
 # make docs-images: render the manual's pictures of a report (docs/images/*.png) in headless Chromium.
+# make docs-notebook: execute examples/notebooks/tour.ipynb and write its page, docs/notebook.md.
 VENV ?= .venv
 export VENV
 
-.PHONY: bench test sweep docs docs-tables docs-images setup lint clean
+.PHONY: bench test sweep docs docs-tables docs-images docs-notebook setup lint clean
 
 bench: setup
 	$(VENV)/bin/run-bench
@@ -27,6 +28,9 @@ docs-tables: setup
 
 docs-images: setup
 	$(VENV)/bin/python tools/docs-images.py
+
+docs-notebook: setup
+	$(VENV)/bin/python tools/notebook-page.py
 
 setup:
 	@bash tools/setup.sh

@@ -65,6 +65,7 @@ nav:
   - Getting started:
       - Set-up: setup.md
       - run-bench and its outputs: run-bench.md
+      - "From Python: a notebook": notebook.md
       - Scene files: scenes.md
   - What it measures:
       - The comparison: comparison.md
@@ -76,6 +77,8 @@ nav:
       - fit: fit.md
       - sweep: sweep.md
       - import: import.md
+      - "glTF: import, export, the port": gltf.md
+      - export: export.md
       - lab: lab.md
       - laws: laws.md
       - perf: perf.md
@@ -86,6 +89,7 @@ nav:
       - results.json: results.md
       - The code's layout: layout.md
       - API:
+          - bench.run: api/run.md
           - bench.scene: api/scene.md
           - bench.gl: api/gl.md
           - bench.physical: api/physical.md

@@ -3,7 +3,11 @@
 Exit status: 0 success; 1 a check failed (a render differs significantly from
 its reference, or the equivalence self-check failed); 2 bad input (a
 malformed scene, a bad option, a missing or corrupt file), reported as one
-line naming the file and key; 130 and 143 interrupted by SIGINT and SIGTERM.
+line naming the file and key (a scene without a reference under
+``--compare-references`` too, unless ``--allow-unreferenced`` and another has
+one); 130 and 143 interrupted by SIGINT and SIGTERM.  The summary and the
+report's path go to standard output (standard error with ``--json``), the
+progress to standard error (``bench.run.console``).
 
 Under ``--out`` run-bench replaces only what it wrote there before (its
 folders carry a ``.run-bench`` marker, its top-level files are listed in
@@ -44,7 +48,8 @@ SUBCOMMANDS = {
     "compare-image": ("bench.tools.compare_image", "IMAGE --scene S", "check another renderer's image"),
     "sweep": ("bench.tools.sweep", "GRID", "a parameter sweep and its atlas"),
     "fit": ("bench.tools.fit", "SCENE", "fit GL's settings to physical light"),
-    "import": ("bench.tools.importer", "MODEL.obj", "an OBJ + MTL model as a scene file"),
+    "import": ("bench.tools.importer", "MODEL", "an OBJ + MTL or glTF model as a scene file"),
+    "export": ("bench.tools.export", "SCENE --out F.glb", "a scene as glTF, its lights ported to glTF's law"),
     "lab": ("bench.tools.lab", "[SCENE]", "change lights and materials in the browser, live"),
     "laws": ("bench.tools.laws", "[--range R]", "the light laws side by side: laws.json and their page"),
 }
@@ -117,9 +122,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--compare-references",
         action="store_true",
-        help="compare the renders with reference/ (z-tests for path-traced layers); exit 1 on a significant change",
+        help="compare the renders with reference/ (z-tests for path-traced layers); exit 1 on a significant change, "
+        "exit 2 if a scene has no reference",
     )
-    p.add_argument("--json", action="store_true", help="print results.json to stdout")
+    p.add_argument(
+        "--allow-unreferenced",
+        action="store_true",
+        help="with --compare-references: run the scenes that have no reference too, uncompared (at least one must "
+        "have one)",
+    )
+    p.add_argument("--json", action="store_true", help="print results.json to stdout (the summary then goes to stderr)")
     return p
 
 
@@ -173,6 +185,8 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                 f"and reference: use letters, digits, '.', '_' and '-' only, not at either end "
                 f"(e.g. {slug(path.stem, set())}.toml)"
             )
+    if args.allow_unreferenced and not args.compare_references:
+        raise references.ReferencesError("--allow-unreferenced: only with --compare-references")
     adaptive = "--target-error" if args.target_error is not None else "--time-budget" if args.time_budget else None
     if adaptive and (args.update_references or args.compare_references):
         raise references.ReferencesError(
@@ -195,12 +209,33 @@ def precheck(args: argparse.Namespace, paths: list[Path], scenes: list) -> None:
                         f"{option}: the references in {REFERENCE_DIR}/ are rendered with each scene's own resolution "
                         f"and light model and GL's spot profile; drop {option} to compare with them"
                     )
-            if path.stem in referenced_stems():  # the others are run and named as not referenced
+            if path.stem in referenced_stems():  # the others are refused below, or run uncompared if allowed
                 references.check_reference(REFERENCE_DIR, path.stem, scene_hash(scene), scene.camera.resolution)
+        check_referenced(paths, args.allow_unreferenced)
     spp, _, _ = sampling(args)
     for path, scene in zip(paths, scenes):
         triangles = sum(len(mesh.faces) for mesh in scene_meshes(scene))
         resources.check_memory(shown_path(path), scene.camera.resolution, spp, triangles)
+
+
+def check_referenced(paths: list[Path], allowed: bool) -> None:
+    """A reference comparison that cannot pass by omission: every scene asked for has a reference, or (``allowed``,
+    --allow-unreferenced) at least one does; else ReferencesError naming the first scene without one and how to
+    make its reference."""
+    from bench.base.messages import shown, shown_path
+    from bench.io import references
+
+    missing = [p for p in paths if p.stem not in referenced_stems()]
+    if not missing or (allowed and len(missing) < len(paths)):
+        return
+    path, more = missing[0], len(missing) - 1
+    others = f" (and {more} more scene(s) without one)" if more else ""
+    instead = "" if allowed else "; or compare the others with --allow-unreferenced"
+    raise references.ReferencesError(
+        f"{shown_path(path)}: --compare-references: the scene {shown(path.stem)} has no reference in "
+        f"{REFERENCE_DIR}/manifest.json{others}; make it with: run-bench {shown_path(path)} --update-references"
+        + (instead if len(missing) < len(paths) else "")
+    )
 
 
 def referenced_stems() -> set[str]:
@@ -217,9 +252,7 @@ def sampling(args: argparse.Namespace) -> tuple[int, float | None, int]:
 
     if args.update_references:
         return args.spp or REFERENCE_SPP, None, MAX_SPP
-    if args.spp or args.target_error is not None or args.time_budget or args.compare_references:
-        return args.spp or DEFAULT_SPP, args.target_error, MAX_SPP
-    return DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP
+    return command.samples(args.spp, args.target_error, args.time_budget, fixed=args.compare_references)
 
 
 def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list) -> int:
@@ -232,7 +265,7 @@ def _check_equivalence(args: argparse.Namespace, paths: list[Path], scenes: list
         for path, scene in zip(paths, scenes):
             status.update(f"checking {path.stem}")
             checked.append((path.stem, check_equivalence(scene, seed=args.seed)))
-    out.print(console.equivalence_table(checked))
+    console.output(args.quiet).print(console.equivalence_table(checked))
     for path, (_, result) in zip(paths, checked):
         if not result.checks:  # nothing seen, nothing to check
             _warn_no_surface(out, path)
@@ -289,31 +322,35 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
         index = outputs.write_outputs(runs, results, args.out)
 
     status = EXIT_OK
+    shown = console.output(args.quiet, stderr=args.json)  # the results: stdout, unless --json's document has it
     if args.update_references:
         manifest = outputs.update_references(runs, results, REFERENCE_DIR)
-        out.print(f"Updated {len(runs)} reference(s): {manifest}")
+        console.say(shown, f"Updated {len(runs)} reference(s): {manifest}")
     if args.compare_references:
         referenced = [r for r in runs if r.stem in referenced_stems()]
-        if unreferenced := [r.stem for r in runs if r.stem not in referenced_stems()]:
-            out.print(f"Not referenced (no entry in {REFERENCE_DIR}/manifest.json), so not compared: "
-                      f"{', '.join(unreferenced)}", markup=False)  # fmt: skip
+        if unreferenced := [r.stem for r in runs if r.stem not in referenced_stems()]:  # --allow-unreferenced
+            console.say(shown, f"Not referenced (no entry in {REFERENCE_DIR}/manifest.json), so not compared: "
+                        f"{', '.join(unreferenced)}")  # fmt: skip
         failures = outputs.compare_references(referenced, spp, REFERENCE_DIR)
         for line in failures:
-            out.print(f"[red]differs from reference[/red] {line}")
+            console.say(shown, f"differs from reference {line}")
+        differing = len({line.split(":", 1)[0] for line in failures})
+        compared = f"Compared {len(referenced)} of {len(runs)} scene(s) with their references"
         if failures:
             status = EXIT_FAILED
+            console.say(shown, f"{compared}: {differing} differ significantly.")
         else:
-            out.print(f"All {len(referenced)} referenced scene(s) match their references.")
+            console.say(shown, f"{compared}: all {len(referenced)} match.")
     if not all(r.result.equivalence.passed for r in runs):
         status = EXIT_FAILED
     for path, r in zip(paths, runs):
         if r.result.withheld == pipeline.NO_SURFACE:  # not an error: the run completes, with nothing to compare
             _warn_no_surface(out, path)
 
-    out.print(console.summary_table([r.result for r in runs], time.perf_counter() - start))
+    shown.print(console.summary([r.result for r in runs], time.perf_counter() - start, shown.width))
     if args.json:
         print(dumps(results))
-    out.print(f"Report: {index.resolve()}")
+    console.say(shown, f"Report: {index.resolve()}")
     return status
 
 

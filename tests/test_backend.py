@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -60,8 +61,14 @@ def test_unknown_variant_is_refused():
 
 
 def test_import_fails_cleanly_on_a_missing_llvm_path(tmp_path):
-    # A wrong DRJIT_LIBLLVM_PATH is an error message, not a crash inside Dr.Jit.
+    # A wrong DRJIT_LIBLLVM_PATH is an error message, not a crash inside Dr.Jit: importing bench keeps it for the
+    # first use of the variant (bench.variant(), a run) to raise, and a command says it in one line, exit 2.
     env = {**os.environ, "DRJIT_LIBLLVM_PATH": str(tmp_path / "libLLVM-19.so")}
-    proc = subprocess.run([sys.executable, "-c", "import bench"], env=env, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", "import bench; bench.variant()"], env=env, capture_output=True,
+                          text=True)  # fmt: skip
     assert proc.returncode != 0
     assert "DRJIT_LIBLLVM_PATH" in proc.stderr and "no such file" in proc.stderr
+    command = [sys.executable, "-m", "bench.cli", "point-sphere", "--out", str(tmp_path / "out")]
+    proc = subprocess.run(command, env=env, capture_output=True, text=True, cwd=Path(__file__).parent.parent)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith("run-bench: DRJIT_LIBLLVM_PATH=") and "no such file" in proc.stderr

@@ -81,7 +81,7 @@ def test_without_spp_samples_are_added_until_the_default_target(in_root, tmp_pat
 
 def test_check_equivalence_option(in_root, capsys):
     assert main(["point-sphere", "directional-cube", "--check-equivalence", "--resolution", "32x32"]) == 0
-    assert "ok" in capsys.readouterr().err
+    assert "ok" in capsys.readouterr().out  # the verdicts are the results: standard output
 
 
 def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys):
@@ -247,8 +247,14 @@ def test_compare_references_names_a_users_scene_without_a_reference(tmp_path):
     entry = read_manifest(ROOT / "reference")["references"]["point-sphere"]
     manifest = {"schema": "bench-references/1", "references": {"point-sphere": entry}}
     (tmp_path / "reference" / "manifest.json").write_text(json.dumps(manifest))
-    proc = subprocess.run([sys.executable, "-m", "bench.cli", "--compare-references", "--spp", "4", "--out", "out"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=300)  # fmt: skip
+    command = [sys.executable, "-m", "bench.cli", "--compare-references", "--spp", "4", "--out", "out"]
+    refused = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2, refused.stderr[-3000:]  # a check that would pass by omission
+    assert refused.stderr.count("\n") == 1 and "scenes/my-own.toml" in refused.stderr, refused.stderr
+    assert "run-bench scenes/my-own.toml --update-references" in refused.stderr
+    assert not (tmp_path / "out").exists()
+    proc = subprocess.run([*command, "--allow-unreferenced"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "Not referenced (no entry in reference/manifest.json), so not compared: my-own" in proc.stderr
-    assert "All 1 referenced scene(s) match their references." in proc.stderr
+    assert "Not referenced (no entry in reference/manifest.json), so not compared: my-own" in proc.stdout
+    assert "Compared 1 of 2 scene(s) with their references: all 1 match." in proc.stdout

@@ -11,12 +11,12 @@ from bench.cli import main as run_bench
 # The commands that path-trace take --spp; perf's sample counts are --terms-spp and --e2e-spp.
 SPP_OPTION = {"": "--spp", "shader": "--spp", "compare-image": "--spp", "fit": "--spp", "sweep": "--spp",
               "perf": "--e2e-spp"}  # fmt: skip
-NO_SPP = ("lab", "import", "laws")  # the lab path-traces until the default run's target; import and laws render nothing
+NO_SPP = ("lab", "import", "laws", "export")  # the lab path-traces to the default run's target; the others do not
 COMMANDS = sorted([*SPP_OPTION, *NO_SPP])
 # Positional arguments that parse (nothing is opened before the options are checked).
 POSITIONALS = {"": (), "shader": ("my.frag",), "compare-image": ("my.exr", "--scene", "point-sphere"),
                "fit": ("point-sphere",), "sweep": ("grid.toml",), "perf": (), "lab": ("point-sphere",),
-               "import": ("model.obj",), "laws": ()}  # fmt: skip
+               "import": ("model.obj",), "laws": (), "export": ("point-sphere", "--out", "x.glb")}  # fmt: skip
 
 
 def refusal(capsys: pytest.CaptureFixture[str], name: str, *argv: str) -> str:

@@ -30,6 +30,9 @@ import numpy as np
 import pytest
 
 import bench  # noqa: F401  (selects the variant)
+from bench.analysis.fitting.objective import Objective
+from bench.analysis.fitting.parameters import default_parameters, make_parameter, parse_parameters
+from bench.analysis.fitting.solve import fit_parameters
 from bench.base.terms import Estimate
 from bench.compare.falloff import fit_keep_constant
 from bench.gl import render_gbuffer, shade_image
@@ -39,9 +42,6 @@ from bench.scene.loader import scene_from_dict
 from bench.scene.mitsuba import scene_meshes
 from bench.scene.writer import scene_toml
 from bench.tools.fit import main as fit_main
-from bench.tools.fit.objective import Objective
-from bench.tools.fit.parameters import default_parameters, make_parameter, parse_parameters
-from bench.tools.fit.solve import fit_parameters
 
 GRADIENT_RTOL = 1e-4
 RECOVERY_RTOL = 1e-3

@@ -1,6 +1,6 @@
 """Write the manual's measured tables (docs/tables/*.md) from a run of the commands they describe.
 
-    .venv/bin/python tools/docs-tables.py [shader programs fit sweep import lab perf]   # default: all
+    .venv/bin/python tools/docs-tables.py [shader programs fit sweep import gltf lab perf]   # default: all
     make docs-tables
 
 Each table is a Markdown file that a page of the manual includes (pymdownx.snippets, mkdocs.yml), so
@@ -193,6 +193,30 @@ def import_tables(work: Path) -> list[str]:
     return table(["figure", "value"], rows)
 
 
+def gltf_tables(work: Path) -> list[str]:
+    """`run-bench examples/models/gltf-room.toml` (the glTF example's import) at its defaults: the headline figures
+    and the ladder's rungs that move the total (0.005 % of the physical mean or more)."""
+    status, seconds = run_bench("examples/models/gltf-room.toml", "--out", str(work))
+    if status:
+        return [f"`run-bench examples/models/gltf-room.toml` failed (exit status {status})."]
+    (scene,) = json.loads((work / "results.json").read_text())["scenes"]
+    scales = ", ".join(f"{light['scale']:.2f}" for light in scene["calibration"]["lights"])
+    rows = [
+        ["total bias, as configured (lit surfaces)", f"{signed(scene['metrics']['total']['bias_percent']['value'])} %"],
+        [f"total bias, calibrated (each light x {scales})",
+         f"{signed(scene['calibration']['metrics']['total']['bias_percent']['value'])} %"],
+        *([f"ladder, {step['name']}", f"{signed(step['percent_of_physical'], 2)} % of the physical mean"]
+          for step in scene["ladder"]["steps"] if abs(step.get("percent_of_physical") or 0.0) >= 0.005),
+        ["equivalence self-check, largest relative error",
+         fmt(max(c["max_rel_error"] for c in scene["equivalence"]["checks"]), 2)],
+        ["resolution, spp reached, median relative error",
+         f"{scene['resolution'][0]} x {scene['resolution'][1]}, {scene['spp']} spp, "
+         f"{100 * scene['physical_total_relative_stderr']:.1f} %"],
+        ["whole command", f"{seconds:.0f} s"],
+    ]  # fmt: skip
+    return table(["figure", "value"], rows)
+
+
 def lab_tables(work: Path) -> list[str]:
     """tools/lab_latency.py on spot-square (its own 256 x 256), 100 changes in a row: the lab's latencies."""
     run = [sys.executable, "tools/lab_latency.py", "--changes", "100", "--out", str(work)]
@@ -239,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         "fit": fit_tables,
         "sweep": lambda work: sweep_tables(work, args.repeats),
         "import": import_tables,
+        "gltf": gltf_tables,
         "lab": lab_tables,
         "perf": perf_tables,
     }

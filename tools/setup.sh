@@ -50,3 +50,10 @@ if ! grep -qs '"version": "0.188.0"' tests/engines/threejs/node_modules/three/pa
   echo "setup: installing three.js 0.188.0 into tests/engines/threejs/node_modules"
   npm ci --prefix tests/engines/threejs --no-audit --no-fund --loglevel=error
 fi
+
+# The Khronos glTF Validator for run-bench export's files (tests/engines/test_gltf_export.py); package-lock.json
+# pins gltf-validator 2.0.0-dev.3.10.
+if ! grep -qs '"version": "2.0.0-dev.3.10"' tests/engines/gltf-validator/node_modules/gltf-validator/package.json; then
+  echo "setup: installing gltf-validator 2.0.0-dev.3.10 into tests/engines/gltf-validator/node_modules"
+  npm ci --prefix tests/engines/gltf-validator --no-audit --no-fund --loglevel=error
+fi

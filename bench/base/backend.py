@@ -7,7 +7,11 @@ at libLLVM 19 or newer.  A path the user set is honoured as it is.
 
 The variant is ``llvm_ad_rgb`` unless ``BENCH_VARIANT`` asks for another
 (``cuda_ad_rgb`` on an NVIDIA GPU); ``use_variant`` switches it before any
-rendering.
+rendering.  Importing ``bench`` selects it (``select_from_environment``) and
+never fails for it: a variant that cannot be selected there (a bogus name, no
+GPU, no libLLVM) is kept and raised by ``check_variant`` and ``variant``, which
+every command calls first (one line, exit 2) and every run of a scene too,
+until ``use_variant`` selects one that works.
 """
 
 from __future__ import annotations
@@ -85,6 +89,26 @@ def configure_libllvm() -> Path:
     return path
 
 
+_pending: list[BackendError] = []  # why the variant of the environment could not be selected, if it could not
+
+
+def select_from_environment() -> None:
+    """Select ``$BENCH_VARIANT`` (default ``llvm_ad_rgb``), as importing ``bench`` does; what fails is kept, named
+    after the variable where the variable chose the variant, for ``check_variant`` to raise."""
+    name = os.environ.get("BENCH_VARIANT")
+    try:
+        use_variant(name if name is not None else DEFAULT_VARIANT)
+    except BackendError as err:
+        _pending[:] = [BackendError(f"BENCH_VARIANT: {err}") if name is not None else err]
+
+
+def check_variant() -> None:
+    """Raise the ``BackendError`` that kept the environment's variant from being selected, if one did (and no
+    ``use_variant`` has selected another since)."""
+    if _pending:
+        raise _pending[0]
+
+
 def use_variant(name: str) -> str:
     """Select the Mitsuba variant ``name`` (one of ``VARIANTS``) and return it."""
     if name not in VARIANTS:
@@ -105,11 +129,13 @@ def use_variant(name: str) -> str:
         raise BackendError(f"variant {name}: Dr.Jit's {backend.name} backend is unavailable here (needs {what})")
     if mi.variant() != name:
         mi.set_variant(name)
+    _pending.clear()
     return name
 
 
 def variant() -> str:
-    """The active variant."""
+    """The active variant (``check_variant``'s error where none could be selected)."""
+    check_variant()
     import mitsuba as mi
 
     return mi.variant()

@@ -96,8 +96,12 @@ def register_plugins() -> None:
 
     A plugin class derives from one variant's base classes, so each variant
     gets its own, once; ``build_scene`` calls this, so the variant active when
-    a scene is built has them, whenever ``bench.physical`` was imported.
+    a scene is built has them, whenever ``bench.physical`` was imported.  With no variant selected (a bad
+    ``$BENCH_VARIANT``) it raises why (``bench.base.backend.check_variant``).
     """
+    from bench.base.backend import check_variant
+
+    check_variant()
     variant = mi.variant()
     if variant in _registered_variants:
         return

@@ -13,7 +13,11 @@ runs; exit 128 + the signal) and turns bad input, a ``BadInput`` or an
 standard error and exit status 2.  A closed standard output (``| head``) ends
 the command quietly (``reader_gone``).  Within ``work``, ``locked`` holds ``--out``
 (``bench.io.outdir.lock_outputs``; with ``--wait`` it says whose run it waits
-for) and ``sayer`` prints progress unless ``--quiet``.
+for).  Every command alike prints its results (the summary, where its outputs
+are) on standard output, ``sayer``, and its progress on standard error,
+``teller``, so that ``run-bench ... > file`` keeps the summary; neither prints
+anything with ``--quiet``.  A variant that importing ``bench`` could not
+select (a bad ``$BENCH_VARIANT``) is bad input like a bad ``--variant``.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ from bench.base.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, PREC
 from bench.base.messages import BadInput, one_line, truncate
 from bench.scene.loader import resolve_scenes
 
-__all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "sayer"]
+__all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "samples",
+           "sayer", "teller"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 # A run's physical side with none of --spp, --target-error, --time-budget: from DEFAULT_SPP, adding samples, until the
@@ -47,6 +52,17 @@ SPP = f"an integer in [{MIN_SPP}, {MAX_SPP}] (standard errors need at least {MIN
 SEED = "an integer with 0 <= seed < 2^31 (seeds are 32-bit for the samplers and signed in EXR headers)"
 RESOLUTION = (f"WIDTHxHEIGHT such as 256x256, width and height in [1, {MAX_RESOLUTION}] and at most {MAX_PIXELS} "
               f"pixels (e.g. 4096x4096)")  # fmt: skip
+
+
+def samples(spp: int | None, target_error: float | None = None, time_budget: float | None = None,
+            fixed: bool = False) -> tuple[int, float | None, int]:  # fmt: skip
+    """(spp, target error, most spp) of a run with these options: from ``spp`` (default ``DEFAULT_SPP``) to
+    ``target_error`` or within ``time_budget``, up to ``MAX_SPP``, wherever any of them is given or the spp is
+    ``fixed`` (reference comparisons); otherwise ``DEFAULT_SPP`` up to ``DEFAULT_TARGET_ERROR`` or
+    ``DEFAULT_MAX_SPP`` (``run-bench``'s and ``bench.run``'s default run)."""
+    if spp or target_error is not None or time_budget or fixed:
+        return spp or DEFAULT_SPP, target_error, MAX_SPP
+    return DEFAULT_SPP, DEFAULT_TARGET_ERROR, DEFAULT_MAX_SPP
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -200,10 +216,13 @@ def run(
     signal's name, what an interrupt leaves behind.
     """
     try:
-        import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb)
+        import bench  # importing the package selected $BENCH_VARIANT (default llvm_ad_rgb), or kept why not
+        from bench.base.backend import check_variant
 
         if variant:
             bench.use_variant(variant)  # before anything renders (plugins register per variant)
+        else:
+            check_variant()  # a bad $BENCH_VARIANT: one line, as a bad --variant
     except ImportError as err:  # BackendError: no usable LLVM, or no GPU for cuda_ad_rgb
         return bad_input(prog, err)
     try:
@@ -231,13 +250,23 @@ def reader_gone() -> int:
 
 
 def sayer(quiet: bool) -> Callable[[str], None]:
-    """``say(text)``: a line on standard output at once (progress of a long run); nothing with ``quiet``."""
+    """``say(text)``: a line of the command's results on standard output at once; nothing with ``quiet``."""
 
     def say(text: str) -> None:
         if not quiet:
             print(text, flush=True)
 
     return say
+
+
+def teller(quiet: bool) -> Callable[[str], None]:
+    """``tell(text)``: a line of progress (what a long run is doing now) on standard error; nothing with ``quiet``."""
+
+    def tell(text: str) -> None:
+        if not quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    return tell
 
 
 @contextmanager

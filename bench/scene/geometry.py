@@ -16,7 +16,7 @@ first (see `bench.scene.Shape`), then moved by `to_world_matrix`:
   turned y up by (x, y, z) -> (x, z, -y), so it stands on y = 0 with the lid
   knob at y = 3.15 and the spout towards +x.
 * ``mesh``: an OBJ or PLY file read with Mitsuba's own loaders; with ``usemtl``
-  the faces of one OBJ material, read by ``bench.scene.formats.obj``.
+  the faces of one material of an OBJ, glTF or GLB file (``bench.scene.formats``).
 
 Normal modes (``Shape.normal_mode``): 'face' gives flat normals (a vertex is
 shared only by triangles with the same face normal, e.g. the two halves of a
@@ -272,7 +272,8 @@ def _mesh_file(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple
 
 
 def _obj_group(shape: Shape, base_dir: Path | None, need_normals: bool) -> tuple[np.ndarray, np.ndarray, Any]:
-    """One usemtl group of an OBJ file (``bench.scene.formats.obj``): positions, faces, the file's normals."""
+    """One part of a model file (an OBJ's usemtl group, a glTF's material; ``bench.scene.formats``): positions,
+    faces, the file's normals."""
     path = Path(shape.filename).expanduser()
     if not path.is_absolute():
         path = Path(base_dir if base_dir is not None else Path.cwd()) / path

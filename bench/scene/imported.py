@@ -9,15 +9,17 @@ not reproduce.
 
 The material of each part is the format's mapping to GL (for OBJ + MTL,
 ``bench.scene.formats.obj.gl_material``: Ka ambient, Kd diffuse, Ks
-specular, Ns shininess clamped to GL's [0, 128], Ke emission).  A model has
-no ambient light: the global ambient is 0 (so the physical side has no
-environment); a user who wants GL's 0.2 sets it in the scene file.
+specular, Ns shininess clamped to GL's [0, 128], Ke emission; for glTF,
+``bench.scene.formats.gltf_mapping``: metallic-roughness as Blinn-Phong).  A
+model has no ambient light: the global ambient is 0 (so the physical side has
+no environment); a user who wants GL's 0.2 sets it in the scene file.
 
-The camera (``framing_camera``): a front view along -z, vertical fov 40
-degrees, 256 x 256 pixels, aimed at the centre of the model's bounding box
-from the distance at which its bounding sphere just fills the field of view.
-
-Each emitter gets a GL stand-in (``bench.scene.standins``).
+The model's own lights (glTF's KHR_lights_punctual) come first, as the
+reader maps them; then each emitter's GL stand-in (``bench.scene.standins``).
+The camera is the model's (a glTF camera) or ``framing_camera``: a front view
+along -z, vertical fov 40 degrees, 256 x 256 pixels, aimed at the centre of
+the model's bounding box from the distance at which its bounding sphere just
+fills the field of view.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.base.limits import MAX_LIGHTS_LIMIT
-from bench.scene.formats import is_model, read_model
+from bench.scene.formats import Model, is_model, read_model
 from bench.scene.model import MAX_LIGHTS, Camera, LightModel, ModelError, Scene, SceneError, Shape
 from bench.scene.standins import STAND_IN_OFFSET, stand_in_light
 
@@ -39,6 +41,9 @@ CAMERA_RESOLUTION = (256, 256)
 _BLACK = (0.0, 0.0, 0.0, 1.0)
 HEADER = ("Imported from {source} by run-bench import: one shape per usemtl group, its material the MTL's",
           "(Ka ambient, Kd diffuse, Ks specular, Ns shininess, Ke emission). Edit freely.")  # fmt: skip
+HEADERS = {"OBJ": HEADER,
+           "glTF": ("Imported from {source} by run-bench import: one shape per material (world space), its material",
+                    "glTF's as Blinn-Phong, its lights GL's (docs/gltf.md). Edit freely.")}  # fmt: skip
 
 
 def framing_camera(positions: np.ndarray) -> Camera:
@@ -79,7 +84,7 @@ def import_model(path: str | Path, gl_lights: str = "stand-in", scene_path: Path
     model = read_model(path)
     scene_path = scene_path or path
     relative = Path(os.path.relpath(path.resolve(), scene_path.resolve().parent)).as_posix()
-    shapes, lights, taken = [], [], set()
+    shapes, lights, taken = [], [m.light for m in model.lights], set()
     offset = STAND_IN_OFFSET * max(model_size(model.positions), 1e-6)
     for part in model.parts:
         name = _shape_name(part.key, taken)
@@ -87,15 +92,17 @@ def import_model(path: str | Path, gl_lights: str = "stand-in", scene_path: Path
                             normals="file" if part.has_normals else "face"))  # fmt: skip
         if gl_lights == "stand-in" and max(part.material.emission[:3]) > 0:
             lights.append(stand_in_light(name, part.material.emission, part.positions, part.faces, offset))
+    stand_ins = len(lights) - len(model.lights)
     if len(lights) > MAX_LIGHTS_LIMIT:
-        raise ModelError(f"{path}: {len(lights)} emitters, more GL stand-ins than the limit {MAX_LIGHTS_LIMIT}; "
-                         "import with --gl-lights none")  # fmt: skip
+        raise ModelError(f"{path}: {len(model.lights)} lights and {stand_ins} emitters, more GL lights than the limit "
+                         f"{MAX_LIGHTS_LIMIT}" + ("; import with --gl-lights none" if stand_ins else ""))  # fmt: skip
     light_model = LightModel(ambient=_BLACK, max_lights=max(MAX_LIGHTS, len(lights)))
-    description = (f"{path.name} imported: {len(shapes)} usemtl group(s), {len(lights)} emitter(s) with a GL "
+    own = f"{len(model.lights)} light(s), " if model.lights else ""
+    description = (f"{path.name} imported: {len(shapes)} {model.part_kind}(s), {own}{stand_ins} emitter(s) with a GL "
                    "stand-in" + ("" if gl_lights == "stand-in" else " (stand-ins off)"))  # fmt: skip
-    return Scene(name=path.stem[:200] or "model", camera=framing_camera(model.positions), lights=tuple(lights),
-                 light_model=light_model, shapes=tuple(shapes), description=description,
-                 path=scene_path)  # fmt: skip
+    camera = model.camera.camera if model.camera is not None else framing_camera(model.positions)
+    return Scene(name=path.stem[:200] or "model", camera=camera, lights=tuple(lights), light_model=light_model,
+                 shapes=tuple(shapes), description=description, path=scene_path)  # fmt: skip
 
 
 def scene_text(scene: Scene, source: str) -> str:
@@ -103,19 +110,39 @@ def scene_text(scene: Scene, source: str) -> str:
     from (``bench.scene.writer.scene_toml``, which checks that it loads back)."""
     from bench.scene.writer import scene_toml  # the writer reads scenes back through the loader
 
+    model = _model_of(scene)
+    camera = "automatic: a front view along -z framing the model; edit it for another view"
+    if model is not None and model.camera is not None:
+        camera = f"the glTF camera of {model.camera.node}: yfov, aspectRatio and its node's world transform"
     comments = {
-        "camera": "automatic: a front view along -z framing the model; edit it for another view",
+        "camera": camera,
         "light_model": "a model has no ambient light: its emitters are its light (GL's default ambient is 0.2)",
     }
+    for i, own in enumerate(model.lights if model is not None else ()):
+        comments[f"lights[{i}]"] = (f"the glTF {own.kind} light {own.name!r} at {own.node}: intensity x colour / pi, "
+                                    "the gltf law")  # fmt: skip
     for i, light in enumerate(scene.lights):
         if light.stands_in_for:
             comments[f"lights[{i}]"] = (f"GL's stand-in for the area light of {light.stands_in_for!r}: a spot at its "
                                         "centroid along its normal, Ke A / pi")  # fmt: skip
     for shape in scene.shapes:
-        if shape.material.name:
+        if shape.material.name and (model is None or model.format == "OBJ"):
             comments[f"materials.{shape.material.name}"] = f"the MTL's newmtl {shape.material.name!r}"
-    header = [line.format(source=source) for line in HEADER]
+        elif shape.material.name:
+            comments[f"materials.{shape.material.name}"] = f"the glTF material {shape.material.name!r} as Blinn-Phong"
+    header = [line.format(source=source) for line in HEADERS.get(model.format if model else "OBJ", HEADER)]
     return scene_toml(scene, Path(scene.path or source), absolute_paths=False, header=header, comments=comments)
+
+
+def _model_of(scene: Scene) -> Model | None:
+    """The model file the scene's first part-selecting shape reads (the import's model), None if none."""
+    for shape in scene.shapes:
+        if shape.usemtl is not None:
+            path = Path(shape.filename)
+            if not path.is_absolute() and scene.path is not None:
+                path = Path(scene.path).parent / path
+            return read_model(path)
+    return None
 
 
 def import_notes(scene: Scene) -> list[str]:

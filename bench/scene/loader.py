@@ -22,6 +22,7 @@ from bench.base.messages import escape, listing, shown, shown_path
 from bench.base.messages import key as shown_key
 from bench.laws import LIGHT_LEVEL_KEYS, LawError, read_cone, read_falloff
 from bench.laws.base import finite_number
+from bench.scene.formats import model_files
 from bench.scene.model import SHAPE_TYPES, Camera, Light, LightModel, Material, Scene, SceneError, Shape, to_plain
 from bench.scene.ranges import check_ranges
 
@@ -317,13 +318,17 @@ def _hashed(plain):
 
 
 def scene_hash(scene: Scene) -> str:
-    """A digest of everything that determines the renders (not the file's comments)."""
+    """A digest of everything that determines the renders (not the file's comments): the scene's data, each mesh
+    file's bytes and those of the files a model refers to (``bench.scene.formats.model_files``: a glTF's buffers
+    and images)."""
     text = json.dumps(_hashed(to_plain(scene)), sort_keys=True)
     for shape in scene.shapes:
         if shape.type == "mesh" and scene.path is not None:
             mesh = Path(shape.filename)
             mesh = mesh if mesh.is_absolute() else scene.path.parent / mesh
             text += hashlib.sha256(mesh.read_bytes()).hexdigest()
+            for other in model_files(mesh):
+                text += hashlib.sha256(other.read_bytes()).hexdigest()
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

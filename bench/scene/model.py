@@ -367,8 +367,8 @@ class Shape:
     ``cube`` [-1, 1]^3; ``teapot`` the Utah teapot (y up, Bezier patches
     tessellated ``subdivisions`` x ``subdivisions``); ``mesh`` an OBJ or PLY
     file (``filename``, relative to the scene file); with ``usemtl`` only the
-    faces of that OBJ material (``bench.scene.formats.obj``; ``""``: the faces
-    before any usemtl), read by the testbench's OBJ reader.  ``rotate`` is
+    faces of that material (a part, ``bench.scene.formats``; OBJ's ``""``: the
+    faces before any usemtl) of an OBJ, glTF or GLB file.  ``rotate`` is
     (axis x, axis y, axis z, angle in degrees).  ``normals`` picks the normals:
     'face', 'vertex' (normalised sum of adjacent unit face normals), 'area'
     (area-weighted), 'analytic' (sphere, teapot) or 'file' (mesh); empty means
@@ -407,8 +407,8 @@ class Shape:
         if self.usemtl is not None:
             if not isinstance(self.usemtl, str):
                 raise SceneError(f"usemtl: expected a string, got {shown(self.usemtl)}")
-            if self.type != "mesh" or not self.filename.lower().endswith(".obj"):
-                raise SceneError("usemtl: picks the faces of one material of an OBJ file: only for a mesh from a .obj")
+            if self.type != "mesh" or not self.filename.lower().endswith((".obj", ".gltf", ".glb")):
+                raise SceneError("usemtl: picks one material's faces of a model file: only for a .obj, .gltf or .glb")
         object.__setattr__(self, "radius", _scalar(self.radius, "radius"))
         if not SCALE_MIN <= self.radius <= SCALE_MAX:
             raise SceneError(f"radius: must be in [{SCALE_MIN:g}, {SCALE_MAX:g}], got {self.radius:g}")

@@ -1,1 +1,2 @@
-"""The subcommands beside the run: perf, shader, compare-image, sweep, fit, lab, import (none imports another)."""
+"""The subcommands beside the run: perf, shader, compare-image, sweep, fit, lab, import, export (none imports
+another)."""

@@ -1,13 +1,14 @@
-"""``run-bench import MODEL``: a model file (OBJ + MTL) as a scene file (``bench.scene.imported``).
+"""``run-bench import MODEL``: a model file (OBJ + MTL, glTF, GLB) as a scene file (``bench.scene.imported``).
 
-Writes ``--out`` (default: ``MODEL.toml`` beside the OBJ), a scene that refers
-to the OBJ by relative path, with one shape per usemtl group, its MTL
-material, an automatic camera and, with ``--gl-lights stand-in`` (the
-default), a GL stand-in for each emitter.  The file is checked by loading it
+Writes ``--out`` (default: ``MODEL.toml`` beside the model), a scene that
+refers to the model by relative path, with one shape per part (an OBJ's
+usemtl group, a glTF's material), its material mapped to GL's, the model's
+own lights and camera (glTF's; else an automatic camera) and, with
+``--gl-lights stand-in`` (the default), a GL stand-in for each emitter.  The file is checked by loading it
 back before it is written; an existing file is replaced only with
 ``--force``.
 
-Exit status: 0 written; 2 bad input (the OBJ or MTL, naming file and line;
+Exit status: 0 written; 2 bad input (the model, naming file and line or key;
 an option; an existing ``--out``), nothing written; 130 and 143 interrupted.
 """
 
@@ -24,10 +25,11 @@ PROG = "run-bench import"
 def build_parser() -> argparse.ArgumentParser:
     p = command.OneLineParser(
         prog=PROG,
-        description="Import an OBJ + MTL model as a scene file: one shape per usemtl group with its MTL material, "
-        "a GL stand-in for each emitter, an automatic camera (front view along -z, fov 40, 256 x 256).",
+        description="Import an OBJ + MTL or glTF model as a scene file: one shape per usemtl group (OBJ) or material "
+        "(glTF) with its material mapped to GL's, the glTF's lights and camera, a GL stand-in for each emitter, an "
+        "automatic camera where the model has none (front view along -z, fov 40, 256 x 256).",
     )
-    p.add_argument("model", type=Path, help="the OBJ file (its mtllib files beside it)")
+    p.add_argument("model", type=Path, help="the OBJ (its mtllib files beside it), .gltf (its buffers beside it), .glb")
     p.add_argument("--out", type=command.out, metavar="SCENE.toml", help="the scene file (default: MODEL.toml)")
     p.add_argument("--gl-lights", choices=("stand-in", "none"), default="stand-in",
                    help="a GL spot standing in for each emitter (default), or no GL lights")  # fmt: skip
@@ -61,5 +63,7 @@ def _import(args: argparse.Namespace) -> int:
     write_text(out, scene_text(scene, model.name))  # the writer checks that it loads back as this scene
     if not args.quiet:
         emitters = sum(1 for light in scene.lights if light.stands_in_for)
-        print(f"{out}: {len(scene.shapes)} shape(s), {emitters} GL stand-in(s); run it with: run-bench {out}")
+        own = len(scene.lights) - emitters
+        lights = f"{own} light(s) of the model, " if own else ""
+        print(f"{out}: {len(scene.shapes)} shape(s), {lights}{emitters} GL stand-in(s); run it with: run-bench {out}")
     return command.EXIT_OK

@@ -1,54 +1,29 @@
 """One reader per model format, chosen by the file's suffix (``READERS``), each returning one ``Model``.
 
-A ``Model`` is format-neutral: its parts (the faces of one material, GL's
-material for them and the part's key in its file, which a mesh shape's
-``usemtl`` selects), every vertex for its extent, and what the file holds
-that the testbench does not reproduce, by part.  ``bench.scene.imported``
-turns a model into a scene; ``bench.scene.geometry`` reads a mesh shape's part.
-A new format is one reader here, behind its suffix.
+A ``Model`` is format-neutral (``bench.scene.formats.neutral``): its parts
+(the faces of one material in world space, GL's material for them and the
+part's key in its file, which a mesh shape's ``usemtl`` selects), every
+vertex for its extent, what the file holds that the testbench does not
+reproduce, by part, and the file's own lights and camera.
+``bench.scene.imported`` turns a model into a scene;
+``bench.scene.geometry`` reads a mesh shape's part.  A new format is one
+reader here, behind its suffix.  ``model_files`` names the other files a
+model refers to (a glTF's buffers and images), which its scene's hash covers.
+Readers: ``.obj`` (``bench.scene.formats.obj``), ``.gltf`` and ``.glb``
+(``bench.scene.formats.gltf``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from bench.base.messages import shown_path
 from bench.scene.formats import obj
+from bench.scene.formats.gltf import read_gltf
+from bench.scene.formats.gltf_file import referenced_files
+from bench.scene.formats.neutral import Model, ModelCamera, ModelLight, ModelPart
 from bench.scene.model import Material, ModelError
-
-
-@dataclass(frozen=True)
-class ModelPart:
-    """The faces of one material: ``key`` its name in the file (an OBJ's ``usemtl``), GL's ``material`` for it,
-    ``positions`` (V, 3), ``faces`` (F, 3), ``normals`` (V, 3) or None, and ``notes`` on its material."""
-
-    key: str
-    material: Material
-    positions: np.ndarray
-    faces: np.ndarray
-    normals: np.ndarray | None
-    notes: tuple[str, ...] = ()
-
-    @property
-    def has_normals(self) -> bool:
-        return self.normals is not None
-
-
-@dataclass(frozen=True)
-class Model:
-    """A model file's parts (in the file's order), every vertex they use, and notes on the file as a whole."""
-
-    path: Path
-    parts: tuple[ModelPart, ...]
-    positions: np.ndarray
-    notes: tuple[str, ...] = ()
-
-    def part(self, key: str) -> ModelPart | None:
-        return next((p for p in self.parts if p.key == key), None)
 
 
 def _read_obj(path: Path) -> Model:
@@ -63,7 +38,9 @@ def _read_obj(path: Path) -> Model:
     return Model(path=model.path, parts=tuple(parts), positions=model.positions, notes=model.notes)
 
 
-READERS: dict[str, Callable[[Path], Model]] = {".obj": _read_obj}
+READERS: dict[str, Callable[[Path], Model]] = {".obj": _read_obj, ".gltf": read_gltf, ".glb": read_gltf}
+# The other files a model refers to, by suffix (an OBJ's MTL files are not among them: its scenes keep their hash).
+REFERENCED: dict[str, Callable[[Path], tuple[Path, ...]]] = {".gltf": referenced_files, ".glb": referenced_files}
 
 
 def is_model(path: str | Path) -> bool:
@@ -78,3 +55,14 @@ def read_model(path: str | Path) -> Model:
     if reader is None:
         raise ModelError(f"{shown_path(path)}: not a model file this testbench reads (suffixes: {', '.join(READERS)})")
     return reader(path)
+
+
+def model_files(path: str | Path) -> tuple[Path, ...]:
+    """The files besides ``path`` that its model is read from (a glTF's external buffers and images), checked as
+    the reader checks them; () for a format whose other files are not hashed, or a file of no model format."""
+    path = Path(path)
+    referenced = REFERENCED.get(path.suffix.lower())
+    return referenced(path) if referenced is not None else ()
+
+
+__all__ = ["READERS", "Model", "ModelCamera", "ModelLight", "ModelPart", "is_model", "model_files", "read_model"]

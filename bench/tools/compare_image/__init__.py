@@ -131,7 +131,7 @@ def _run(args: argparse.Namespace, path: Path, scene, image) -> int:
             why = f"no engine's laws can take the scene's lights ({engine}: {why})"
         raise ValueError(f"--law {args.law}: {why}")
 
-    with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
+    with command.locked(args.out, args.wait, command.teller(args.quiet), names):  # checked before rendering
         start = time.perf_counter()
         search = None
         if variants is None:

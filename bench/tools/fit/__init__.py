@@ -1,9 +1,9 @@
 """``run-bench fit SCENE``: the GL settings that best imitate physical light, fitted through the kernel by AD.
 
 The chosen GL parameters of a scene (``--params``; by default what makes
-sense for its lights, ``bench.tools.fit.parameters``) are fitted to its path-traced
+sense for its lights, ``bench.analysis.fitting.parameters``) are fitted to its path-traced
 render of one term by least squares on the kernel's own derivatives
-(``bench.tools.fit.objective``, ``bench.tools.fit.solve``).  Under ``--out`` (default
+(``bench.analysis.fitting.objective``, ``bench.analysis.fitting.solve``).  Under ``--out`` (default
 ``reports/fit/<scene>``): ``fit.json`` (the values before and after, the
 losses, iterations, time), ``fitted.toml`` (the fitted scene, which
 ``run-bench`` loads), ``gl-calls.c`` (the GL 2.1 calls that set the values)
@@ -59,8 +59,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _loaded(args: argparse.Namespace) -> int:
+    from bench.analysis.fitting.parameters import parse_parameters_and_skips
     from bench.scene import SceneError, load_scene, with_overrides
-    from bench.tools.fit.parameters import parse_parameters_and_skips
 
     (path,) = command.resolve_scenes([args.scene])
     scene = with_overrides(load_scene(path), resolution=args.resolution)
@@ -77,13 +77,13 @@ def _loaded(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> int:
+    from bench.analysis.fitting.parameters import default_parameters
     from bench.base.files import write_text
     from bench.io import outdir
     from bench.physical import PhysicalOptions
     from bench.scene.writer import scene_toml
     from bench.tools.fit.outputs import gl_calls
     from bench.tools.fit.page import above_calibrated, page_html
-    from bench.tools.fit.parameters import default_parameters
     from bench.tools.fit.run import fit_scene
 
     say = command.sayer(args.quiet)
@@ -92,10 +92,11 @@ def _run(args: argparse.Namespace, path: Path, scene, parameters, out: Path) -> 
         + ("" if parameters is not None else " (the defaults for its lights)") + ":")  # fmt: skip
     for p in shown:
         say(f"  {p.name:40s} {p.reason}")
-    with command.locked(out, args.wait, say, OUTPUTS):  # the names are checked before rendering, not after
+    tell = command.teller(args.quiet)  # progress on stderr, the results above and below on stdout
+    with command.locked(out, args.wait, tell, OUTPUTS):  # the names are checked before rendering, not after
         result = fit_scene(scene, path.stem, term=args.term, parameters=parameters, spp=args.spp, seed=args.seed,
                            options=PhysicalOptions(spot=args.spot),
-                           progress=lambda what: say(f"{path.stem}: {what}"))  # fmt: skip
+                           progress=lambda what: tell(f"{path.stem}: {what}"))  # fmt: skip
         fitted = dataclasses.replace(result.fit.scene, name=f"{scene.name[:150]} (GL fitted to the path-traced "
                                      f"{args.term})")  # fmt: skip
         calls = gl_calls(fitted, result.fit, args.term)

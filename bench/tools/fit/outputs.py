@@ -10,10 +10,10 @@ glLightModelfv for the global ambient.
 
 from __future__ import annotations
 
+from bench.analysis.fitting.parameters import configured_value, key_parts
+from bench.analysis.fitting.solve import FitResult
 from bench.laws import LIGHT_LEVEL_KEYS
 from bench.scene import Scene
-from bench.tools.fit.parameters import configured_value, key_parts
-from bench.tools.fit.solve import FitResult
 
 __all__ = ["gl_calls"]
 

@@ -1,7 +1,7 @@
 """One scene's fit, start to end: render both sides, fit, and the figures the outputs show.
 
 ``fit_scene`` renders the G-buffer and the path-traced terms (as ``run-bench``
-does), fits the chosen GL parameters to the chosen term (``bench.tools.fit.solve``),
+does), fits the chosen GL parameters to the chosen term (``bench.analysis.fitting.solve``),
 and sets the fitted loss beside two others on the same loss: the scene as
 configured and the calibrated scene (``bench.analysis.calibrated``: one scale per
 light colour and on the global ambient, by linear least squares), so the
@@ -18,15 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.analysis.calibrated import calibrate
+from bench.analysis.fitting.objective import Objective
+from bench.analysis.fitting.parameters import Parameter, default_parameters
+from bench.analysis.fitting.solve import FitResult, fit_parameters
 from bench.base.jsonsafe import finite
 from bench.compare.metrics import bias_percent
 from bench.gl import shade_image
 from bench.physical import PhysicalOptions, render_terms
 from bench.run.scene import start_run
 from bench.scene import Scene, scene_hash
-from bench.tools.fit.objective import Objective
-from bench.tools.fit.parameters import Parameter, default_parameters
-from bench.tools.fit.solve import FitResult, fit_parameters
 
 
 @dataclass

@@ -82,7 +82,7 @@ def _run(args: argparse.Namespace) -> int:
 
     say = command.sayer(args.quiet)
     out = args.out or DEFAULT_OUT
-    with command.locked(out, args.wait, say, OUTPUTS):
+    with command.locked(out, args.wait, command.teller(args.quiet), OUTPUTS):
         doc = atlas_document(args.range)
         text = json.dumps(jsonsafe(doc), indent=1, allow_nan=False) + "\n"
         html = page_html(doc)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -204,7 +205,8 @@ def _measured(args: argparse.Namespace) -> int:
     from bench.tools.perf.tables import print_report
 
     err_console = Console(stderr=True)
-    console = err_console if args.json else Console(width=None if sys.stdout.isatty() else 150)
+    given = sys.stdout.isatty() or os.environ.get("COLUMNS", "").isdigit()  # COLUMNS or the terminal's, else 150
+    console = err_console if args.json else Console(width=None if given else 150)
     cfg = config_from(args)
     if missing := missing_scenes(cfg):
         raise FileNotFoundError(f"no such scene file: {', '.join(map(str, missing))}")

@@ -129,7 +129,7 @@ def _run(args: argparse.Namespace, paths: list[Path], scenes: list, shader, shad
         raise outdir.OutputError("two scenes share a name: each writes a folder of that name under --out")
     names = [*stems, "results.json", "index.html"]
 
-    with command.locked(args.out, args.wait, say, names):  # the names are checked before rendering, not after
+    with command.locked(args.out, args.wait, command.teller(args.quiet), names):  # checked before rendering
         checks = []
         for path, scene in zip(paths, scenes):
             start = time.perf_counter()

@@ -124,16 +124,16 @@ def _sweep(args: argparse.Namespace, grid: Grid, points: list[Point]) -> int:
     from bench.tools.sweep.atlas import render_atlas
 
     how = plan(args, grid, points)
-    say = command.sayer(args.quiet)
-    with command.locked(how.out, args.wait, say, store.output_names(dict.fromkeys(how.keys))):
+    say, tell = command.sayer(args.quiet), command.teller(args.quiet)  # the results on stdout, progress on stderr
+    with command.locked(how.out, args.wait, tell, store.output_names(dict.fromkeys(how.keys))):
         entries = [_entry(p, k, grid.stem, store.cached(how.out, k, grid.stem)) for p, k in zip(points, how.keys)]
         header = _header(args, grid, how)
         todo = _tasks(grid, points, how, entries)
-        say(
+        tell(
             f"{grid.path}: {len(points)} points, {len(points) - sum(e['status'] == 'pending' for e in entries)} "
             f"cached, {len(todo)} to run ({header['execution']['mode']}, {how.workers} workers) into {how.out}"
         )
-        _run_points(args, how, header, entries, todo, say)
+        _run_points(args, how, header, entries, todo, tell)
         text = store.sweep_document(header, entries)
         store.store_sweep(how.out, text, render_atlas(json.loads(text), grid.figures))
     return _summary(entries, header["execution"], how.out, say)
@@ -182,9 +182,11 @@ def _run_points(
     header: dict[str, Any],
     entries: list[dict[str, Any]],
     todo: dict[str, Task],
-    say: Callable[[str], None],
+    tell: Callable[[str], None],
 ) -> None:
-    """Run ``todo``, recording each point as it finishes (``_record``); the header's execution gets the timing."""
+    """Run ``todo``, recording each point as it finishes (``_record``); the header's execution gets the timing.
+    ``tell`` says each point's end (progress).  Interrupted before any point finished, nothing is written: --out
+    stays as it was (a Ray address that does not answer keeps ``ray.init`` trying until Ctrl-C)."""
     from bench.base.files import Interrupted
     from bench.tools.sweep import store
     from bench.tools.sweep.run import execute
@@ -200,12 +202,13 @@ def _run_points(
         written[0] = now if due else written[0]
         finished.append(result["key"])
         what = f"FAILED: {result['error']}" if "error" in result else f"done ({result['seconds']:.1f} s)"
-        say(f"[{len(finished)}/{len(todo)}] {', '.join(mine[0]['labels'])}: {what}")
+        tell(f"[{len(finished)}/{len(todo)}] {', '.join(mine[0]['labels'])}: {what}")
 
     try:
         mode = execute(list(todo.values()), on_done, workers=how.workers, ray_address=args.ray)
-    except Interrupted:  # the finished points are in their folders: say so in sweep.json too
-        store.store_sweep(how.out, store.sweep_document(header, entries), None)
+    except Interrupted:  # the finished points are in their folders: say so in sweep.json too (none: nothing to say)
+        if finished:
+            store.store_sweep(how.out, store.sweep_document(header, entries), None)
         raise
     seconds = time.perf_counter() - started
     header["execution"].update(
@@ -228,6 +231,8 @@ def _summary(entries: list[dict[str, Any]], execution: dict[str, Any], out: Path
         + (f" ({rate:.2f} points/s)" if rate else "")
         + f"; atlas: {(out / 'index.html').resolve()}"
     )
+    for e in failed:
+        say(f"FAILED: {', '.join(e['labels'])}: {e['error'] or e['status']}")
     for e in unequal:
         say(f"warning: {', '.join(e['labels'])}: the equivalence self-check failed; its comparison is withheld")
     return EXIT_FAILED if failed or unequal else EXIT_OK

@@ -2,7 +2,7 @@
 
 ``fit_parameters`` minimises the ``Objective``'s loss over u: the residuals
 and dr/dv come from the kernel, dr/du = dr/dv dv/du from the
-reparametrisation (``bench.tools.fit.parameters``).  A Gauss-Newton method suits a
+reparametrisation (``bench.analysis.fitting.parameters``).  A Gauss-Newton method suits a
 loss that is a sum of squares over tens of thousands of pixels and a few tens
 of unknowns: it converges in tens of iterations where a first-order method
 takes thousands.  Each step solves the P x P normal equations
@@ -33,11 +33,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bench.analysis.fitting.objective import Objective
+from bench.analysis.fitting.parameters import Parameter, with_values
 from bench.base.limits import ATTENUATION_MIN
 from bench.laws import GLAttenuation
 from bench.scene.model import Scene
-from bench.tools.fit.objective import Objective
-from bench.tools.fit.parameters import Parameter, with_values
 
 MAX_ITERATIONS = 200  # accepted steps
 TOLERANCE = 1e-10  # relative change of the loss and of u at which the fit has converged

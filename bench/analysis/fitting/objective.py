@@ -26,13 +26,13 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from bench.analysis.fitting.parameters import Parameter
 from bench.base.terms import Estimate
 from bench.compare.metrics import RELMSE_EPSILON
 from bench.gl import GBuffer, shade_pixels
 from bench.laws import spot_cosine
 from bench.scene.geometry import TriangleMesh
 from bench.scene.model import Light, Scene
-from bench.tools.fit.parameters import Parameter
 
 TERMS = ("total", "diffuse", "specular", "ambient")
 
