@@ -287,3 +287,17 @@ def test_compare_terms_stderrs_are_the_spread_of_each_replicas_metric():
         spread = np.std([PIXEL_METRICS[name](gl[mask], rr) for rr in ref.replicas], ddof=1)
         assert out.metrics[name]["stderr"] == pytest.approx(spread, rel=1e-12), name
         assert out.metrics[name]["value"] == PIXEL_METRICS[name](gl[mask], ref.r), name  # the value, bit for bit
+
+
+def test_the_srgb_constants_are_colour_sciences():
+    """The matrix and white point ``lab`` uses, bit for bit colour-science's sRGB colourspace (its oracle)."""
+    import warnings
+
+    from bench.compare.ciede import D65_XYZ, SRGB_TO_XYZ
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        import colour
+    srgb = colour.RGB_COLOURSPACES["sRGB"]
+    assert np.array_equal(np.asarray(SRGB_TO_XYZ), srgb.matrix_RGB_to_XYZ)
+    assert np.array_equal(np.asarray(D65_XYZ), colour.xyY_to_XYZ(colour.xy_to_xyY(srgb.whitepoint)))

@@ -43,8 +43,6 @@ opaque: Dr.Jit turns a literal divisor into a reciprocal multiply, which rounds 
 from __future__ import annotations
 
 import math
-import warnings
-from functools import lru_cache
 
 import drjit as dr
 import numpy as np
@@ -61,15 +59,17 @@ def _jit():
     return dr.cuda if bench.variant().startswith("cuda") else dr.llvm
 
 
-@lru_cache(maxsize=1)
+# IEC 61966-2-1:1999's linear sRGB to XYZ matrix, as colour-science's sRGB colourspace holds it, and its D65
+# white from the chromaticity (0.3127, 0.3290): Y = 1, X = x / y, Z = (1 - x - y) / y.  Constants, so that a run
+# does not import colour-science (0.4 s); tests/test_ciede.py holds them equal to colour-science's.
+SRGB_TO_XYZ = ((0.4124, 0.3576, 0.1805), (0.2126, 0.7152, 0.0722), (0.0193, 0.1192, 0.9505))
+D65_XY = (0.3127, 0.3290)
+D65_XYZ = (D65_XY[0] / D65_XY[1], 1.0, (1.0 - D65_XY[0] - D65_XY[1]) / D65_XY[1])
+
+
 def _srgb() -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
-    """colour-science's sRGB to XYZ matrix and D65 white point XYZ, as Python floats."""
-    with warnings.catch_warnings():  # colour-science warns about optional plotting packages
-        warnings.simplefilter("ignore")
-        import colour
-    srgb = colour.RGB_COLOURSPACES["sRGB"]
-    white = colour.xyY_to_XYZ(colour.xy_to_xyY(srgb.whitepoint))
-    return tuple(tuple(map(float, row)) for row in srgb.matrix_RGB_to_XYZ), tuple(map(float, white))
+    """The sRGB to XYZ matrix and the D65 white point XYZ, as Python floats."""
+    return SRGB_TO_XYZ, D65_XYZ
 
 
 def _f(x):

@@ -118,8 +118,9 @@ def _scene_and_stem(scene: str | Path | Scene) -> tuple[Scene, str, Path | None]
         stem = scene.path.stem if scene.path is not None else slug(scene.name, set())
         return scene, stem, scene.path
     if not isinstance(scene, str | Path):
-        raise RunError(f"scene: expected a scene file, a scene's name in scenes/ or a Scene, "
-                       f"got {type(scene).__name__}")
+        raise RunError(
+            f"scene: expected a scene file, a scene's name in scenes/ or a Scene, got {type(scene).__name__}"
+        )
     (path,) = command.resolve_scenes([str(scene)])
     if slug(path.stem, set()) != path.stem:  # as run-bench: the stem names the scene's folder and page
         raise RunError(f"{path}: the file name {path.stem!r} names the scene's output folder and report page: use "

@@ -39,8 +39,18 @@ from bench.base.limits import MAX_PIXELS, MAX_RESOLUTION, MAX_SPP, MIN_SPP, PREC
 from bench.base.messages import BadInput, one_line, truncate
 from bench.scene.loader import resolve_scenes
 
-__all__ = ["BadInput", "OneLineParser", "bad_input", "locked", "reader_gone", "resolve_scenes", "run", "samples",
-           "sayer", "teller"]
+__all__ = [
+    "BadInput",
+    "OneLineParser",
+    "bad_input",
+    "locked",
+    "reader_gone",
+    "resolve_scenes",
+    "run",
+    "samples",
+    "sayer",
+    "teller",
+]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 # A run's physical side with none of --spp, --target-error, --time-budget: from DEFAULT_SPP, adding samples, until the
