@@ -26,6 +26,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from bench.base.messages import shown_path
+
 INTERRUPT_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -136,3 +138,17 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+def read_limited(path: Path, limit: int, what: str, error: type[Exception]) -> bytes:
+    """The bytes of ``path``, a ``what`` file ("OBJ", "glTF"), or ``error`` in one line naming it: missing,
+    unreadable, or larger than ``limit`` bytes (checked before it is read)."""
+    shown = shown_path(path)
+    try:
+        if path.stat().st_size > limit:
+            raise error(f"{shown}: the {what} file is larger than the limit {limit >> 20} MiB")
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{shown}: no such {what} file") from None
+    except (OSError, ValueError) as err:  # ValueError: a NUL character in the name
+        raise error(f"{shown}: cannot read the {what} file: {getattr(err, 'strerror', None) or err}") from None

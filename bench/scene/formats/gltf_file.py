@@ -45,6 +45,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
+from bench.base.files import read_limited
 from bench.base.limits import MAX_MESH_FILE_BYTES
 from bench.base.messages import shown, shown_path
 from bench.scene.model import ModelError
@@ -425,15 +426,8 @@ def read_file(path: str | Path) -> GltfFile:
 @lru_cache(maxsize=16)
 def _read_file(path: Path, _key: tuple) -> GltfFile:
     shown_name = shown_path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise GltfError(f"{shown_name}: the file is larger than the limit {MAX_FILE_BYTES >> 20} MiB")
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise GltfError(f"{shown_name}: no such glTF file") from None
-    except (OSError, ValueError) as err:
-        raise GltfError(f"{shown_name}: cannot read the glTF file: {getattr(err, 'strerror', None) or err}") from None
+    raw = read_limited(path, MAX_FILE_BYTES, "glTF", GltfError)
+    size = len(raw)
     binary = None
     if path.suffix.lower() == ".glb" or raw[:4] == GLB_MAGIC:
         raw, binary = _glb(path, raw, shown_name)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.base.files import read_limited
 from bench.base.limits import COORDINATE_LIMIT, MAX_MESH_FILE_BYTES, MAX_SHAPES, MAX_TRIANGLES, SCALE_MIN
 from bench.base.messages import shown, shown_path
 from bench.scene.model import Material, ModelError
@@ -110,15 +111,7 @@ class _Lines:
 
     def __init__(self, path: Path, kind: str):
         self.shown = shown_path(path)
-        try:
-            size = path.stat().st_size
-            if size > MAX_FILE_BYTES:
-                raise ObjError(f"{self.shown}: the {kind} file is larger than the limit {MAX_FILE_BYTES >> 20} MiB")
-            data = path.read_bytes()
-        except FileNotFoundError:
-            raise ObjError(f"{self.shown}: no such {kind} file") from None
-        except OSError as err:
-            raise ObjError(f"{self.shown}: cannot read the {kind} file: {err.strerror or err}") from None
+        data = read_limited(path, MAX_FILE_BYTES, kind, ObjError)
         if b"\0" in data:
             line = data.count(b"\n", 0, data.index(b"\0")) + 1
             raise ObjError(f"{self.shown}: line {line}: not a text file (a NUL byte); an {kind} file is text")
