@@ -70,9 +70,11 @@ def measure_peak_memory(cfg: Config, progress: Progress) -> dict[str, Any]:
 
 
 def measure_process(cfg: Config, progress: Progress) -> dict[str, Any]:
-    """The ``run-bench`` process for ``cfg.e2e_scene`` at ``cfg.e2e_resolution`` and ``cfg.e2e_spp`` against one
-    plain ``mi.render`` of it, ``cfg.process_runs`` interleaved pairs (the kernels are in Dr.Jit's disk cache
-    from the end-to-end measurement, as they are for a second run of the same scene)."""
+    """The ``run-bench`` process for ``cfg.e2e_scene`` at ``cfg.e2e_resolution`` and ``cfg.e2e_spp`` against a
+    warm plain ``mi.render`` of it, as a user times the two: the render called once first (its tracing and
+    compilation paid, as a Mitsuba user's second ``mi.render`` has them), then ``cfg.process_runs`` interleaved
+    pairs and the median of their ratios (the kernels are in Dr.Jit's disk cache from the end-to-end measurement,
+    as they are for a second run of the same scene)."""
     from bench.scene.mitsuba import scene_meshes
 
     path = scene_files((cfg.e2e_scene,))[0]
@@ -91,9 +93,9 @@ def measure_process(cfg: Config, progress: Progress) -> dict[str, Any]:
             if proc.returncode != 0:
                 raise RuntimeError(f"run-bench as a process failed: {proc.stderr.strip().splitlines()[-1:]}")
 
-        (t_process, _), (t_plain, _) = time_rounds(
-            [process, plain_render(scene, scene_meshes(scene), spp, seed)], cfg.process_runs, warmup=False
-        )
+        plain = plain_render(scene, scene_meshes(scene), spp, seed)
+        plain()  # a Mitsuba user's second render: traced and compiled once, as every run-bench process is not
+        (t_process, _), (t_plain, _) = time_rounds([process, plain], cfg.process_runs, warmup=False)
     return {
         "scene": path.stem,
         "width": width,
