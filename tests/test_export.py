@@ -331,12 +331,8 @@ def _triangles(meshes) -> np.ndarray:
                                   "scenes/eight-lights.toml"])  # fmt: skip
 @pytest.mark.parametrize("suffix", [".gltf", ".glb"])
 def test_the_round_trip_gives_back_the_lights_and_the_geometry(tmp_path, name, suffix):
-    pytest.importorskip("bench.scene.formats.gltf", reason="the glTF reader (bench.scene.formats.gltf) is not there")
-    from bench.scene.formats import READERS
     from bench.scene.imported import load_scene_or_model
 
-    if suffix not in READERS:
-        pytest.skip(f"bench.scene.formats reads no {suffix} yet")
     status, out = export(tmp_path, ROOT / name, "scene" + suffix)
     assert status == 0
     scene = load_scene(ROOT / name)
