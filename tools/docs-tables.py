@@ -183,6 +183,14 @@ def import_tables(work: Path) -> list[str]:
          f"{signed(emitters['metrics']['bias_percent']['value'])} %"],
         *([f"ladder, {name}", f"{signed(rungs[name], 2)} % of the physical mean"]
           for name in ("shadows", "area light against its point stand-in", "indirect light")),
+        *_run_rows(scene, seconds),
+    ]  # fmt: skip
+    return table(["figure", "value"], rows)
+
+
+def _run_rows(scene: dict, seconds: float) -> list[list[str]]:
+    """The rows every imported model's table ends with: the self-check, the samples reached, the command's time."""
+    return [
         ["equivalence self-check, largest relative error",
          fmt(max(c["max_rel_error"] for c in scene["equivalence"]["checks"]), 2)],
         ["resolution, spp reached, median relative error",
@@ -190,7 +198,6 @@ def import_tables(work: Path) -> list[str]:
          f"{100 * scene['physical_total_relative_stderr']:.1f} %"],
         ["whole command", f"{seconds:.0f} s"],
     ]  # fmt: skip
-    return table(["figure", "value"], rows)
 
 
 def gltf_tables(work: Path) -> list[str]:
@@ -207,12 +214,7 @@ def gltf_tables(work: Path) -> list[str]:
          f"{signed(scene['calibration']['metrics']['total']['bias_percent']['value'])} %"],
         *([f"ladder, {step['name']}", f"{signed(step['percent_of_physical'], 2)} % of the physical mean"]
           for step in scene["ladder"]["steps"] if abs(step.get("percent_of_physical") or 0.0) >= 0.005),
-        ["equivalence self-check, largest relative error",
-         fmt(max(c["max_rel_error"] for c in scene["equivalence"]["checks"]), 2)],
-        ["resolution, spp reached, median relative error",
-         f"{scene['resolution'][0]} x {scene['resolution'][1]}, {scene['spp']} spp, "
-         f"{100 * scene['physical_total_relative_stderr']:.1f} %"],
-        ["whole command", f"{seconds:.0f} s"],
+        *_run_rows(scene, seconds),
     ]  # fmt: skip
     return table(["figure", "value"], rows)
 

@@ -37,7 +37,8 @@ def select(condition: Value, a: Value, b: Value) -> Value:
     return a if condition else b
 
 
-def maximum(a: Value, b: float) -> Value:
+def maximum(a: Value, b: Value) -> Value:
+    """max(a, b); ``b`` a number or, on Dr.Jit arrays, an opaque scalar."""
     dr = drjit_of(a)
     if dr is not None:
         return dr.maximum(a, b)

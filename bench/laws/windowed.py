@@ -208,7 +208,7 @@ class ClampedInverseSquare(WindowedLaw):
         floor, offset = self._square(self.FLOOR), self._square(self.OFFSET)
         d2 = d * d
         if floor is not None:
-            d2 = _floored(d2, constant_like(d, floor))
+            d2 = maximum(d2, constant_like(d, floor))
         if offset is not None:
             d2 = d2 + constant_like(d, offset)
         window = {"window_w1": window_w1, "window_w2": window_w2}.get(self.WINDOW)
@@ -300,11 +300,6 @@ class UnityURP(ClampedInverseSquare):
     SOURCE = "Unity-Technologies/Graphics, com.unity.render-pipelines.universal/ShaderLibrary/RealtimeLights.hlsl"
 
 
-def _floored(x: Value, floor: Value) -> Value:
-    """max(x, floor), ``floor`` perhaps an opaque Dr.Jit scalar."""
-    return select(x > floor, x, floor)
-
-
 @dataclass(frozen=True)
 class ThreeJS(WindowedLaw):
     """three.js r155+ getDistanceAttenuation: W2 / max(d^decay, 0.01), the window only for distance > 0."""
@@ -320,7 +315,7 @@ class ThreeJS(WindowedLaw):
 
     def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
         floor = constant_like(d, 0.01 * self.metres_per_unit ** -float(self.decay))
-        return _windowed(reciprocal(_floored(power(d, decay), floor)), d, r)
+        return _windowed(reciprocal(maximum(power(d, decay), floor)), d, r)
 
     @property
     def near_clamp(self) -> float | None:
@@ -371,7 +366,7 @@ class Godot(WindowedLaw):
         return self._glsl_windowed(f"(1.0 / ({powered}))", d)
 
     def law(self, d: Value, r: Value | None, decay: Value | None) -> Value:
-        return _windowed(reciprocal(power(_floored(d, constant_like(d, self.metres(1e-4))), decay)), d, r)
+        return _windowed(reciprocal(power(maximum(d, constant_like(d, self.metres(1e-4))), decay)), d, r)
 
     @property
     def near_clamp(self) -> float | None:
