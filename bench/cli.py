@@ -354,5 +354,22 @@ def _run_scenes(args: argparse.Namespace, paths: list[Path], scenes: list) -> in
     return status
 
 
+def process_main() -> int:
+    """``main()`` as the whole life of a ``run-bench`` process (the console script, ``python -m bench.cli``).
+
+    Before the interpreter exits, every object left is frozen (``gc.freeze``):
+    its last collections then walk none of a run's ~10^5 objects, which cost
+    0.3 s at every exit (``run-bench perf``'s fixed costs), and the memory is
+    the operating system's to take back.  Exit handlers and the streams'
+    flushes still run; ``main`` itself, called in a longer-lived process,
+    leaves the collector alone.
+    """
+    import gc
+
+    status = main()
+    gc.freeze()
+    return status
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(process_main())

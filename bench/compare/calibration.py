@@ -8,7 +8,7 @@ model:
 
     g = argmin_{g >= 0} sum over pixels and channels (sum_i g_i L_i - T)^2,
 
-an NNLS problem (Lawson & Hanson, scipy.optimize.nnls).  ``light_scales``
+an NNLS problem (Lawson & Hanson, ``bench.compare.solvers.nnls``).  ``light_scales``
 solves it and propagates the target's per-pixel standard error s through
 the least-squares solution of the free (non-zero) scales,
 
@@ -28,6 +28,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from bench.compare.solvers import nnls
 
 
 @dataclass(frozen=True)
@@ -64,8 +66,6 @@ def light_scales(
     stderr = np.zeros(k)
     used = np.any(a != 0, axis=0)
     if used.any():
-        from scipy.optimize import nnls
-
         # Columns of very different magnitude: solve for column-normalised scales, then undo the normalisation.
         m = int(used.sum())
         # np.linalg.norm(a[:, used], axis=0) column by column, without its three copies of A: the same sums

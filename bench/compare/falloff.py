@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from bench.compare.solvers import bounded_least_squares
 from bench.laws import DistanceLaw, GLAttenuation, attenuation_denominator, gl_attenuation, spot_cosine
 from bench.results.model import FalloffAnalysis, FalloffCurve, IntensityFit, KeepConstantFit, MeasuredExponent
 from bench.scene.model import Light
@@ -113,17 +114,18 @@ def within_ranges(d: np.ndarray, ratio: np.ndarray, tolerance: float = TOLERANCE
 
 def fit_keep_constant(d: np.ndarray, w: np.ndarray, kc: float) -> KeepConstantFit:
     """(a): kl, kq >= 0 minimising sum w (d^2 / (kc + kl d + kq d^2) - 1)^2 with kc held."""
-    from scipy.optimize import least_squares
-
     sw = np.sqrt(w / w.sum())
 
-    def residual(x):
+    def residual(x: np.ndarray) -> np.ndarray:
         return sw * (ratio_gl_to_physical(d, kc, x[0], x[1]) - 1.0)
 
+    def jacobian(x: np.ndarray) -> np.ndarray:  # d/dk of d^2 / q is -d^2 dq/dk / q^2, dq/dkl = d, dq/dkq = d^2
+        ratio = ratio_gl_to_physical(d, kc, x[0], x[1])
+        return -(sw * ratio * ratio)[:, None] * np.stack([1.0 / d, np.ones_like(d)], axis=1)
+
     starts = [(0.0, 1.0), (0.0, 0.5), (1.0 / max(d.max(), 1e-9), 0.5)]
-    best = min((least_squares(residual, x0, bounds=([0.0, 0.0], [np.inf, np.inf])) for x0 in starts),
-               key=lambda r: r.cost)  # fmt: skip
-    kl, kq = (float(v) for v in best.x)
+    fits = [bounded_least_squares(residual, jacobian, np.array(x0)) for x0 in starts]
+    kl, kq = (float(v) for v in min(fits, key=lambda fit: fit[1])[0])
     rel = ratio_gl_to_physical(d, kc, kl, kq) - 1.0
     return KeepConstantFit(
         kc=kc,

@@ -9,9 +9,6 @@ the EXR layers; ``start_run`` is how every run of a scene begins.
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -74,14 +71,6 @@ class RunStart(NamedTuple):
     gbuffer: GBuffer
 
 
-def _import_in_background(module: str) -> None:
-    """Start importing ``module`` on a daemon thread: the comparison's least squares need SciPy's optimizers,
-    whose import (0.5 s, most of it Python) then overlaps the renders, which release the GIL.  An import that
-    the run reaches first simply waits for this one (the import system's module lock)."""
-    if module not in sys.modules:
-        threading.Thread(target=importlib.import_module, args=(module,), name=f"import {module}", daemon=True).start()
-
-
 def start_run(
     scene: Scene, spp: int, seed: int, options: PhysicalOptions | None = None,
     progress: Callable[[str], None] | None = None,
@@ -91,7 +80,6 @@ def start_run(
     check_seed(seed)
     check_spp(spp)
     check_ranges(scene)
-    _import_in_background("scipy.optimize")
     options = options or PhysicalOptions()
     step = progress or (lambda _what: None)
     meshes = scene_meshes(scene)
