@@ -162,6 +162,20 @@ def teststage_seconds_from_progress_marks():
     assert stage_seconds(marks, 0.5, 10.0) == {"setup": 0.5, "G-buffer": 2.0, "comparison": 6.0, "falloff": 1.0}
 
 
+def test_fixed_cost_steps_from_the_marks_of_a_process():
+    from bench.tools.perf.fixed import step_seconds
+
+    marks = [("start", 1.0), ("libraries", 1.5), ("testbench modules", 2.0), ("scene read and checked", 2.25),
+             ("run_scene: G-buffer", 2.5), ("run_scene: comparison", 3.0), ("run_scene: end", 4.0),
+             ("results", 4.5), ("files and report", 5.0), ("summary", 5.25)]  # fmt: skip
+    steps = step_seconds(0.75, 6.0, marks)  # spawned at 0.75, seen ending at 6
+    assert steps == {"interpreter start": 0.25, "libraries": 0.5, "testbench modules": 0.5,
+                     "scene read and checked": 0.25, "run_scene: setup": 0.25, "run_scene: G-buffer": 0.5,
+                     "run_scene: comparison": 1.0, "results": 0.5, "files and report": 0.5, "summary": 0.25,
+                     "exit": 0.75}  # fmt: skip
+    assert sum(steps.values()) == 6.0 - 0.75
+
+
 def test_unknown_scene_is_refused_before_measuring(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     assert main(["--quick", "--out", str(tmp_path), "--e2e-scene", "no-such-scene"]) == 2
@@ -174,7 +188,8 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     report = json.loads((tmp_path / "perf.json").read_text())
     assert json.loads(capsys.readouterr().out) == report  # --json: the report alone on stdout
     for key in ("machine", "settings", "checks", "lighting", "flops", "analysis", "image", "cold_start", "physical",
-                "terms", "end_to_end", "process", "peak_memory", "targets", "elapsed_s", "cpu_contention"):  # fmt: skip
+                "terms", "end_to_end", "process", "peak_memory", "fixed_costs", "lab", "targets", "elapsed_s",
+                "cpu_contention"):  # fmt: skip
         assert key in report, key
     assert report["machine"]["peak_gflops"] > 0 and report["machine"]["cores"] >= 1
     assert report["checks"]["numpy"]["passed"]
@@ -211,17 +226,30 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     assert mem["peak_rss_bytes"] > mem["rss_before_bytes"] > 0 and mem["withheld"] is None
     assert mem["bytes_per_pixel"] == mem["peak_rss_bytes"] / (mem["width"] * mem["height"])
     assert mem["estimate_over_measured"] == mem["estimate_bytes"] / mem["peak_rss_bytes"] > 0
-    fixed = report["fixed_costs"]  # new interpreters' start-up, and run_scene's steps and write_outputs' seconds
+    fixed = report["fixed_costs"]  # run-bench as a process against the libraries' import, and its steps
     runs = report["settings"]["fixed_runs"]
-    assert all(len(fixed[k]["runs_s"]) == runs for k in ("startup", "equivalence", "report"))
-    assert fixed["startup"]["median_s"] > fixed["libraries"]["median_s"] > 0 and fixed["report"]["median_s"] > 0
-    assert fixed["equivalence"]["median_s"] > 0 and fixed["mesa_check"]["median_s"] > 0
+    assert all(len(fixed[k]["runs_s"]) == runs for k in ("libraries", "process"))
+    assert fixed["process"]["median_s"] > fixed["libraries"]["median_s"] > 0
+    assert fixed["above_libraries"]["per_pair"] == [
+        p - b for p, b in zip(fixed["process"]["runs_s"], fixed["libraries"]["runs_s"])
+    ]
+    steps = fixed["breakdown"]  # every step of a run, each timed, in the order a run takes them
+    assert list(steps)[:4] == ["interpreter start", "libraries", "testbench modules", "scene read and checked"]
+    assert list(steps)[-4:] == ["results", "files and report", "summary", "exit"]
+    assert {"run_scene: setup", "run_scene: G-buffer", "run_scene: real OpenGL", "run_scene: equivalence check",
+            "run_scene: comparison"} <= set(steps) and all(v >= 0 for v in steps.values())  # fmt: skip
+    assert fixed["report"]["median_s"] == steps["files and report"] > 0
+    assert fixed["mesa_check"]["median_s"] == steps["run_scene: real OpenGL"] > 0
+    # the breakdown's process runs the same command: its steps add up to about the whole process's time
+    assert 0.5 * fixed["process"]["median_s"] < sum(steps.values()) < 2 * fixed["process"]["median_s"]
+    lab = report["lab"]  # the lab's page in headless Chromium (set-up installs it: measured here)
+    assert lab["measured"], lab.get("reason")
+    assert len(lab["gl_on_screen_ms"]) == report["settings"]["lab_changes"] and lab["median_ms"] > 0
     names = {t["target"].split(",")[0] for t in report["targets"]}
     assert {"render_terms / plain mi.render", "run_scene + files / plain mi.render",
             "run-bench process / plain mi.render", "peak resident memory per pixel",
-            "comparison's share of run_scene", "start-up: a new interpreter importing bench.run.scene",
-            "the equivalence check", "the real-OpenGL (Mesa) image check", "the report (write_outputs)",
-            "start-up the testbench adds to its libraries'"} <= names  # fmt: skip
+            "comparison's share of run_scene", "a run's fixed cost: run-bench point-sphere (16x16",
+            "the lab: a change until GL's image is on screen"} <= names  # fmt: skip
     assert all({"target", "value", "goal", "met"} <= set(t) for t in report["targets"])
     # at smoke-test sizes no goal is judged, either way
     assert all(t["met"] is None and t["goal"].endswith("(not judged at smoke-test sizes)") for t in report["targets"])

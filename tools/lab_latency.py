@@ -1,10 +1,12 @@
-"""The lab's targets, measured in a real browser: ``python tools/lab_latency.py [SCENE] [--changes N]``.
+"""More of the lab, measured in a real browser: ``python tools/lab_latency.py [SCENE] [--changes N]``.
 
-Starts ``run-bench lab SCENE --no-browser`` (the scene's own resolution: spot-square is 256^2), opens it in
-headless Chromium (selenium, as the tests do) and measures, with the page's own clock (performance.now):
+``run-bench perf`` measures the lab's latency (``bench.tools.perf.lab``: a change until GL's image is on
+screen, from a warm page).  This script starts the lab the same way (``lab_page``: ``run-bench lab SCENE
+--no-browser``, the scene's own resolution: spot-square is 256^2, headless Chromium) and measures, with the
+page's own clock (performance.now) and the same scripts:
 
-* change -> GL's image on screen: from the number input's change event to the canvas drawn with the reply
-  (the page records it as ``document.body.dataset.lastChangeMs``), per change;
+* change -> GL's image on screen, per change, each change after the path tracer settled;
+* N changes in a row (a slider dragged back and forth) -> GL's image on screen;
 * change -> the first physical image of that change on screen;
 * the time from a change until the physical side's median relative error reaches 2 % (the default run's);
 * the server's resident memory (its process and the path tracer's) before and after N changes.
@@ -18,13 +20,12 @@ import argparse
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
+from bench.tools.perf.lab import CHANGE, FIRST_PHYSICAL, KEY, lab_page, unavailable, wait_for
+
 ROOT = Path(__file__).parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
-KEY = "lights[0].quadratic_attenuation"
 
 
 def rss_mib(pid: int) -> float:
@@ -39,64 +40,19 @@ def rss_mib(pid: int) -> float:
 
 
 def main() -> int:
-    from chromium import chromium
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scene", nargs="?", default=str(ROOT / "scenes" / "spot-square.toml"))
     parser.add_argument("--changes", type=int, default=1000)
     parser.add_argument("--out", default="/tmp/lab-latency-reports")
     args = parser.parse_args()
-    command = [sys.executable, "-m", "bench.cli", "lab", args.scene, "--no-browser", "--out", args.out]
-    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, text=True)
-    url = process.stdout.readline().strip()
-    threading.Thread(target=process.stdout.read, daemon=True).start()
-    try:
-        with chromium() as browser:
-            return measure(browser, url, process.pid, args.changes)
-    finally:
-        process.terminate()
-        process.wait(20)
+    if reason := unavailable():
+        print(f"lab_latency: {reason}", file=sys.stderr)
+        return 2
+    with lab_page(Path(args.scene), Path(args.out)) as (browser, pid):
+        return measure(browser, pid, args.changes)
 
 
-def wait_for(driver, script: str, seconds: float = 120, *args):
-    deadline = time.monotonic() + seconds
-    while not (value := driver.execute_script(script, *args)):
-        if time.monotonic() > deadline:
-            raise TimeoutError(script)
-        time.sleep(0.005)
-    return value
-
-
-CHANGE = """
-const [key, value, done] = [arguments[0], arguments[1], arguments[arguments.length - 1]];
-const field = document.querySelector(`input.value[data-key="${key}"]`);
-const gl = document.getElementById('gl-image'), phys = document.getElementById('physical-image');
-const generation = Number(gl.dataset.generation) + 1;
-const start = performance.now();
-field.value = String(value);
-field.dispatchEvent(new Event('change'));
-const poll = () => {
-  if (Number(gl.dataset.generation) >= generation) done([performance.now() - start, generation]);
-  else setTimeout(poll, 1);
-};
-poll();
-"""
-FIRST_PHYSICAL = """
-const [generation, start, done] = [arguments[0], arguments[1], arguments[arguments.length - 1]];
-const phys = document.getElementById('physical-image');
-const poll = () => {
-  if (Number(phys.dataset.generation) === generation) done(performance.now() - start);
-  else setTimeout(poll, 2);
-};
-poll();
-"""
-
-
-def measure(browser, url: str, pid: int, changes: int) -> int:
-    browser.set_script_timeout(120)
-    browser.get(url)
-    wait_for(browser, "return document.body.dataset.ready === '1'")
-    wait_for(browser, "return Number(document.getElementById('physical-spp').textContent) > 0")
+def measure(browser, pid: int, changes: int) -> int:
     gl_ms, first_ms, target_s = [], [], []
     for i in range(7):  # each change waits for its physical side: the first image and the 2 % target
         start = browser.execute_script("return performance.now()")

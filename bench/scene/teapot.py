@@ -15,6 +15,8 @@ import numpy as np
 
 from bench.scene.mesh import AREA_EPSILON, degenerate, face_normals, size, split_touching, unit, weld
 
+VOTERS_PER_PART = 32  # faces whose rays vote on a part's outside: every part's faces agree, 32 decide at once
+
 
 @cache
 def control_points() -> np.ndarray:
@@ -96,7 +98,8 @@ def patch_flips() -> np.ndarray:
     shared edges), then each connected part (body with rim and bottom, lid,
     handle, spout) is turned outwards by a visibility vote: a ray from a face
     along its outward normal leaves the teapot more often than one along the
-    inward normal.
+    inward normal (``VOTERS_PER_PART`` faces spread over the part vote, each
+    against every face of the teapot).
     """
     n = 4
     points, _, grid_faces = _patch_grids(n)
@@ -138,24 +141,26 @@ def patch_flips() -> np.ndarray:
                     raise RuntimeError(f"teapot patches {p} and {q} cannot be oriented consistently")
 
     faces = np.where(flip[patch, None], faces[:, [0, 2, 1]], faces)
-    outward = _escape_votes(positions, faces)
     for root in np.unique(part):
         members = part == root
-        if outward[members[patch]].sum() < 0:
+        voters = np.flatnonzero(members[patch])
+        voters = voters[:: max(1, len(voters) // VOTERS_PER_PART)]  # evenly spread over the part's faces
+        if _escape_votes(positions, faces, voters).sum() < 0:
             flip[members] ^= True
     return flip
 
 
-def _escape_votes(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Per face +1 if a ray along its normal escapes the mesh and one against it does not, -1 vice versa, else 0."""
+def _escape_votes(positions: np.ndarray, faces: np.ndarray, voters: np.ndarray) -> np.ndarray:
+    """Per face of ``voters`` (indices into ``faces``) +1 if a ray along its normal escapes the mesh and one
+    against it does not, -1 vice versa, else 0."""
     triangles = positions[faces]
-    centroids = triangles.mean(axis=1)
-    normals = face_normals(positions, faces)
+    centroids = triangles[voters].mean(axis=1)
+    normals = face_normals(positions, faces[voters])
     offset = 1e-6 * size(positions)
     escapes = []
     for sign in (1.0, -1.0):
         dirs = sign * normals
-        hits = [_any_hit(centroids[s] + offset * dirs[s], dirs[s], triangles) for s in _chunks(len(faces), 128)]
+        hits = [_any_hit(centroids[s] + offset * dirs[s], dirs[s], triangles) for s in _chunks(len(voters), 128)]
         escapes.append(~np.concatenate(hits))
     return escapes[0].astype(int) - escapes[1].astype(int)
 

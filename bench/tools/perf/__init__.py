@@ -7,8 +7,10 @@ G-buffer; its JIT start-up; Mitsuba path tracing with the testbench's plugins
 against Mitsuba's own; the physical terms (``render_terms``) and a whole scene
 (``run_scene`` and its files) against one plain ``mi.render`` of the same scene,
 and the share of that scene's time spent comparing; the ``run-bench`` process
-against the plain render; the peak memory each call adds, and a whole run's
-peak resident memory per pixel in a new process.  The two sides of every ratio are timed interleaved (A B A B ...),
+against a warm plain render; the peak memory each call adds, and a whole run's
+peak resident memory per pixel in a new process; a run's fixed cost (a
+16 x 16 run-bench process against a bare import of its libraries, step by
+step) and the lab's latency in headless Chromium.  The two sides of every ratio are timed interleaved (A B A B ...),
 and each ratio is the median of the per-pair ratios, with their spread.  Throughput is in
 M vertex-lights / s (vertices x lights / median wall time), path tracing in
 M samples / s, times in s, memory in MiB.  docs/perf.md says how flops and the
@@ -19,7 +21,8 @@ The modules, in the order a run uses them: ``config`` (what is measured),
 lit), ``baseline`` (NumPy, and the comparison with the kernel), ``timing``
 (timers, interleaved pairs and their ratios, flop count), ``renders`` (the
 renders against a plain ``mi.render``), ``process`` (whole processes: run-bench,
-peak memory), ``measure`` (the other measurements), ``analysis`` (ratios,
+peak memory), ``fixed`` (a run's fixed cost), ``browser`` and ``lab`` (the lab's
+page in headless Chromium), ``measure`` (the other measurements), ``analysis`` (ratios,
 peak, targets), ``output`` (perf.json, perf.svg) and ``tables`` (the console).
 """
 
@@ -43,6 +46,7 @@ from bench.tools.perf.baseline import CHECK_TOL, compare, numpy_light_vertices, 
 from bench.tools.perf.bound import measure_bound
 from bench.tools.perf.config import Config
 from bench.tools.perf.fixed import measure_fixed_costs
+from bench.tools.perf.lab import measure_lab
 from bench.tools.perf.laws import measure_laws
 from bench.tools.perf.machine import CpuShare, machine_info
 from bench.tools.perf.measure import (
@@ -122,7 +126,7 @@ def run(cfg: Config, progress: Callable[[str], None] = lambda _msg: None) -> dic
     report["end_to_end"] = measure_end_to_end(cfg, progress)
     report["end_to_end"]["elapsed_s"] = time.perf_counter() - e2e_started
     for key, measure in (("process", measure_process), ("peak_memory", measure_peak_memory),
-                         ("fixed_costs", measure_fixed_costs)):  # fmt: skip
+                         ("fixed_costs", measure_fixed_costs), ("lab", measure_lab)):  # fmt: skip
         measure_started = time.perf_counter()
         report[key] = measure(cfg, progress)
         report[key]["elapsed_s"] = time.perf_counter() - measure_started

@@ -14,13 +14,8 @@ E2E_GOAL = 2.5  # run_scene and its files over the plain render, at most
 PROCESS_GOAL = 2.5  # the run-bench process over the plain render, at most
 COMPARISON_SHARE_GOAL = 0.15  # the comparison's share of run_scene, at most
 BYTES_PER_PIXEL_GOAL = 2048  # a run's peak resident memory per pixel at 1024^2, at most (2048^2 in 8 GiB)
-FIXED_COST_GOAL_S = 0.3  # each of a run's fixed costs at 256^2, at most
-FIXED_COSTS = {  # bench.tools.perf.fixed's measurements, as the targets name them
-    "startup": "start-up: a new interpreter importing bench.run.scene",
-    "equivalence": "the equivalence check",
-    "mesa_check": "the real-OpenGL (Mesa) image check",
-    "report": "the report (write_outputs)",
-}
+FIXED_COST_GOAL_S = 0.5  # a 16^2, 2 spp run-bench process above a bare import of its libraries, at most
+LAB_GOAL_MS = 100.0  # the lab: a change until GL's image is on screen, median, at most
 
 
 def find_record(records: list[dict], impl: str, n: int, lights: int) -> dict | None:
@@ -194,14 +189,15 @@ def targets(report: dict[str, Any], cfg: Config) -> list[dict]:
         v = mem["estimate_over_measured"]  # the check before a run (bench.run.resources) against what the run took
         add("memory estimate / measured peak", v, "1 .. 1.5", 1.0 <= v <= 1.5)
     if fixed := report.get("fixed_costs"):
-        where = f"{fixed['scene']}, {fixed['width']}x{fixed['height']}, {fixed['spp']} spp"
-        for key, what in FIXED_COSTS.items():
-            v = fixed[key]["median_s"]
-            name = f"{what}, s" if key == "startup" else f"{what}, s ({where})"
-            add(name, v, f"<= {FIXED_COST_GOAL_S:g} s", v <= FIXED_COST_GOAL_S)
-        v = fixed["testbench_startup_s"]
-        add("start-up the testbench adds to its libraries', s", v, f"<= {FIXED_COST_GOAL_S:g} s",
+        v = fixed["above_libraries"]["median"]
+        add(f"a run's fixed cost: run-bench {fixed['scene']} ({fixed['width']}x{fixed['height']}, {fixed['spp']} "
+            "spp) above a bare import of its libraries, s", v, f"<= {FIXED_COST_GOAL_S:g} s",
             v <= FIXED_COST_GOAL_S)  # fmt: skip
+    if (lab := report.get("lab")) is not None:
+        v = lab.get("median_ms")
+        add(f"the lab: a change until GL's image is on screen, {lab['scene']} (median of {lab['changes']}), ms"
+            + ("" if lab["measured"] else f" (not measured: {lab['reason']})"), v, f"<= {LAB_GOAL_MS:g} ms",
+            None if v is None else v <= LAB_GOAL_MS)  # fmt: skip
     img = report["image"]
     add(
         f"{img['width']}x{img['height']} G-buffer, {img['lights']} lights (median)",

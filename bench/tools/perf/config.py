@@ -43,11 +43,14 @@ class Config:
     memory_scene: str = "eight-lights"
     memory_resolution: tuple[int, int] = (1024, 1024)
     memory_spp: int = 16
-    # a run's fixed costs at a small size (bench.tools.perf.fixed)
+    # a run's fixed cost: a small run-bench process against its libraries' import (bench.tools.perf.fixed)
     fixed_scene: str = "teapot-gold"
-    fixed_resolution: tuple[int, int] = (256, 256)
-    fixed_spp: int = 64
-    fixed_runs: int = 3
+    fixed_resolution: tuple[int, int] = (16, 16)
+    fixed_spp: int = 2
+    fixed_runs: int = 5  # interleaved rounds
+    # the lab in headless Chromium: a change until GL's image is on screen (bench.tools.perf.lab)
+    lab_scene: str = "spot-square"
+    lab_changes: int = 10
     # the kernel under each engine's light laws against GL's (bench.tools.perf.laws)
     laws_size: int = 1_000_000
     laws_lights: int = 8
@@ -87,8 +90,7 @@ class Config:
             memory_resolution=(32, 32),
             memory_spp=4,
             fixed_scene="point-sphere",
-            fixed_resolution=(32, 32),
-            fixed_spp=4,
             fixed_runs=1,
+            lab_changes=2,
             laws_size=10_000,
         )

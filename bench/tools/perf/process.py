@@ -21,11 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from bench.tools.perf.config import Config
+from bench.tools.perf.fixed import RUN_BENCH  # what the run-bench script runs
 from bench.tools.perf.renders import Progress, load_at, plain_render, scene_files
 from bench.tools.perf.timing import pair_ratios, ratio_stats, time_rounds
 
 CHILD_TIMEOUT_S = 1200
-RUN_BENCH = "import sys; from bench.cli import main; sys.exit(main())"  # what the run-bench script runs
 
 
 def _status_bytes(key: str) -> int:

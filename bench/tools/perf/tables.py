@@ -8,7 +8,15 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bench.tools.perf.analysis import BYTES_PER_PIXEL_GOAL, E2E_GOAL, PROCESS_GOAL, TERMS_GOAL, find_record
+from bench.tools.perf.analysis import (
+    BYTES_PER_PIXEL_GOAL,
+    E2E_GOAL,
+    FIXED_COST_GOAL_S,
+    LAB_GOAL_MS,
+    PROCESS_GOAL,
+    TERMS_GOAL,
+    find_record,
+)
 
 _IMPLS = (("drjit", "Dr.Jit kernel"), ("numpy", "NumPy float32"), ("mesa", "Mesa (whole call)"))
 
@@ -49,8 +57,10 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         console.print(terms_table(report["terms"]))
     if report.get("end_to_end"):
         console.print(end_to_end_table(report["end_to_end"]))
-    if report.get("process") or report.get("peak_memory") or report.get("fixed_costs"):
+    if report.get("process") or report.get("peak_memory") or report.get("lab"):
         console.print(process_table(report))
+    if report.get("fixed_costs"):
+        console.print(fixed_cost_table(report["fixed_costs"]))
     console.print(targets_table(report))
 
 
@@ -288,10 +298,24 @@ def process_table(report: dict[str, Any]) -> Table:
         t.add_row(f"peak resident memory of run_scene's process, MiB ({where})", f"{mem['peak_rss_bytes'] / 2**20:.0f}",
                   "")  # fmt: skip
         t.add_row("  per pixel, B", f"{mem['bytes_per_pixel']:.0f}", f"<= {BYTES_PER_PIXEL_GOAL} B")
-    if fixed := report.get("fixed_costs"):
-        alone = f"{fixed['startup']['median_s']:.2f} / {fixed['libraries']['median_s']:.2f}"
-        t.add_row(f"start-up, s: bench.run.scene / its libraries alone ({alone})",
-                  f"{fixed['testbench_startup_s']:.2f} added", "")  # fmt: skip
+    if (lab := report.get("lab")) is not None:
+        what = f"the lab, {lab['scene']}: a change until GL's image is on screen, ms (median, max of {lab['changes']})"
+        shown = f"{lab['median_ms']:.1f} ({lab['max_ms']:.1f})" if lab["measured"] else f"not measured: {lab['reason']}"
+        t.add_row(what, shown, f"<= {LAB_GOAL_MS:g} ms")
+    return t
+
+
+def fixed_cost_table(fixed: dict[str, Any]) -> Table:
+    """A small run as a process against its libraries' import, and where its time goes (medians)."""
+    where = f"{fixed['scene']}, {fixed['width']}x{fixed['height']}, {fixed['spp']} spp"
+    rounds = fixed["above_libraries"]["pairs"]
+    t = _table(f"A run's fixed cost: run-bench {where}, {rounds} interleaved rounds (median)", ("what", "s", "goal"),
+               justify="left")  # fmt: skip
+    t.add_row("run-bench, the whole process", f"{fixed['process']['median_s']:.3f}", "")
+    t.add_row("a bare interpreter importing the libraries", f"{fixed['libraries']['median_s']:.3f}", "")
+    t.add_row("the difference (min-max)", _stats(fixed["above_libraries"], ".3f"), f"<= {FIXED_COST_GOAL_S:g} s")
+    for step, seconds in fixed["breakdown"].items():
+        t.add_row(f"  {step}", f"{seconds:.3f}", "")
     return t
 
 
@@ -312,7 +336,7 @@ def targets_table(report: dict[str, Any]) -> Table:
         t.add_row(tg["target"], shown, tg["goal"], {True: "yes", False: "NO", None: "-"}[tg["met"]])
     # the end-to-end runs, the run-bench processes and the peak-memory run render at full size: no share in this budget
     e2e_s = sum(
-        report.get(k, {}).get("elapsed_s", 0.0) for k in ("end_to_end", "process", "peak_memory", "fixed_costs")
+        report.get(k, {}).get("elapsed_s", 0.0) for k in ("end_to_end", "process", "peak_memory", "fixed_costs", "lab")
     )
     rest = report["elapsed_s"] - e2e_s
     if report.get("settings", {}).get("smoke_test"):
