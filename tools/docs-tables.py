@@ -46,6 +46,7 @@ SWEEP_MODES = (  # (mode, options), on examples/sweeps/attenuation.toml
     ("Ray, local instance of 2 CPUs", ["--ray", "auto", "--workers", "2"]),
 )
 MINUS = "\u2212"
+IDLE_SHARE = 0.05  # other work below this share of the CPU: the machine counts as idle
 
 
 def run_bench(*argv: str, quiet: bool = True) -> tuple[int, float]:
@@ -231,7 +232,8 @@ def lab_tables(work: Path) -> list[str]:
 
 
 def perf_tables(work: Path) -> list[str]:
-    """`run-bench perf` (one end-to-end pair): its targets, as perf.json gives them."""
+    """`run-bench perf` (one end-to-end pair): its targets as perf.json gives them, then a run's fixed cost step by
+    step."""
     status, seconds = run_bench("perf", "--e2e-pairs", "1", "--out", str(work), quiet=False)  # it has no --quiet
     if status:
         return [f"`run-bench perf --e2e-pairs 1` failed (exit status {status})."]
@@ -239,10 +241,19 @@ def perf_tables(work: Path) -> list[str]:
     met = {True: "yes", False: "no", None: "not judged"}
     rows = [[t["target"], fmt(t["value"], 3), t["goal"], met[t["met"]]] for t in perf["targets"]]
     share = perf["cpu_contention"].get("other_share", float("nan"))
+    fixed = perf["fixed_costs"]
+    steps = [["run-bench, the whole process", f"{fixed['process']['median_s']:.3f}"],
+             ["a bare interpreter importing the libraries", f"{fixed['libraries']['median_s']:.3f}"],
+             ["the difference", f"{fixed['above_libraries']['median']:.3f}"],
+             *([f"&nbsp;&nbsp;{step}", f"{s:.3f}"] for step, s in fixed["breakdown"].items())]  # fmt: skip
     return [
         *table(["target", "value", "goal", "met"], rows), "",
         f"`run-bench perf --e2e-pairs 1`: {seconds:.0f} s; other processes took {100 * share:.0f} % of the CPU "
-        "meanwhile (`perf.json`'s `cpu_contention`).",
+        "meanwhile (`perf.json`'s `cpu_contention`).", "",
+        f"A run's fixed cost, step by step (`fixed_costs`: run-bench {fixed['scene']} at {fixed['width']}x"
+        f"{fixed['height']}, {fixed['spp']} spp; medians of {fixed['above_libraries']['pairs']} interleaved rounds, "
+        "seconds):", "",
+        *table(["step", "s"], steps),
     ]  # fmt: skip
 
 
@@ -254,7 +265,12 @@ def stamp(contention: dict[str, float], command: str) -> str:
         f"*Measured {date} by `{command}` on {m['cpu']} ({m['cores']} cores, {m['isa']}, "
         f"{m['memory_gib']:.0f} GiB), {platform.system()} {platform.release()}, Python {platform.python_version()}; "
         f"other work took {100 * contention['other_share']:.0f} % of the CPU meanwhile "
-        f"(load average {contention['load_average'][0]:.1f}), so the seconds are slower than on an idle machine.*"
+        f"(load average {contention['load_average'][0]:.1f})"
+        + (
+            ", so the seconds are slower than on an idle machine.*"
+            if contention["other_share"] > IDLE_SHARE
+            else ": the machine was otherwise idle.*"
+        )
     )
 
 
