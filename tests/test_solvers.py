@@ -51,6 +51,19 @@ def test_nnls_edge_cases():
         nnls(np.eye(3), np.ones(2))
 
 
+def test_nnls_rank_deficient_columns_meets_kkt():
+    """Two equal columns (two lights with the same image): the minimiser is not unique, the residual is."""
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(40, 3))
+    a = np.column_stack([a, a[:, 0]])
+    b = a @ np.array([0.5, 0.0, 1.0, 0.5]) + 0.01 * rng.normal(size=40)
+    x, rnorm = nnls(a, b)
+    assert np.all(np.isfinite(x)) and np.all(x >= 0)
+    assert rnorm == pytest.approx(scipy_nnls(a, b)[1], rel=1e-9)
+    gradient = a.T @ (b - a @ x)
+    assert np.all(gradient <= 1e-9 * np.abs(a).sum() * np.abs(b).max())
+
+
 def _distances(seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     d = np.sort(rng.uniform(0.2, 1.0, 400) * rng.uniform(1.0, 20.0))

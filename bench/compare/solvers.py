@@ -63,7 +63,8 @@ def nnls(a: np.ndarray, b: np.ndarray, max_iter: int | None = None) -> tuple[np.
                 x = z
                 break
             blocking = passive & (z <= 0)
-            alpha = np.min(x[blocking] / (x[blocking] - z[blocking]))
+            step = np.maximum(x[blocking] - z[blocking], np.finfo(np.float64).tiny)  # >= 0: z <= 0 <= x there
+            alpha = np.min(x[blocking] / step)
             x = x + alpha * (z - x)
             passive &= x > tol
             x[~passive] = 0.0
