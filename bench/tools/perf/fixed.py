@@ -137,6 +137,8 @@ def measure_fixed_costs(cfg: Config, progress: Progress) -> dict[str, Any]:
                 runs[key].append(ended - spawned)
             spawned, ended, out = _process(BREAKDOWN, args(i, "breakdown"), "run-bench with marks")
             child = json.loads(out.strip().splitlines()[-1])
+            if child["status"] != 0:
+                raise RuntimeError(f"run-bench with marks failed (exit status {child['status']})")
             steps.append(step_seconds(spawned, ended, [(n, t) for n, t in child["marks"]]))
     names = list(dict.fromkeys(name for s in steps for name in s))
     breakdown = {name: statistics.median(s.get(name, 0.0) for s in steps) for name in names}
