@@ -28,20 +28,15 @@ libraries and testbench modules), ``equivalence``, ``mesa_check`` and
 from __future__ import annotations
 
 import itertools
-import json
 import statistics
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 from bench.tools.perf.config import Config
 from bench.tools.perf.renders import Progress, scene_files
-from bench.tools.perf.timing import ratio_stats
+from bench.tools.perf.timing import ratio_stats, run_child
 
-CHILD_TIMEOUT_S = 300
 LIBRARIES = "import mitsuba; mitsuba.set_variant('llvm_ad_rgb'); import drjit, numpy, OpenEXR"
 RUN_BENCH = "import sys; from bench.cli import process_main; sys.exit(process_main())"  # the run-bench script
 STAGES = {"equivalence": "equivalence check", "mesa_check": "real OpenGL", "report": "files and report"}
@@ -83,21 +78,6 @@ print(json.dumps({"status": status, "marks": marks}))
 """
 
 
-def _clock() -> float:
-    return time.clock_gettime(time.CLOCK_MONOTONIC)
-
-
-def _process(code: str, args: list[str], what: str) -> tuple[float, float, str]:
-    """(spawned, ended, stdout) of ``python -c code args`` on the monotonic clock; RuntimeError if it fails."""
-    spawned = _clock()
-    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                          timeout=CHILD_TIMEOUT_S)  # fmt: skip
-    ended = _clock()
-    if proc.returncode != 0:
-        raise RuntimeError(f"{what} failed (exit status {proc.returncode}): {proc.stderr.strip().splitlines()[-1:]}")
-    return spawned, ended, proc.stdout
-
-
 def step_seconds(spawned: float, ended: float, marks: list[tuple[str, float]]) -> dict[str, float]:
     """Seconds per step of the breakdown from its marks (each step ends at its mark), the first from the spawn
     ("interpreter start") and the last to the process's end ("exit"); ``run_scene``'s steps run from one
@@ -129,17 +109,15 @@ def measure_fixed_costs(cfg: Config, progress: Progress) -> dict[str, Any]:
             return [str(path), "--resolution", f"{width}x{height}", "--spp", str(cfg.fixed_spp), "--seed", "0",
                     "--out", str(Path(tmp) / f"{kind}-{i}"), "--quiet"]  # fmt: skip
 
-        _process(RUN_BENCH, args(-1, "warm"), "run-bench")  # its kernels compiled (or loaded) once, as any second run
+        run_child(["-c", RUN_BENCH, *args(-1, "warm")], "run-bench")  # its kernels compiled (or loaded) once
         for i in range(cfg.fixed_runs):
-            for key, code, what in (("libraries", LIBRARIES, "the libraries' import"),
-                                    ("process", RUN_BENCH, "run-bench")):  # fmt: skip
-                spawned, ended, _ = _process(code, args(i, key) if key == "process" else [], what)
-                runs[key].append(ended - spawned)
-            spawned, ended, out = _process(BREAKDOWN, args(i, "breakdown"), "run-bench with marks")
-            child = json.loads(out.strip().splitlines()[-1])
+            runs["libraries"].append(run_child(["-c", LIBRARIES], "the libraries' import").seconds)
+            runs["process"].append(run_child(["-c", RUN_BENCH, *args(i, "process")], "run-bench").seconds)
+            marked = run_child(["-c", BREAKDOWN, *args(i, "breakdown")], "run-bench with marks")
+            child = marked.last_json()
             if child["status"] != 0:
                 raise RuntimeError(f"run-bench with marks failed (exit status {child['status']})")
-            steps.append(step_seconds(spawned, ended, [(n, t) for n, t in child["marks"]]))
+            steps.append(step_seconds(marked.spawned, marked.ended, [(n, t) for n, t in child["marks"]]))
     names = list(dict.fromkeys(name for s in steps for name in s))
     breakdown = {name: statistics.median(s.get(name, 0.0) for s in steps) for name in names}
     result: dict[str, Any] = {"scene": path.stem, "width": width, "height": height, "spp": cfg.fixed_spp}

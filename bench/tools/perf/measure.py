@@ -7,12 +7,9 @@ median wall time of repeated calls, measured in this run.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 from collections.abc import Callable
 from typing import Any
@@ -30,6 +27,7 @@ from bench.tools.perf.timing import (
     mesa_in_gl,
     pair_ratios,
     ratio_stats,
+    run_child,
     time_calls,
     time_pair,
     time_rounds,
@@ -217,16 +215,8 @@ def measure_cold_start(cfg: Config) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="drjit-cache-") as cache:
         env = dict(os.environ, DRJIT_CACHE_DIR=cache)
         for name in ("empty_cache", "disk_cache"):
-            proc = subprocess.run(
-                [sys.executable, "-m", "bench.tools.perf", "--cold-start-child", str(size), str(n_lights)],
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=300,
-            )
-            if proc.returncode != 0:
-                raise RuntimeError(f"cold-start measurement failed: {proc.stderr.strip().splitlines()[-1:]}")
-            out[name] = json.loads(proc.stdout.strip().splitlines()[-1])
+            args = ["-m", "bench.tools.perf", "--cold-start-child", str(size), str(n_lights)]
+            out[name] = run_child(args, "cold-start measurement", env=env, timeout=300).last_json()
     return out
 
 

@@ -13,9 +13,6 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -23,9 +20,7 @@ from typing import Any
 from bench.tools.perf.config import Config
 from bench.tools.perf.fixed import RUN_BENCH  # what the run-bench script runs
 from bench.tools.perf.renders import Progress, load_at, plain_render, scene_files
-from bench.tools.perf.timing import pair_ratios, ratio_stats, time_rounds
-
-CHILD_TIMEOUT_S = 1200
+from bench.tools.perf.timing import pair_ratios, ratio_stats, run_child, time_rounds
 
 
 def _status_bytes(key: str) -> int:
@@ -57,11 +52,7 @@ def measure_peak_memory(cfg: Config, progress: Progress) -> dict[str, Any]:
     width, height = cfg.memory_resolution
     progress(f"peak memory: {cfg.memory_scene}, {width}x{height}, {cfg.memory_spp} spp, in a new process")
     args = ["--peak-memory-child", cfg.memory_scene, str(width), str(height), str(cfg.memory_spp)]
-    proc = subprocess.run([sys.executable, "-m", "bench.tools.perf", *args], capture_output=True, text=True,
-                          timeout=CHILD_TIMEOUT_S)  # fmt: skip
-    if proc.returncode != 0:
-        raise RuntimeError(f"peak-memory measurement failed: {proc.stderr.strip().splitlines()[-1:]}")
-    child = json.loads(proc.stdout.strip().splitlines()[-1])
+    child = run_child(["-m", "bench.tools.perf", *args], "peak-memory measurement").last_json()
     pixels = width * height
     return {"scene": cfg.memory_scene, "width": width, "height": height, "spp": cfg.memory_spp, **child,
             "bytes_per_pixel": child["peak_rss_bytes"] / pixels,
@@ -87,11 +78,8 @@ def measure_process(cfg: Config, progress: Progress) -> dict[str, Any]:
 
         def process() -> None:
             out = Path(tmp) / str(next(runs))  # a new folder each call: nothing to replace
-            command = [sys.executable, "-c", RUN_BENCH, str(path), "--resolution", f"{width}x{height}",
-                       "--spp", str(spp), "--seed", str(seed), "--out", str(out), "--quiet"]  # fmt: skip
-            proc = subprocess.run(command, capture_output=True, text=True, timeout=CHILD_TIMEOUT_S)
-            if proc.returncode != 0:
-                raise RuntimeError(f"run-bench as a process failed: {proc.stderr.strip().splitlines()[-1:]}")
+            run_child(["-c", RUN_BENCH, str(path), "--resolution", f"{width}x{height}", "--spp", str(spp),
+                       "--seed", str(seed), "--out", str(out), "--quiet"], "run-bench as a process")  # fmt: skip
 
         plain = plain_render(scene, scene_meshes(scene), spp, seed)
         plain()  # a Mitsuba user's second render: traced and compiled once, as every run-bench process is not

@@ -1,14 +1,54 @@
-"""Instruments: wall times of calls timed alone or interleaved (and their ratios), Dr.Jit's kernel records, the
-kernel's flops, Mesa's time inside GL."""
+"""Instruments: wall times of calls timed alone or interleaved (and their ratios), new interpreters run and
+timed, Dr.Jit's kernel records, the kernel's flops, Mesa's time inside GL."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import statistics
+import subprocess
+import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
+
+CHILD_TIMEOUT_S = 1200
+
+
+@dataclasses.dataclass(frozen=True)
+class Child:
+    """A finished new interpreter: its standard output, and when it was spawned and seen ending, in seconds on the
+    system's monotonic clock (``monotonic``), which every process on the machine shares."""
+
+    stdout: str
+    spawned: float
+    ended: float
+
+    @property
+    def seconds(self) -> float:
+        return self.ended - self.spawned
+
+    def last_json(self) -> Any:
+        """The JSON document on the last line of its output (the children print theirs last)."""
+        return json.loads(self.stdout.strip().splitlines()[-1])
+
+
+def monotonic() -> float:
+    """CLOCK_MONOTONIC in seconds: one clock for this process and its children."""
+    return time.clock_gettime(time.CLOCK_MONOTONIC)
+
+
+def run_child(args: Sequence[str], what: str, env: Mapping[str, str] | None = None,
+              timeout: float = CHILD_TIMEOUT_S) -> Child:  # fmt: skip
+    """``python ARGS`` in a new interpreter, output captured; RuntimeError naming ``what``, the exit status and the
+    last line of its standard error if it fails."""
+    spawned = monotonic()
+    proc = subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env, timeout=timeout)
+    ended = monotonic()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{what} failed (exit status {proc.returncode}): {proc.stderr.strip().splitlines()[-1:]}")
+    return Child(proc.stdout, spawned, ended)
 
 
 @dataclasses.dataclass
