@@ -228,7 +228,7 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
     assert mem["estimate_over_measured"] == mem["estimate_bytes"] / mem["peak_rss_bytes"] > 0
     fixed = report["fixed_costs"]  # run-bench as a process against the libraries' import, and its steps
     runs = report["settings"]["fixed_runs"]
-    assert all(len(fixed[k]["runs_s"]) == runs for k in ("libraries", "process"))
+    assert all(len(fixed[k]["runs_s"]) == runs for k in ("libraries", "process", "marked"))
     assert fixed["process"]["median_s"] > fixed["libraries"]["median_s"] > 0
     assert fixed["above_libraries"]["per_pair"] == [
         p - b for p, b in zip(fixed["process"]["runs_s"], fixed["libraries"]["runs_s"])
@@ -240,8 +240,9 @@ def test_quick_run_writes_the_report(tmp_path, monkeypatch, capsys):
             "run_scene: comparison"} <= set(steps) and all(v >= 0 for v in steps.values())  # fmt: skip
     assert fixed["report"]["median_s"] == steps["files and report"] > 0
     assert fixed["mesa_check"]["median_s"] == steps["run_scene: real OpenGL"] > 0
-    # the breakdown's process runs the same command: its steps add up to about the whole process's time
-    assert 0.5 * fixed["process"]["median_s"] < sum(steps.values()) < 2 * fixed["process"]["median_s"]
+    # each round's steps cover the marked process from its spawn to its end, nothing left out or counted twice
+    for round_steps, whole in zip(fixed["breakdown_runs"], fixed["marked"]["runs_s"], strict=True):
+        assert sum(round_steps.values()) == pytest.approx(whole, rel=1e-9)
     lab = report["lab"]  # the lab's page in headless Chromium (set-up installs it: measured here)
     assert lab["measured"], lab.get("reason")
     assert len(lab["gl_on_screen_ms"]) == report["settings"]["lab_changes"] and lab["median_ms"] > 0

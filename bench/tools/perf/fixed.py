@@ -18,7 +18,8 @@ rounds of new processes:
   the output folder's lock), each of ``run_scene``'s progress steps, the
   results, the files and report, the summary, and the exit (from the last
   mark to the parent seeing the process end).  Medians over the rounds; a
-  step's imports count in the step that first needs them.
+  step's imports count in the step that first needs them.  ``marked`` is
+  that process's whole time, round by round: its steps add up to it.
 
 Beside them, as the earlier measurement named them: ``startup`` (interpreter,
 libraries and testbench modules), ``equivalence``, ``mesa_check`` and
@@ -48,7 +49,7 @@ clock = lambda: time.clock_gettime(time.CLOCK_MONOTONIC)
 marks = [("start", clock())]
 import mitsuba; mitsuba.set_variant("llvm_ad_rgb"); import drjit, numpy, OpenEXR
 marks.append(("libraries", clock()))
-import gc, json, sys
+import json
 import bench.cli
 from bench.results import document
 from bench.run import outputs, scene as pipeline
@@ -71,9 +72,8 @@ def marked_run_scene(*args, progress=None, **kwargs):
 pipeline.run_scene = marked_run_scene
 document.build_results = wrapped(document.build_results, "results")
 outputs.write_outputs = wrapped(outputs.write_outputs, "files and report")
-status = bench.cli.main(sys.argv[1:])
+status = bench.cli.process_main()  # as the script runs it, the arguments from sys.argv
 marks.append(("summary", clock()))
-gc.freeze()
 print(json.dumps({"status": status, "marks": marks}))
 """
 
@@ -101,7 +101,7 @@ def measure_fixed_costs(cfg: Config, progress: Progress) -> dict[str, Any]:
     width, height = cfg.fixed_resolution
     where = f"{path.stem} at {width}x{height}, {cfg.fixed_spp} spp"
     progress(f"fixed cost: run-bench {where} against its libraries' import, {cfg.fixed_runs} rounds")
-    runs: dict[str, list[float]] = {"libraries": [], "process": []}
+    runs: dict[str, list[float]] = {"libraries": [], "process": [], "marked": []}
     steps: list[dict[str, float]] = []
     with tempfile.TemporaryDirectory(prefix="perf-fixed-") as tmp:
 
@@ -118,6 +118,7 @@ def measure_fixed_costs(cfg: Config, progress: Progress) -> dict[str, Any]:
             if child["status"] != 0:
                 raise RuntimeError(f"run-bench with marks failed (exit status {child['status']})")
             steps.append(step_seconds(marked.spawned, marked.ended, [(n, t) for n, t in child["marks"]]))
+            runs["marked"].append(marked.seconds)
     names = list(dict.fromkeys(name for s in steps for name in s))
     breakdown = {name: statistics.median(s.get(name, 0.0) for s in steps) for name in names}
     result: dict[str, Any] = {"scene": path.stem, "width": width, "height": height, "spp": cfg.fixed_spp}
