@@ -70,6 +70,13 @@ def test_round_trip_and_a_missing_field_named(results, tmp_path):
         read_json(path)
 
 
+def test_a_hostile_results_file_is_one_results_error(tmp_path):
+    path = tmp_path / "results.json"
+    path.write_text("[" * 100_000 + "]" * 100_000)  # nested beyond the JSON decoder's recursion
+    with pytest.raises(ResultsError, match="nested too deeply"):
+        read_json(path)
+
+
 def test_the_model_names_every_metric_the_comparison_computes():
     # Renaming or adding a metric in bench.compare must change the model too (the report reads the model).
     rng = np.random.default_rng(0)

@@ -115,6 +115,8 @@ def read_json(path: str | Path) -> Results:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ResultsError(f"{path}: cannot read results: {err}") from None
+    except RecursionError:
+        raise ResultsError(f"{path}: cannot read results: arrays or objects nested too deeply") from None
     return parse_results(data, str(path))
 
 
