@@ -439,3 +439,19 @@ def test_every_output_folder_the_docs_suggest_is_git_ignored():
     files = [f"{folder}/index.html" for folder in sorted(suggested)] + ["ray-token"]
     proc = subprocess.run(["git", "check-ignore", "--no-index", *files], cwd=root, capture_output=True, text=True)
     assert sorted(proc.stdout.split()) == sorted(files), proc.stdout
+
+
+def test_own_files_nested_too_deeply_are_refused_in_one_line(tmp_path):
+    """run-bench.json and a perf.json in --out, nested beyond the JSON decoder's recursion: OutputError (exit 2 at
+    the command line), not a RecursionError."""
+    from bench.io.outdir import OutputError, read_manifest
+    from bench.run.outputs import check_outputs
+
+    deep = "[" * 100_000 + "]" * 100_000
+    (tmp_path / "run-bench.json").write_text(deep)
+    with pytest.raises(OutputError, match="is not run-bench's list of its outputs"):
+        read_manifest(tmp_path)
+    (tmp_path / "run-bench.json").unlink()
+    (tmp_path / "perf.json").write_text(deep)
+    with pytest.raises(OutputError, match=r"perf\.json: not valid JSON"):
+        check_outputs(["point-sphere"], tmp_path)

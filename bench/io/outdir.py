@@ -113,7 +113,7 @@ def read_manifest(out: Path) -> set[str]:
         raise OutputError(problem)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise OutputError(problem) from None
     files = data.get("files") if isinstance(data, dict) and data.get("format") == MANIFEST_FORMAT else None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
@@ -128,7 +128,7 @@ def _marker_files(folder: Path) -> set[str] | None:
         if not stat.S_ISREG(os.lstat(marker).st_mode):
             return None
         data = json.loads(marker.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
+    except (OSError, ValueError, RecursionError):
         return None
     files = data.get("files") if isinstance(data, dict) and data.get("format") == MARKER_FORMAT else None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):

@@ -66,7 +66,7 @@ def check_outputs(stems: Sequence[str], out: Path, files: Sequence[Path] | None 
     if perf.is_file():
         try:
             json.loads(perf.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError) as err:
+        except (ValueError, RecursionError) as err:
             raise OutputError(f"{perf}: not valid JSON ({err}); run 'run-bench perf' again or remove it") from None
 
 

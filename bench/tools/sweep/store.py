@@ -54,7 +54,7 @@ def cached(out: Path, key: str, stem: str) -> dict[str, Any] | None:
     where = Path(out) / folder(key)
     try:
         entry = json.loads((where / POINT_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
+    except (OSError, ValueError, RecursionError):  # a point's file spoilt: computed again
         return None
     if not isinstance(entry, dict) or entry.get("format") != POINT_FORMAT or entry.get("key") != key:
         return None
