@@ -619,3 +619,57 @@ def test_square_emitter_against_its_stand_in_to_the_near_field_term():
     expected = (physical["area_direct"].mean[lit].sum() - gl[lit].sum()) / (3 * lit.sum())
     assert rung.kind == "physics" and rung.contribution == pytest.approx(expected, rel=1e-4, abs=1e-7)
     assert AREA_LIGHT not in [step.name for step in error_ladder(bare, gb, meshes, physical).steps]
+
+
+# -------------------------------------------------------------------------------------------------------------
+# An engine's law: the glTF window's rung, from the scene file alone
+
+
+def test_gltf_window_rung_by_hand():
+    """examples/laws/spot-square-gltf.toml at 64 x 64 (the figures docs/mapping.md quotes): the ladder's
+    'local viewer' value and its 'glTF window -> 1/d^2' contribution, from the file's numbers alone.
+
+    The floor's points are the camera's pixel-centre rays meeting y = 0 within |x|, |z| <= 2.5 (the rectangle
+    of scale 2.5 turned to face up); per point GL 2.1's per-fragment Blinn-Phong with a local viewer, the
+    spot's glTF cone t^2 with t = clamp((cos theta - cos 35) / (cos 20 - cos 35), 0, 1) and KHR_lights_punctual's
+    window clamp(1 - (d / 8)^4, 0, 1) / d^2 (its README's recommended attenuation, unsquared).  Replacing the
+    window by 1 is the rung; the mean is over the floor's pixels and the three channels.  Tolerance: the
+    ladder's float32 allowance (MEAN_RTOL, MEAN_ATOL).
+    """
+    path = Path(__file__).parent.parent / "examples" / "laws" / "spot-square-gltf.toml"
+    scene = with_overrides(load_scene(path), resolution=(64, 64))
+    width, height = scene.camera.resolution
+    eye, target, up = (np.array(v, dtype=np.float64) for v in (scene.camera.eye, scene.camera.target, (0, 1, 0)))
+    forward = hc.unit(target - eye)
+    right = hc.unit(np.cross(forward, up))
+    true_up = np.cross(right, forward)
+    half = np.tan(np.radians(scene.camera.fov) / 2)
+    i, j = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    rays = hc.unit(forward + ((2 * i / width - 1) * half * width / height)[..., None] * right
+                   + ((1 - 2 * j / height) * half)[..., None] * true_up)  # fmt: skip
+    s = -eye[1] / rays[..., 1]
+    p = eye + s[..., None] * rays
+    floor = (s > 0) & (np.abs(p[..., 0]) <= 2.5) & (np.abs(p[..., 2]) <= 2.5)
+    p = p[floor]
+    (light,) = scene.lights
+    to_light = np.array(light.position[:3]) - p
+    d = np.linalg.norm(to_light, axis=-1)
+    wi = to_light / d[:, None]  # towards the light
+    n_dot_l = np.clip(wi[:, 1], 0.0, None)
+    cos_theta = -(wi @ hc.unit(np.array(light.spot_direction, dtype=np.float64)))
+    cos_inner, cos_outer = np.cos(np.radians(20.0)), np.cos(np.radians(35.0))
+    cone = np.clip((cos_theta - cos_outer) / (cos_inner - cos_outer), 0.0, 1.0) ** 2
+    window = np.clip(1 - (d / 8.0) ** 4, 0.0, 1.0)
+    h = hc.unit(wi + hc.unit(eye - p))
+    specular = np.where(n_dot_l > 0, np.clip(h[:, 1], 0.0, None) ** 16, 0.0)
+    colour = np.array(light.diffuse[:3])  # the light's diffuse and specular colours are the same
+    lit = (0.7 * n_dot_l + 0.3 * specular)[:, None] * colour * (cone / d**2)[:, None]
+    ambient = 0.2 * 0.2  # the global ambient (GL's default) times the material's
+    local_viewer = float(np.mean(ambient + window[:, None] * lit))
+    rung = float(np.mean((1.0 - window)[:, None] * lit))
+
+    run = run_scene(scene, path.stem, spp=4, seed=1)
+    steps = {step.name: step for step in run.result.ladder.steps}
+    assert steps["local viewer"].value == pytest.approx(local_viewer, rel=MEAN_RTOL, abs=MEAN_ATOL)
+    assert steps["glTF window -> 1/d^2"].contribution == pytest.approx(rung, rel=MEAN_RTOL, abs=MEAN_ATOL)
+    assert 2.5 < d.min() and d.max() < 4.6  # the distances docs/mapping.md quotes against the range 8
